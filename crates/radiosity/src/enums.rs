@@ -1,0 +1,90 @@
+//! Closed sets of choices (solver, form-factor method, shading), each built from one table of
+//! `(variant, name, help)` so the scene file, the CLI and the docs agree on the spelling.
+
+/// Declares a closed enum with its name table, `FromStr`, `Display` and serde by name.
+macro_rules! named_enum {
+    ($(#[$meta:meta])* pub enum $name:ident { $($(#[$vmeta:meta])* $variant:ident => ($text:literal, $help:literal)),+ $(,)? }) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+        pub enum $name { $($(#[$vmeta])* $variant),+ }
+
+        impl $name {
+            /// Every variant with its name and a one-line description.
+            pub const ALL: &'static [($name, &'static str, &'static str)] = &[$(($name::$variant, $text, $help)),+];
+
+            /// The name used in scene files and on the command line.
+            pub fn name(self) -> &'static str {
+                match self { $($name::$variant => $text),+ }
+            }
+
+            /// All names, for error messages and CLI value lists.
+            pub fn names() -> Vec<&'static str> {
+                Self::ALL.iter().map(|(_, n, _)| *n).collect()
+            }
+        }
+
+        impl std::fmt::Display for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+
+        impl std::str::FromStr for $name {
+            type Err = String;
+            fn from_str(s: &str) -> Result<Self, String> {
+                Self::ALL
+                    .iter()
+                    .find(|(_, n, _)| *n == s)
+                    .map(|(v, _, _)| *v)
+                    .ok_or_else(|| format!("unknown {} `{s}`; expected one of: {}", stringify!($name), Self::names().join(", ")))
+            }
+        }
+
+        impl serde::Serialize for $name {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                s.serialize_str(self.name())
+            }
+        }
+
+        impl<'de> serde::Deserialize<'de> for $name {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                let s = String::deserialize(d)?;
+                s.parse().map_err(serde::de::Error::custom)
+            }
+        }
+    };
+}
+
+named_enum! {
+    /// How the radiosity system B = E + ρ F B is solved.
+    pub enum Solver {
+        /// Progressive refinement, Cohen, Chen, Wallace & Greenberg 1988.
+        Progressive => ("progressive", "progressive refinement: shoot the patch with most unshot power (Cohen et al. 1988)"),
+        /// Full matrix, Jacobi iteration.
+        Jacobi => ("jacobi", "full matrix, Jacobi iteration on (I - rho F) B = E"),
+        /// Full matrix, Gauss–Seidel iteration.
+        GaussSeidel => ("gauss-seidel", "full matrix, Gauss-Seidel iteration on (I - rho F) B = E"),
+    }
+}
+
+named_enum! {
+    /// How form factors F_ij (with visibility) are estimated.
+    pub enum FormFactorMethod {
+        /// Analytic point-to-polygon factor times stratified shadow-ray visibility (Wallace et al. 1989).
+        RayCast => ("ray-cast", "analytic point-to-polygon factor times stratified shadow-ray visibility (Wallace et al. 1989)"),
+        /// Hemicube rendered in software (Cohen & Greenberg 1985).
+        Hemicube => ("hemicube", "software hemicube with z-buffer visibility (Cohen & Greenberg 1985)"),
+    }
+}
+
+named_enum! {
+    /// How element radiosities are shown on screen.
+    pub enum Shading {
+        /// One colour per element.
+        Flat => ("flat", "one colour per element"),
+        /// Vertex radiosities interpolated over each element.
+        Gouraud => ("gouraud", "vertex radiosities interpolated over each element (Gouraud 1971)"),
+    }
+}
+
+pub(crate) use named_enum;

@@ -1,0 +1,147 @@
+//! Typed errors of the library. Every scene error carries a [`Location`]: the file, the line and
+//! column where the source format can tell it, and the path of the object inside the scene.
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// Where in a scene a problem is.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Location {
+    /// The scene file, if the scene came from one.
+    pub file: Option<PathBuf>,
+    /// 1-based line and column in the file, where known.
+    pub line_column: Option<(usize, usize)>,
+    /// Path of the offending value inside the scene, e.g. `material[2] "red" .reflectance`.
+    pub object: Option<String>,
+}
+
+impl Location {
+    /// A location naming only an object path.
+    pub fn object(path: impl Into<String>) -> Self {
+        Location {
+            object: Some(path.into()),
+            ..Default::default()
+        }
+    }
+}
+
+impl fmt::Display for Location {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mut wrote = false;
+        if let Some(file) = &self.file {
+            write!(f, "{}", file.display())?;
+            wrote = true;
+        }
+        if let Some((line, column)) = self.line_column {
+            write!(f, "{}{line}:{column}", if wrote { ":" } else { "line " })?;
+            wrote = true;
+        }
+        if let Some(object) = &self.object {
+            write!(f, "{}{object}", if wrote { ": " } else { "" })?;
+            wrote = true;
+        }
+        if !wrote {
+            f.write_str("<scene>")?;
+        }
+        Ok(())
+    }
+}
+
+/// What is wrong with a value of an otherwise well-formed scene.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum Invalid {
+    #[error("reflectance {value} is outside [0, 1): a surface cannot reflect all (or more than all) the light it receives")]
+    ReflectanceOutOfRange { value: f32 },
+    #[error("emission {value} is negative")]
+    NegativeEmission { value: f32 },
+    #[error("{what} is not a finite number ({value})")]
+    NonFinite { what: &'static str, value: f32 },
+    #[error("polygon is degenerate: {reason}")]
+    DegeneratePolygon { reason: String },
+    #[error("polygon is not planar: vertex {vertex} is {distance_m:.3e} m off the plane of the others")]
+    NonPlanarPolygon { vertex: usize, distance_m: f32 },
+    #[error("polygon is not convex at vertex {vertex}")]
+    NonConvexPolygon { vertex: usize },
+    #[error("unknown material `{name}`; defined materials: {known}")]
+    UnknownMaterial { name: String, known: String },
+    #[error("{kind} name `{name}` is defined twice")]
+    DuplicateName { kind: &'static str, name: String },
+    #[error("the scene has no emitter: no material with emission > 0 is used by any surface")]
+    NoEmitter,
+    #[error("the scene has no surfaces")]
+    NoSurfaces,
+    #[error("camera is invalid: {reason}")]
+    BadCamera { reason: String },
+    #[error("{what} must be {requirement}, got {value}")]
+    OutOfRange {
+        what: &'static str,
+        requirement: &'static str,
+        value: f64,
+    },
+}
+
+/// Errors from reading and preparing a scene.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("{file}: cannot read: {source}", file = .file.display())]
+    Io {
+        file: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{location}: {message}")]
+    Syntax { location: Location, message: String },
+    #[error("{location}: {kind}")]
+    Invalid { location: Location, kind: Invalid },
+    #[error("unknown built-in scene `{name}`; built-in scenes: {known}")]
+    UnknownBuiltin { name: String, known: String },
+}
+
+impl SceneError {
+    /// The semantic problem, if this is a validation error.
+    pub fn invalid_kind(&self) -> Option<&Invalid> {
+        match self {
+            SceneError::Invalid { kind, .. } => Some(kind),
+            _ => None,
+        }
+    }
+
+    /// The location, if the error has one.
+    pub fn location(&self) -> Option<&Location> {
+        match self {
+            SceneError::Syntax { location, .. } | SceneError::Invalid { location, .. } => {
+                Some(location)
+            }
+            _ => None,
+        }
+    }
+}
+
+/// Errors from solving.
+#[derive(Debug, thiserror::Error)]
+pub enum SolveError {
+    #[error(
+        "the full form-factor matrix for {elements} elements needs {needed_bytes} bytes ({needed_gib:.1} GiB), more than the limit of {limit_bytes} bytes; use --solver progressive or a larger --element-size"
+    )]
+    MatrixTooLarge {
+        elements: usize,
+        needed_bytes: u64,
+        needed_gib: f64,
+        limit_bytes: u64,
+    },
+    #[error("the mesh has no elements")]
+    EmptyMesh,
+}
+
+/// Errors from writing images.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error("{file}: unsupported image extension (use .png, .exr or .hdr)", file = .file.display())]
+    UnsupportedFormat { file: PathBuf },
+    #[error("{file}: cannot write image: {source}", file = .file.display())]
+    Image {
+        file: PathBuf,
+        #[source]
+        source: image::ImageError,
+    },
+}

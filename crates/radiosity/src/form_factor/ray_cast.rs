@@ -1,0 +1,167 @@
+//! Ray-cast form factors (Wallace, Elmquist & Haines 1989): the exact unoccluded
+//! point-to-polygon factor of [`analytic`](super::analytic), times the fraction of stratified,
+//! jittered shadow rays from the receiving point to the source that arrive unblocked.
+
+use glam::Vec3;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg32;
+use rayon::prelude::*;
+
+use super::{FormFactorEngine, FormFactorSettings, analytic};
+use crate::geometry;
+use crate::mesh::{ElementId, Mesh, PatchId};
+use crate::prepared::PreparedScene;
+use crate::ray::RayCaster;
+
+/// Ray-cast engine.
+pub struct RayCastEngine<'a> {
+    scene: &'a PreparedScene,
+    mesh: &'a Mesh,
+    strata: u32,
+    seed: u64,
+    /// Ray offset from surfaces, m.
+    epsilon: f32,
+}
+
+impl<'a> RayCastEngine<'a> {
+    pub fn new(scene: &'a PreparedScene, mesh: &'a Mesh, settings: FormFactorSettings) -> Self {
+        RayCastEngine {
+            scene,
+            mesh,
+            strata: (settings.shadow_rays.max(1) as f32).sqrt().round().max(1.0) as u32,
+            seed: settings.seed,
+            epsilon: 1e-5 * scene.scale(),
+        }
+    }
+
+    fn source(&self) -> Source<'_> {
+        Source {
+            caster: self.scene.caster.as_ref(),
+            strata: self.strata,
+            epsilon: self.epsilon,
+        }
+    }
+}
+
+impl FormFactorEngine for RayCastEngine<'_> {
+    fn element_to_patch_column(&self, p: PatchId, out: &mut [f32]) -> u64 {
+        let patch = &self.mesh.patches[p.0 as usize];
+        let source = self.source();
+        out.par_iter_mut()
+            .enumerate()
+            .with_min_len(64)
+            .map_init(Vec::new, |scratch, (j, f)| {
+                let e = &self.mesh.elements[j];
+                if e.patch == p {
+                    *f = 0.0;
+                    return 0;
+                }
+                let mut rng = pair_rng(self.seed, 1, j as u64, p.0 as u64);
+                let (ff, rays) =
+                    source.point_to_polygon(e.center, e.normal, &patch.polygon, patch.normal, &mut rng, scratch);
+                *f = ff;
+                rays
+            })
+            .sum()
+    }
+
+    fn element_row(&self, i: ElementId, out: &mut [f32]) -> u64 {
+        let receiver = &self.mesh.elements[i.0 as usize];
+        let source = self.source();
+        let mut scratch = Vec::new();
+        let mut rays = 0;
+        for (j, f) in out.iter_mut().enumerate() {
+            if j == i.0 as usize {
+                *f = 0.0;
+                continue;
+            }
+            let e = &self.mesh.elements[j];
+            let polygon = self.mesh.element_polygon(e);
+            let mut rng = pair_rng(self.seed, 2, i.0 as u64, j as u64);
+            let (ff, r) = source.point_to_polygon(
+                receiver.center,
+                receiver.normal,
+                polygon.as_slice(),
+                e.normal,
+                &mut rng,
+                &mut scratch,
+            );
+            *f = ff;
+            rays += r;
+        }
+        rays
+    }
+}
+
+/// A deterministic generator per (receiver, source) pair, so results do not depend on the
+/// order or thread in which pairs are computed.
+pub fn pair_rng(seed: u64, tag: u64, a: u64, b: u64) -> Pcg32 {
+    let mut h = seed ^ 0x9E37_79B9_7F4A_7C15;
+    for x in [tag, a, b] {
+        h = (h ^ x).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        h ^= h >> 31;
+    }
+    Pcg32::seed_from_u64(h)
+}
+
+/// The kernel: shadow-ray settings against one ray caster.
+pub struct Source<'a> {
+    pub caster: &'a dyn RayCaster,
+    /// √(rays per pair).
+    pub strata: u32,
+    /// Ray offset, m.
+    pub epsilon: f32,
+}
+
+impl Source<'_> {
+    /// Form factor from the differential area at `point` (unit normal `normal`) to the convex
+    /// `polygon` whose front faces `polygon_normal`, with visibility; and the rays cast.
+    pub fn point_to_polygon(
+        &self,
+        point: Vec3,
+        normal: Vec3,
+        polygon: &[Vec3],
+        polygon_normal: Vec3,
+        rng: &mut impl Rng,
+        scratch: &mut Vec<Vec3>,
+    ) -> (f32, u64) {
+        // The source emits from its front only.
+        if (point - polygon[0]).dot(polygon_normal) <= 0.0 {
+            return (0.0, 0);
+        }
+        let unoccluded = analytic::point_to_polygon(point, normal, polygon, scratch);
+        if unoccluded <= 0.0 {
+            return (0.0, 0);
+        }
+        let origin = point + normal * self.epsilon;
+        let k = self.strata;
+        let (mut above, mut visible, mut rays) = (0u32, 0u32, 0u64);
+        for sj in 0..k {
+            for si in 0..k {
+                let u = (si as f32 + rng.random::<f32>()) / k as f32;
+                let v = (sj as f32 + rng.random::<f32>()) / k as f32;
+                let target = geometry::sample_cell(polygon, u, v);
+                let d = target - origin;
+                if d.dot(normal) <= 0.0 {
+                    continue;
+                }
+                above += 1;
+                rays += 1;
+                visible += self.unblocked(origin, target) as u32;
+            }
+        }
+        if above == 0 {
+            // Only a sliver of the source is above the horizon: one ray to its centroid.
+            let target = geometry::centroid(scratch);
+            rays += 1;
+            return (unoccluded * self.unblocked(origin, target) as u32 as f32, rays);
+        }
+        (unoccluded * visible as f32 / above as f32, rays)
+    }
+
+    fn unblocked(&self, origin: Vec3, target: Vec3) -> bool {
+        let d = target - origin;
+        let dist = d.length();
+        dist <= self.epsilon || !self.caster.occluded(origin, d / dist, dist - self.epsilon)
+    }
+}

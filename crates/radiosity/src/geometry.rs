@@ -1,0 +1,192 @@
+//! Planar convex polygons in 3-D: the geometric kernels shared by every stage.
+//! Units are metres; normals follow the right-hand rule on the vertex order.
+
+use glam::Vec3;
+
+/// Newell's normal: twice the vector area of a (planar or nearly planar) polygon.
+pub fn vector_area2(polygon: &[Vec3]) -> Vec3 {
+    let mut n = Vec3::ZERO;
+    for (i, a) in polygon.iter().enumerate() {
+        let b = polygon[(i + 1) % polygon.len()];
+        n += a.cross(b);
+    }
+    n
+}
+
+/// Area in m².
+pub fn area(polygon: &[Vec3]) -> f32 {
+    0.5 * vector_area2(polygon).length()
+}
+
+/// Unit normal, or `None` for a polygon with (numerically) zero area.
+pub fn normal(polygon: &[Vec3]) -> Option<Vec3> {
+    let n = vector_area2(polygon);
+    let len = n.length();
+    let scale = polygon
+        .iter()
+        .map(|p| p.length_squared())
+        .fold(0.0f32, f32::max)
+        .max(1e-12);
+    if len <= 1e-10 * scale || !len.is_finite() {
+        None
+    } else {
+        Some(n / len)
+    }
+}
+
+/// Area-weighted centroid.
+pub fn centroid(polygon: &[Vec3]) -> Vec3 {
+    let mut c = Vec3::ZERO;
+    let mut total = 0.0;
+    for i in 1..polygon.len().saturating_sub(1) {
+        let a = area(&[polygon[0], polygon[i], polygon[i + 1]]);
+        c += a * (polygon[0] + polygon[i] + polygon[i + 1]) / 3.0;
+        total += a;
+    }
+    if total > 0.0 {
+        c / total
+    } else {
+        polygon.iter().copied().sum::<Vec3>() / polygon.len().max(1) as f32
+    }
+}
+
+/// Largest distance (m) of a vertex from the plane through the centroid with the polygon's normal,
+/// with the index of that vertex.
+pub fn planarity_error(polygon: &[Vec3], n: Vec3) -> (usize, f32) {
+    let c = centroid(polygon);
+    polygon
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (i, (p - c).dot(n).abs()))
+        .fold((0, 0.0), |best, x| if x.1 > best.1 { x } else { best })
+}
+
+/// The first vertex where the polygon turns the wrong way (is not convex), if any.
+pub fn non_convex_vertex(polygon: &[Vec3], n: Vec3) -> Option<usize> {
+    let k = polygon.len();
+    let size = polygon
+        .iter()
+        .map(|p| (*p - polygon[0]).length())
+        .fold(0.0f32, f32::max);
+    (0..k).find(|&i| {
+        let a = polygon[(i + k - 1) % k];
+        let b = polygon[i];
+        let c = polygon[(i + 1) % k];
+        (b - a).cross(c - b).dot(n) < -1e-6 * size * size
+    })
+}
+
+/// Clips a convex polygon to the open half-space `dot(x - origin, n) > 0` (Sutherland–Hodgman,
+/// one plane). A polygon lying in the plane clips to nothing.
+pub fn clip_to_half_space(polygon: &[Vec3], origin: Vec3, n: Vec3, out: &mut Vec<Vec3>) {
+    out.clear();
+    let k = polygon.len();
+    for i in 0..k {
+        let a = polygon[i];
+        let b = polygon[(i + 1) % k];
+        let da = (a - origin).dot(n);
+        let db = (b - origin).dot(n);
+        if da > 0.0 {
+            out.push(a);
+        }
+        if (da > 0.0) != (db > 0.0) {
+            let t = da / (da - db);
+            out.push(a + (b - a) * t);
+        }
+    }
+}
+
+/// An orthonormal basis `(tangent, bitangent)` completing the unit vector `n`
+/// (Duff et al. 2017, "Building an orthonormal basis, revisited").
+pub fn orthonormal_basis(n: Vec3) -> (Vec3, Vec3) {
+    let sign = 1.0f32.copysign(n.z);
+    let a = -1.0 / (sign + n.z);
+    let b = n.x * n.y * a;
+    (
+        Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
+        Vec3::new(b, sign + n.y * n.y * a, -n.y),
+    )
+}
+
+/// Maps a point of the unit square to a point of a triangle or a (planar, convex) quad, uniformly
+/// in area for triangles and parallelograms (bilinear for other quads).
+pub fn sample_cell(corners: &[Vec3], u: f32, v: f32) -> Vec3 {
+    match corners.len() {
+        3 => {
+            let su = u.sqrt();
+            corners[0] * (1.0 - su) + corners[1] * (su * (1.0 - v)) + corners[2] * (su * v)
+        }
+        4 => {
+            let bottom = corners[0].lerp(corners[1], u);
+            let top = corners[3].lerp(corners[2], u);
+            bottom.lerp(top, v)
+        }
+        _ => {
+            // Fan: choose a triangle in proportion to its area.
+            let areas: Vec<f32> = (1..corners.len() - 1)
+                .map(|i| area(&[corners[0], corners[i], corners[i + 1]]))
+                .collect();
+            let total: f32 = areas.iter().sum();
+            let mut target = u * total;
+            for (i, a) in areas.iter().enumerate() {
+                if target <= *a || i + 1 == areas.len() {
+                    let uu = (target / a.max(f32::MIN_POSITIVE)).clamp(0.0, 1.0);
+                    return sample_cell(&[corners[0], corners[i + 1], corners[i + 2]], uu, v);
+                }
+                target -= a;
+            }
+            corners[0]
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit_square() -> Vec<Vec3> {
+        vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+        ]
+    }
+
+    #[test]
+    fn square_area_normal_centroid() {
+        let s = unit_square();
+        assert!((area(&s) - 1.0).abs() < 1e-6);
+        assert!((normal(&s).unwrap() - Vec3::Z).length() < 1e-6);
+        assert!((centroid(&s) - Vec3::new(0.5, 0.5, 0.0)).length() < 1e-6);
+    }
+
+    #[test]
+    fn clipping_halves_the_square() {
+        let mut out = Vec::new();
+        clip_to_half_space(&unit_square(), Vec3::new(0.5, 0.0, 0.0), Vec3::X, &mut out);
+        assert!((area(&out) - 0.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn basis_is_orthonormal() {
+        for n in [Vec3::Z, -Vec3::Z, Vec3::new(0.3, -0.4, 0.5).normalize()] {
+            let (t, b) = orthonormal_basis(n);
+            assert!(t.dot(b).abs() < 1e-6 && t.dot(n).abs() < 1e-6 && b.dot(n).abs() < 1e-6);
+            assert!((t.length() - 1.0).abs() < 1e-5 && (b.length() - 1.0).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn concave_polygon_is_found() {
+        let p = vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(2.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.3, 0.0),
+            Vec3::new(2.0, 2.0, 0.0),
+            Vec3::new(0.0, 2.0, 0.0),
+        ];
+        assert_eq!(non_convex_vertex(&p, Vec3::Z), Some(2));
+        assert_eq!(non_convex_vertex(&unit_square(), Vec3::Z), None);
+    }
+}

@@ -1,0 +1,222 @@
+//! The mesh: every surface split into patches (the shooters of progressive refinement), each
+//! patch split into elements (the receivers), two levels as in Cohen et al. 1986 ("substructuring").
+//! Elements of one surface share vertices so radiosity can be interpolated across them.
+
+pub mod uniform;
+
+use std::ops::Range;
+
+use glam::Vec3;
+
+use crate::color::Rgb;
+use crate::prepared::SurfaceId;
+
+/// Index of an element in [`Mesh::elements`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ElementId(pub u32);
+
+/// Index of a patch in [`Mesh::patches`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct PatchId(pub u32);
+
+/// Index of a vertex in [`Mesh::vertices`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct VertexId(pub u32);
+
+/// A receiver: a planar triangle or convex quad with one radiosity value.
+#[derive(Clone, Debug)]
+pub struct Element {
+    /// Corner vertices, anticlockwise about `normal`; `corners[3]` is unused for triangles.
+    pub corners: [VertexId; 4],
+    pub corner_count: u8,
+    pub center: Vec3,
+    pub normal: Vec3,
+    /// m².
+    pub area: f32,
+    pub patch: PatchId,
+    pub surface: SurfaceId,
+    pub reflectance: Rgb,
+    /// Radiant exitance, W/m².
+    pub emission: Rgb,
+}
+
+impl Element {
+    /// The corner vertex ids in order.
+    pub fn corner_ids(&self) -> &[VertexId] {
+        &self.corners[..self.corner_count as usize]
+    }
+}
+
+/// A shooter: a planar triangle or convex quad covering a contiguous run of elements.
+#[derive(Clone, Debug)]
+pub struct Patch {
+    /// Corner positions, anticlockwise about `normal`.
+    pub polygon: Vec<Vec3>,
+    pub center: Vec3,
+    pub normal: Vec3,
+    /// m².
+    pub area: f32,
+    pub surface: SurfaceId,
+    pub elements: Range<u32>,
+    pub reflectance: Rgb,
+    pub emission: Rgb,
+}
+
+/// Patches and elements of a whole scene.
+#[derive(Clone, Debug, Default)]
+pub struct Mesh {
+    pub vertices: Vec<Vec3>,
+    pub elements: Vec<Element>,
+    pub patches: Vec<Patch>,
+    /// Elements around each vertex: `vertex_elements[vertex_element_start[v]..vertex_element_start[v + 1]]`.
+    pub vertex_element_start: Vec<u32>,
+    pub vertex_elements: Vec<ElementId>,
+}
+
+impl Mesh {
+    /// The corner positions of an element.
+    pub fn element_polygon(&self, e: &Element) -> ElementPolygon {
+        let mut p = [Vec3::ZERO; 4];
+        for (k, v) in e.corner_ids().iter().enumerate() {
+            p[k] = self.vertices[v.0 as usize];
+        }
+        ElementPolygon {
+            corners: p,
+            count: e.corner_count,
+        }
+    }
+
+    /// The elements sharing a vertex.
+    pub fn elements_around(&self, v: VertexId) -> &[ElementId] {
+        let s = self.vertex_element_start[v.0 as usize] as usize;
+        let e = self.vertex_element_start[v.0 as usize + 1] as usize;
+        &self.vertex_elements[s..e]
+    }
+
+    /// Builds the vertex → element adjacency from the elements.
+    pub(crate) fn build_adjacency(&mut self) {
+        let n = self.vertices.len();
+        let mut counts = vec![0u32; n + 1];
+        for e in &self.elements {
+            for v in e.corner_ids() {
+                counts[v.0 as usize + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            counts[i + 1] += counts[i];
+        }
+        let mut fill = counts.clone();
+        let mut adj = vec![ElementId(0); counts[n] as usize];
+        for (i, e) in self.elements.iter().enumerate() {
+            for v in e.corner_ids() {
+                let slot = &mut fill[v.0 as usize];
+                adj[*slot as usize] = ElementId(i as u32);
+                *slot += 1;
+            }
+        }
+        self.vertex_element_start = counts;
+        self.vertex_elements = adj;
+    }
+
+    /// Bytes held by the mesh (for memory reports).
+    pub fn heap_bytes(&self) -> usize {
+        self.vertices.len() * std::mem::size_of::<Vec3>()
+            + self.elements.len() * std::mem::size_of::<Element>()
+            + self.patches.iter().map(|p| std::mem::size_of::<Patch>() + p.polygon.len() * 12).sum::<usize>()
+            + self.vertex_element_start.len() * 4
+            + self.vertex_elements.len() * 4
+    }
+
+    /// Checks the mesh's invariants: indices in range, positive areas, elements flat on their
+    /// patch's plane and within it, each patch's elements partitioning it (areas add up),
+    /// vertices used by only one surface, and the adjacency consistent.
+    pub fn validate(&self) -> Result<(), String> {
+        let nv = self.vertices.len() as u32;
+        let mut covered = 0u32;
+        let mut vertex_surface: Vec<Option<SurfaceId>> = vec![None; self.vertices.len()];
+        for (pi, p) in self.patches.iter().enumerate() {
+            if p.elements.start != covered {
+                return Err(format!("patch {pi}: elements start at {} instead of {covered}", p.elements.start));
+            }
+            covered = p.elements.end;
+            let mut sum = 0.0f64;
+            let size = p.area.sqrt();
+            for ei in p.elements.clone() {
+                let e = self
+                    .elements
+                    .get(ei as usize)
+                    .ok_or_else(|| format!("patch {pi}: element {ei} out of range"))?;
+                if e.patch.0 as usize != pi || e.surface != p.surface {
+                    return Err(format!("element {ei}: patch/surface do not match patch {pi}"));
+                }
+                if !(e.area > 0.0) {
+                    return Err(format!("element {ei}: area {} is not positive", e.area));
+                }
+                if !(3..=4).contains(&e.corner_count) {
+                    return Err(format!("element {ei}: {} corners", e.corner_count));
+                }
+                for v in e.corner_ids() {
+                    if v.0 >= nv {
+                        return Err(format!("element {ei}: vertex {} out of range", v.0));
+                    }
+                    let pos = self.vertices[v.0 as usize];
+                    if (pos - p.center).dot(p.normal).abs() > 1e-4 * size + 1e-6 {
+                        return Err(format!("element {ei}: vertex {} off the patch plane", v.0));
+                    }
+                    match vertex_surface[v.0 as usize] {
+                        None => vertex_surface[v.0 as usize] = Some(e.surface),
+                        Some(s) if s != e.surface => {
+                            return Err(format!("vertex {} shared by surfaces {} and {}", v.0, s.0, e.surface.0));
+                        }
+                        _ => {}
+                    }
+                }
+                let poly = self.element_polygon(e);
+                let a = crate::geometry::area(poly.as_slice());
+                if (a - e.area).abs() > 1e-3 * e.area {
+                    return Err(format!("element {ei}: stored area {} but polygon area {a}", e.area));
+                }
+                if crate::geometry::normal(poly.as_slice()).is_none_or(|n| n.dot(p.normal) < 0.999) {
+                    return Err(format!("element {ei}: normal disagrees with its patch"));
+                }
+                sum += e.area as f64;
+            }
+            if (sum - p.area as f64).abs() > 1e-3 * p.area as f64 {
+                return Err(format!("patch {pi}: elements cover {sum} m² of {} m²", p.area));
+            }
+        }
+        if covered as usize != self.elements.len() {
+            return Err(format!("patches cover {covered} of {} elements", self.elements.len()));
+        }
+        if self.vertex_element_start.len() != self.vertices.len() + 1 {
+            return Err("adjacency not built".into());
+        }
+        for v in 0..self.vertices.len() {
+            for e in self.elements_around(VertexId(v as u32)) {
+                if !self.elements[e.0 as usize].corner_ids().contains(&VertexId(v as u32)) {
+                    return Err(format!("adjacency lists element {} at vertex {v} it lacks", e.0));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// An element's corners by value (no allocation).
+#[derive(Clone, Copy, Debug)]
+pub struct ElementPolygon {
+    pub corners: [Vec3; 4],
+    pub count: u8,
+}
+
+impl ElementPolygon {
+    pub fn as_slice(&self) -> &[Vec3] {
+        &self.corners[..self.count as usize]
+    }
+}
+
+impl AsRef<[Vec3]> for ElementPolygon {
+    fn as_ref(&self) -> &[Vec3] {
+        self.as_slice()
+    }
+}

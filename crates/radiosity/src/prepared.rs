@@ -1,0 +1,171 @@
+//! The prepared scene: world-space planar convex surfaces with resolved materials, triangles
+//! for ray casting with their BVH, and cameras. Built once from a [`SceneDescription`]; read-only
+//! afterwards.
+
+use glam::Vec3;
+
+use crate::color::Rgb;
+use crate::error::SceneError;
+use crate::geometry;
+use crate::ray::{self, RayBackend, RayCaster, Triangle};
+use crate::scene::{SceneDescription, Settings, load::check_description};
+
+/// Index of a material in [`PreparedScene::materials`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct MaterialId(pub u32);
+
+/// Index of a surface in [`PreparedScene::surfaces`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct SurfaceId(pub u32);
+
+/// A Lambertian material.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub name: String,
+    /// Diffuse reflectance ρ, each channel in [0, 1).
+    pub reflectance: Rgb,
+    /// Radiant exitance E, W/m².
+    pub emission: Rgb,
+}
+
+/// One planar convex polygon, front side toward `normal`.
+#[derive(Clone, Debug)]
+pub struct Surface {
+    pub vertices: Vec<Vec3>,
+    pub normal: Vec3,
+    /// m².
+    pub area: f32,
+    pub material: MaterialId,
+    /// Name of the object it came from.
+    pub object: String,
+}
+
+/// A pinhole camera in world space.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    pub name: String,
+    pub position: Vec3,
+    pub look_at: Vec3,
+    pub up: Vec3,
+    /// Vertical field of view, degrees.
+    pub fov_deg: f32,
+}
+
+/// The prepared scene.
+pub struct PreparedScene {
+    pub materials: Vec<Material>,
+    pub surfaces: Vec<Surface>,
+    pub cameras: Vec<Camera>,
+    pub settings: Settings,
+    /// Fan triangulation of the surfaces, in surface order.
+    pub triangles: Vec<Triangle>,
+    /// The surface each triangle belongs to.
+    pub triangle_surface: Vec<SurfaceId>,
+    /// Ray caster over `triangles`.
+    pub caster: Box<dyn RayCaster>,
+    /// Axis-aligned bounds `(min, max)`, m.
+    pub bounds: (Vec3, Vec3),
+}
+
+impl PreparedScene {
+    /// Checks and prepares a description with the default ray backend.
+    pub fn new(desc: &SceneDescription) -> Result<Self, PrepareError> {
+        Self::with_backend(desc, RayBackend::Obvhs)
+    }
+
+    /// Checks and prepares a description with a chosen ray backend.
+    pub fn with_backend(desc: &SceneDescription, backend: RayBackend) -> Result<Self, PrepareError> {
+        let checked = check_description(desc)?;
+        let materials: Vec<Material> = desc
+            .materials
+            .iter()
+            .map(|m| Material {
+                name: m.name.clone(),
+                reflectance: m.reflectance.into(),
+                emission: m.emission.into(),
+            })
+            .collect();
+        let surfaces: Vec<Surface> = checked
+            .polygons
+            .into_iter()
+            .map(|p| Surface {
+                area: geometry::area(&p.vertices),
+                normal: p.normal,
+                material: MaterialId(p.material as u32),
+                object: desc.objects[p.object]
+                    .name
+                    .clone()
+                    .unwrap_or_else(|| format!("object #{}", p.object + 1)),
+                vertices: p.vertices,
+            })
+            .collect();
+        let mut triangles = Vec::new();
+        let mut triangle_surface = Vec::new();
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        for (s, surface) in surfaces.iter().enumerate() {
+            let v = &surface.vertices;
+            for p in v {
+                lo = lo.min(*p);
+                hi = hi.max(*p);
+            }
+            for i in 1..v.len() - 1 {
+                triangles.push(Triangle {
+                    a: v[0],
+                    b: v[i],
+                    c: v[i + 1],
+                });
+                triangle_surface.push(SurfaceId(s as u32));
+            }
+        }
+        let caster = ray::build(backend, &triangles)?;
+        let cameras = desc
+            .cameras
+            .iter()
+            .map(|c| Camera {
+                name: c.name.clone(),
+                position: c.position.into(),
+                look_at: c.look_at.into(),
+                up: c.up.into(),
+                fov_deg: c.fov_deg,
+            })
+            .collect();
+        Ok(PreparedScene {
+            materials,
+            surfaces,
+            cameras,
+            settings: desc.settings.clone(),
+            triangles,
+            triangle_surface,
+            caster,
+            bounds: (lo, hi),
+        })
+    }
+
+    /// The material of a surface.
+    pub fn material(&self, s: SurfaceId) -> &Material {
+        &self.materials[self.surfaces[s.0 as usize].material.0 as usize]
+    }
+
+    /// Length of the bounding box's diagonal, m: the scale for ray offsets.
+    pub fn scale(&self) -> f32 {
+        (self.bounds.1 - self.bounds.0).length().max(1e-6)
+    }
+
+    /// Total emitted power Σ E·A, W per channel.
+    pub fn emitted_power(&self) -> Rgb {
+        self.surfaces
+            .iter()
+            .map(|s| self.materials[s.material.0 as usize].emission * s.area)
+            .sum()
+    }
+}
+
+/// Errors preparing a scene: a bad scene, or a ray backend that cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum PrepareError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error(transparent)]
+    Ray(#[from] ray::RayError),
+}

@@ -1,0 +1,243 @@
+//! The serde model of a scene file. Lengths are metres, angles degrees, emission W/m².
+
+use serde::{Deserialize, Serialize};
+
+use crate::enums::{FormFactorMethod, Shading, Solver};
+
+/// A whole scene: materials, objects, cameras and settings.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneDescription {
+    /// Meshing, form-factor and solver settings; the CLI may override each.
+    #[serde(default)]
+    pub settings: Settings,
+    #[serde(default, rename = "material")]
+    pub materials: Vec<MaterialDesc>,
+    #[serde(default, rename = "object")]
+    pub objects: Vec<ObjectDesc>,
+    #[serde(default, rename = "camera")]
+    pub cameras: Vec<CameraDesc>,
+}
+
+/// Settings of the pipeline, with the defaults a first render should use.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Settings {
+    /// Largest element edge, m (uniform meshing of receivers).
+    pub element_size: f32,
+    /// Largest patch edge, m (shooters of progressive refinement); at least `element_size`.
+    pub patch_size: f32,
+    pub solver: Solver,
+    pub form_factors: FormFactorMethod,
+    /// Progressive refinement stops when unshot power falls below this fraction of the emitted
+    /// power; matrix solvers stop when the residual's power falls below it.
+    pub threshold: f32,
+    /// Upper bound on shots (progressive) or sweeps (matrix solvers).
+    pub max_iterations: usize,
+    /// Shadow rays per element–patch pair for ray-cast visibility (rounded to a square).
+    pub shadow_rays: u32,
+    /// Hemicube top-face resolution in pixels.
+    pub hemicube_resolution: u32,
+    /// Seed of every random choice (shadow-ray jitter); same seed, same image.
+    pub seed: u64,
+    pub shading: Shading,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            element_size: 0.05,
+            patch_size: 0.25,
+            solver: Solver::Progressive,
+            form_factors: FormFactorMethod::RayCast,
+            threshold: 0.01,
+            max_iterations: 100_000,
+            shadow_rays: 4,
+            hemicube_resolution: 128,
+            seed: 1,
+            shading: Shading::Gouraud,
+        }
+    }
+}
+
+/// A Lambertian material.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialDesc {
+    pub name: String,
+    /// Diffuse reflectance ρ per RGB channel, each in [0, 1).
+    pub reflectance: [f32; 3],
+    /// Emitted radiant exitance E per RGB channel, W/m², each ≥ 0.
+    #[serde(default)]
+    pub emission: [f32; 3],
+}
+
+/// One object: a shape, its material and where it stands.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectDesc {
+    /// A name for messages and summaries.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Name of a material in `material`.
+    pub material: String,
+    pub shape: Shape,
+    #[serde(default)]
+    pub transform: Transform,
+    /// Also emit the surfaces facing the other way (for thin objects seen from both sides).
+    #[serde(default)]
+    pub two_sided: bool,
+}
+
+/// The closed set of shapes; curved ones are tessellated to planar convex polygons.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Shape {
+    /// A planar convex polygon; its front faces the side from which the vertices run anticlockwise.
+    Polygon { vertices: Vec<[f32; 3]> },
+    /// A parallelogram `corner, corner + edge_u, corner + edge_u + edge_v, corner + edge_v`;
+    /// its normal is `edge_u × edge_v`.
+    Quad {
+        corner: [f32; 3],
+        edge_u: [f32; 3],
+        edge_v: [f32; 3],
+    },
+    /// An axis-aligned box in object space; faces point outward, or inward with `inside` (a room).
+    Box {
+        min: [f32; 3],
+        max: [f32; 3],
+        #[serde(default)]
+        inside: bool,
+        /// Per-face material overrides.
+        #[serde(default)]
+        faces: BoxFaces,
+    },
+    /// A sphere tessellated into `stacks × slices` facets.
+    Sphere {
+        center: [f32; 3],
+        radius: f32,
+        #[serde(default = "default_stacks")]
+        stacks: u32,
+        #[serde(default = "default_slices")]
+        slices: u32,
+    },
+    /// A cylinder around the object's +y axis, from y = 0 to `height`.
+    Cylinder {
+        radius: f32,
+        height: f32,
+        #[serde(default = "default_slices")]
+        slices: u32,
+        /// Close the bottom (y = 0) with a disk.
+        #[serde(default = "yes")]
+        bottom: bool,
+        /// Close the top (y = height) with a disk.
+        #[serde(default = "yes")]
+        top: bool,
+        /// Normals point toward the axis (the inside of a tube).
+        #[serde(default)]
+        inside: bool,
+    },
+    /// A disk (or annulus with `inner_radius`) in the object's y = 0 plane, facing +y.
+    Disk {
+        radius: f32,
+        #[serde(default)]
+        inner_radius: f32,
+        #[serde(default = "default_slices")]
+        slices: u32,
+    },
+    /// A torus (or an arc of one, from 0 to `arc_deg` around +y) in the y = 0 plane.
+    Torus {
+        major_radius: f32,
+        minor_radius: f32,
+        #[serde(default = "default_arc")]
+        arc_deg: f32,
+        #[serde(default = "default_slices")]
+        segments: u32,
+        #[serde(default = "default_sides")]
+        sides: u32,
+    },
+}
+
+fn default_stacks() -> u32 {
+    12
+}
+fn default_slices() -> u32 {
+    24
+}
+fn default_sides() -> u32 {
+    8
+}
+fn default_arc() -> f32 {
+    360.0
+}
+fn yes() -> bool {
+    true
+}
+
+/// Material overrides for the six faces of a box, by the axis direction each face looks along
+/// from outside: `left` −x, `right` +x, `bottom` −y, `top` +y, `back` −z, `front` +z.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxFaces {
+    pub left: Option<String>,
+    pub right: Option<String>,
+    pub bottom: Option<String>,
+    pub top: Option<String>,
+    pub back: Option<String>,
+    pub front: Option<String>,
+    /// Leave these faces out (e.g. `["front"]` for a Cornell box open toward the camera).
+    #[serde(default)]
+    pub omit: Vec<String>,
+}
+
+/// Object-to-world placement: scale, then rotate about x, y, z (degrees), then translate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Transform {
+    pub translate: [f32; 3],
+    pub rotate_deg: [f32; 3],
+    pub scale: [f32; 3],
+}
+
+impl Default for Transform {
+    fn default() -> Self {
+        Transform {
+            translate: [0.0; 3],
+            rotate_deg: [0.0; 3],
+            scale: [1.0; 3],
+        }
+    }
+}
+
+impl Transform {
+    /// The affine map from object space to world space.
+    pub fn world_from_object(&self) -> glam::Affine3A {
+        let r = self.rotate_deg.map(f32::to_radians);
+        glam::Affine3A::from_scale_rotation_translation(
+            self.scale.into(),
+            glam::Quat::from_euler(glam::EulerRot::ZYX, r[2], r[1], r[0]),
+            self.translate.into(),
+        )
+    }
+}
+
+/// A pinhole camera.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraDesc {
+    pub name: String,
+    pub position: [f32; 3],
+    pub look_at: [f32; 3],
+    #[serde(default = "default_up")]
+    pub up: [f32; 3],
+    /// Vertical field of view, degrees, in (0, 180).
+    #[serde(default = "default_fov")]
+    pub fov_deg: f32,
+}
+
+fn default_up() -> [f32; 3] {
+    [0.0, 1.0, 0.0]
+}
+fn default_fov() -> f32 {
+    40.0
+}

@@ -1,0 +1,528 @@
+//! Checks a scene description value by value and turns its objects into world-space polygons.
+//! Every problem is reported with the path of the offending value, which the loader maps to a
+//! line and column of the source file.
+
+use std::collections::HashMap;
+use std::fmt;
+
+use glam::Vec3;
+
+use super::description::*;
+use super::primitives::{self, MAX_SEGMENTS};
+use crate::error::Invalid;
+use crate::geometry;
+
+/// One step of a path into the scene document.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Segment {
+    Key(&'static str),
+    Index(usize),
+}
+
+/// A path into the scene document, e.g. `material[1].reflectance[0]`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ValuePath(pub Vec<Segment>);
+
+impl ValuePath {
+    fn key(&self, k: &'static str) -> ValuePath {
+        let mut p = self.clone();
+        p.0.push(Segment::Key(k));
+        p
+    }
+    fn index(&self, i: usize) -> ValuePath {
+        let mut p = self.clone();
+        p.0.push(Segment::Index(i));
+        p
+    }
+}
+
+impl fmt::Display for ValuePath {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (i, s) in self.0.iter().enumerate() {
+            match s {
+                Segment::Key(k) if i == 0 => write!(f, "{k}")?,
+                Segment::Key(k) => write!(f, ".{k}")?,
+                Segment::Index(n) => write!(f, "[{n}]")?,
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A problem at a path, with a human label of the object it belongs to.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathError {
+    pub path: ValuePath,
+    /// E.g. `object[3] "tall block"`.
+    pub object: String,
+    pub kind: Invalid,
+}
+
+impl PathError {
+    /// The object label followed by the path, for messages.
+    pub fn describe(&self) -> String {
+        if self.object.is_empty() {
+            self.path.to_string()
+        } else {
+            format!("{} ({})", self.path, self.object)
+        }
+    }
+}
+
+/// A planar convex polygon in world space, ready for preparation.
+#[derive(Clone, Debug)]
+pub struct WorldPolygon {
+    pub vertices: Vec<Vec3>,
+    pub normal: Vec3,
+    pub material: usize,
+    pub object: usize,
+}
+
+/// The checked scene: world polygons and name lookups.
+#[derive(Clone, Debug)]
+pub struct Checked {
+    pub polygons: Vec<WorldPolygon>,
+}
+
+type Result<T> = std::result::Result<T, PathError>;
+
+struct Checker<'a> {
+    object: String,
+    _desc: &'a SceneDescription,
+}
+
+impl Checker<'_> {
+    fn err(&self, path: ValuePath, kind: Invalid) -> PathError {
+        PathError {
+            path,
+            object: self.object.clone(),
+            kind,
+        }
+    }
+
+    fn finite(&self, path: &ValuePath, what: &'static str, values: &[f32]) -> Result<()> {
+        for (i, &v) in values.iter().enumerate() {
+            if !v.is_finite() {
+                let p = if values.len() > 1 { path.index(i) } else { path.clone() };
+                return Err(self.err(p, Invalid::NonFinite { what, value: v }));
+            }
+        }
+        Ok(())
+    }
+
+    fn positive(&self, path: ValuePath, what: &'static str, v: f32) -> Result<()> {
+        self.finite(&path, what, &[v])?;
+        if v <= 0.0 {
+            return Err(self.err(
+                path,
+                Invalid::OutOfRange {
+                    what,
+                    requirement: "> 0",
+                    value: v as f64,
+                },
+            ));
+        }
+        Ok(())
+    }
+
+    fn in_range(&self, path: ValuePath, what: &'static str, requirement: &'static str, v: f64, ok: bool) -> Result<()> {
+        if !ok || !v.is_finite() {
+            return Err(self.err(
+                path,
+                Invalid::OutOfRange {
+                    what,
+                    requirement,
+                    value: v,
+                },
+            ));
+        }
+        Ok(())
+    }
+
+    fn segments(&self, path: ValuePath, what: &'static str, n: u32) -> Result<()> {
+        self.in_range(path, what, "between 3 and 4096", n as f64, (3..=MAX_SEGMENTS).contains(&n))
+    }
+}
+
+/// Checks every value of the description and builds its world polygons.
+pub fn check(desc: &SceneDescription) -> Result<Checked> {
+    let root = ValuePath::default();
+    let mut c = Checker {
+        object: String::new(),
+        _desc: desc,
+    };
+    check_settings(&c, &desc.settings, root.key("settings"))?;
+
+    let mut materials: HashMap<&str, usize> = HashMap::new();
+    for (i, m) in desc.materials.iter().enumerate() {
+        let path = root.key("material").index(i);
+        c.object = format!("material \"{}\"", m.name);
+        if materials.insert(m.name.as_str(), i).is_some() {
+            return Err(c.err(
+                path.key("name"),
+                Invalid::DuplicateName {
+                    kind: "material",
+                    name: m.name.clone(),
+                },
+            ));
+        }
+        c.finite(&path.key("reflectance"), "reflectance", &m.reflectance)?;
+        for (k, &r) in m.reflectance.iter().enumerate() {
+            if !(0.0..1.0).contains(&r) {
+                return Err(c.err(path.key("reflectance").index(k), Invalid::ReflectanceOutOfRange { value: r }));
+            }
+        }
+        c.finite(&path.key("emission"), "emission", &m.emission)?;
+        for (k, &e) in m.emission.iter().enumerate() {
+            if e < 0.0 {
+                return Err(c.err(path.key("emission").index(k), Invalid::NegativeEmission { value: e }));
+            }
+        }
+    }
+    let known = || {
+        let mut names: Vec<&str> = desc.materials.iter().map(|m| m.name.as_str()).collect();
+        names.sort_unstable();
+        if names.is_empty() { "(none)".to_string() } else { names.join(", ") }
+    };
+    let lookup = |c: &Checker, path: ValuePath, name: &str| -> Result<usize> {
+        materials.get(name).copied().ok_or_else(|| {
+            c.err(
+                path,
+                Invalid::UnknownMaterial {
+                    name: name.to_string(),
+                    known: known(),
+                },
+            )
+        })
+    };
+
+    let mut polygons = Vec::new();
+    for (i, o) in desc.objects.iter().enumerate() {
+        let path = root.key("object").index(i);
+        c.object = match &o.name {
+            Some(n) => format!("object \"{n}\""),
+            None => format!("object #{}", i + 1),
+        };
+        let material = lookup(&c, path.key("material"), &o.material)?;
+        let t = &o.transform;
+        let tp = path.key("transform");
+        c.finite(&tp.key("translate"), "translation", &t.translate)?;
+        c.finite(&tp.key("rotate_deg"), "rotation", &t.rotate_deg)?;
+        c.finite(&tp.key("scale"), "scale", &t.scale)?;
+        for (k, &s) in t.scale.iter().enumerate() {
+            if s == 0.0 {
+                return Err(c.err(
+                    tp.key("scale").index(k),
+                    Invalid::OutOfRange {
+                        what: "scale",
+                        requirement: "non-zero",
+                        value: 0.0,
+                    },
+                ));
+            }
+        }
+        let sp = path.key("shape");
+        check_shape(&c, &o.shape, &sp)?;
+        let mut face_material = HashMap::new();
+        if let Shape::Box { faces, .. } = &o.shape {
+            let fp = sp.key("faces");
+            for (name, value) in [
+                ("left", &faces.left),
+                ("right", &faces.right),
+                ("bottom", &faces.bottom),
+                ("top", &faces.top),
+                ("back", &faces.back),
+                ("front", &faces.front),
+            ] {
+                if let Some(m) = value {
+                    let key: &'static str = name;
+                    face_material.insert(name, lookup(&c, fp.key(key), m)?);
+                }
+            }
+            for (k, name) in faces.omit.iter().enumerate() {
+                if !["left", "right", "bottom", "top", "back", "front"].contains(&name.as_str()) {
+                    return Err(c.err(
+                        fp.key("omit").index(k),
+                        Invalid::DegeneratePolygon {
+                            reason: format!("`{name}` is not a box face (left, right, bottom, top, back, front)"),
+                        },
+                    ));
+                }
+            }
+        }
+        let world_from_object = t.world_from_object();
+        // A mirroring transform flips the winding; restore front faces.
+        let mirrored = t.scale.iter().filter(|s| **s < 0.0).count() % 2 == 1;
+        for (f, face) in primitives::tessellate(&o.shape).into_iter().enumerate() {
+            let mut vertices: Vec<Vec3> = face
+                .polygon
+                .iter()
+                .map(|&p| world_from_object.transform_point3(p))
+                .collect();
+            if mirrored {
+                vertices.reverse();
+            }
+            let vpath = match &o.shape {
+                Shape::Polygon { .. } => sp.key("vertices"),
+                _ => sp.clone(),
+            };
+            let normal = check_polygon(&c, &vertices, &vpath, f)?;
+            let m = face.box_face.and_then(|n| face_material.get(n).copied()).unwrap_or(material);
+            polygons.push(WorldPolygon {
+                vertices: vertices.clone(),
+                normal,
+                material: m,
+                object: i,
+            });
+            if o.two_sided {
+                let mut back = vertices;
+                back.reverse();
+                polygons.push(WorldPolygon {
+                    vertices: back,
+                    normal: -normal,
+                    material: m,
+                    object: i,
+                });
+            }
+        }
+    }
+
+    let mut cameras: HashMap<&str, usize> = HashMap::new();
+    for (i, cam) in desc.cameras.iter().enumerate() {
+        let path = root.key("camera").index(i);
+        c.object = format!("camera \"{}\"", cam.name);
+        if cameras.insert(cam.name.as_str(), i).is_some() {
+            return Err(c.err(
+                path.key("name"),
+                Invalid::DuplicateName {
+                    kind: "camera",
+                    name: cam.name.clone(),
+                },
+            ));
+        }
+        c.finite(&path.key("position"), "camera position", &cam.position)?;
+        c.finite(&path.key("look_at"), "camera look_at", &cam.look_at)?;
+        c.finite(&path.key("up"), "camera up", &cam.up)?;
+        let forward = Vec3::from(cam.look_at) - Vec3::from(cam.position);
+        if forward.length() < 1e-6 {
+            return Err(c.err(
+                path.key("look_at"),
+                Invalid::BadCamera {
+                    reason: "look_at equals position".into(),
+                },
+            ));
+        }
+        if forward.normalize().cross(Vec3::from(cam.up)).length() < 1e-4 {
+            return Err(c.err(
+                path.key("up"),
+                Invalid::BadCamera {
+                    reason: "up is zero or parallel to the viewing direction".into(),
+                },
+            ));
+        }
+        c.in_range(
+            path.key("fov_deg"),
+            "fov_deg",
+            "in (0, 180) degrees",
+            cam.fov_deg as f64,
+            cam.fov_deg > 0.0 && cam.fov_deg < 180.0,
+        )?;
+    }
+
+    c.object = String::new();
+    if polygons.is_empty() {
+        return Err(c.err(root.key("object"), Invalid::NoSurfaces));
+    }
+    let emits = |m: usize| desc.materials[m].emission.iter().any(|&e| e > 0.0);
+    if !polygons.iter().any(|p| emits(p.material)) {
+        return Err(c.err(root, Invalid::NoEmitter));
+    }
+    Ok(Checked { polygons })
+}
+
+fn check_settings(c: &Checker, s: &Settings, path: ValuePath) -> Result<()> {
+    c.positive(path.key("element_size"), "element_size", s.element_size)?;
+    c.positive(path.key("patch_size"), "patch_size", s.patch_size)?;
+    c.in_range(
+        path.key("threshold"),
+        "threshold",
+        "in (0, 1)",
+        s.threshold as f64,
+        s.threshold > 0.0 && s.threshold < 1.0,
+    )?;
+    c.in_range(
+        path.key("max_iterations"),
+        "max_iterations",
+        "at least 1",
+        s.max_iterations as f64,
+        s.max_iterations >= 1,
+    )?;
+    c.in_range(
+        path.key("shadow_rays"),
+        "shadow_rays",
+        "between 1 and 1024",
+        s.shadow_rays as f64,
+        (1..=1024).contains(&s.shadow_rays),
+    )?;
+    c.in_range(
+        path.key("hemicube_resolution"),
+        "hemicube_resolution",
+        "between 8 and 4096",
+        s.hemicube_resolution as f64,
+        (8..=4096).contains(&s.hemicube_resolution),
+    )
+}
+
+fn check_shape(c: &Checker, shape: &Shape, path: &ValuePath) -> Result<()> {
+    match shape {
+        Shape::Polygon { vertices } => {
+            let vp = path.key("vertices");
+            if vertices.len() < 3 {
+                return Err(c.err(
+                    vp,
+                    Invalid::DegeneratePolygon {
+                        reason: format!("{} vertices; a polygon needs at least 3", vertices.len()),
+                    },
+                ));
+            }
+            if vertices.len() > MAX_SEGMENTS as usize {
+                return Err(c.err(
+                    vp,
+                    Invalid::DegeneratePolygon {
+                        reason: format!("{} vertices; at most {MAX_SEGMENTS} are allowed", vertices.len()),
+                    },
+                ));
+            }
+            for (i, v) in vertices.iter().enumerate() {
+                c.finite(&vp.index(i), "vertex coordinate", v)?;
+            }
+        }
+        Shape::Quad {
+            corner,
+            edge_u,
+            edge_v,
+        } => {
+            c.finite(&path.key("corner"), "corner", corner)?;
+            c.finite(&path.key("edge_u"), "edge_u", edge_u)?;
+            c.finite(&path.key("edge_v"), "edge_v", edge_v)?;
+        }
+        Shape::Box { min, max, .. } => {
+            c.finite(&path.key("min"), "box min", min)?;
+            c.finite(&path.key("max"), "box max", max)?;
+            for k in 0..3 {
+                if max[k] <= min[k] {
+                    return Err(c.err(
+                        path.key("max").index(k),
+                        Invalid::DegeneratePolygon {
+                            reason: format!("box max[{k}] = {} is not greater than min[{k}] = {}", max[k], min[k]),
+                        },
+                    ));
+                }
+            }
+        }
+        Shape::Sphere {
+            center,
+            radius,
+            stacks,
+            slices,
+        } => {
+            c.finite(&path.key("center"), "sphere center", center)?;
+            c.positive(path.key("radius"), "radius", *radius)?;
+            c.in_range(path.key("stacks"), "stacks", "between 2 and 4096", *stacks as f64, (2..=MAX_SEGMENTS).contains(stacks))?;
+            c.segments(path.key("slices"), "slices", *slices)?;
+        }
+        Shape::Cylinder {
+            radius,
+            height,
+            slices,
+            ..
+        } => {
+            c.positive(path.key("radius"), "radius", *radius)?;
+            c.positive(path.key("height"), "height", *height)?;
+            c.segments(path.key("slices"), "slices", *slices)?;
+        }
+        Shape::Disk {
+            radius,
+            inner_radius,
+            slices,
+        } => {
+            c.positive(path.key("radius"), "radius", *radius)?;
+            c.finite(&path.key("inner_radius"), "inner_radius", &[*inner_radius])?;
+            c.in_range(
+                path.key("inner_radius"),
+                "inner_radius",
+                "in [0, radius)",
+                *inner_radius as f64,
+                *inner_radius >= 0.0 && inner_radius < radius,
+            )?;
+            c.segments(path.key("slices"), "slices", *slices)?;
+        }
+        Shape::Torus {
+            major_radius,
+            minor_radius,
+            arc_deg,
+            segments,
+            sides,
+        } => {
+            c.positive(path.key("major_radius"), "major_radius", *major_radius)?;
+            c.positive(path.key("minor_radius"), "minor_radius", *minor_radius)?;
+            c.in_range(
+                path.key("minor_radius"),
+                "minor_radius",
+                "less than major_radius",
+                *minor_radius as f64,
+                minor_radius < major_radius,
+            )?;
+            c.in_range(
+                path.key("arc_deg"),
+                "arc_deg",
+                "in (0, 360]",
+                *arc_deg as f64,
+                *arc_deg > 0.0 && *arc_deg <= 360.0,
+            )?;
+            c.segments(path.key("segments"), "segments", *segments)?;
+            c.segments(path.key("sides"), "sides", *sides)?;
+        }
+    }
+    Ok(())
+}
+
+/// Checks a world polygon: non-degenerate, planar, convex. Returns its unit normal.
+fn check_polygon(c: &Checker, vertices: &[Vec3], path: &ValuePath, face: usize) -> Result<Vec3> {
+    let size = vertices
+        .iter()
+        .map(|p| (*p - vertices[0]).length())
+        .fold(0.0f32, f32::max);
+    let at = |what: &str| {
+        if face == 0 { what.to_string() } else { format!("{what} (facet {face})") }
+    };
+    for i in 0..vertices.len() {
+        let j = (i + 1) % vertices.len();
+        if (vertices[i] - vertices[j]).length() <= 1e-6 * size.max(1e-30) {
+            return Err(c.err(
+                path.index(j),
+                Invalid::DegeneratePolygon {
+                    reason: at(&format!("vertices {i} and {j} coincide")),
+                },
+            ));
+        }
+    }
+    let Some(n) = geometry::normal(vertices) else {
+        return Err(c.err(
+            path.clone(),
+            Invalid::DegeneratePolygon {
+                reason: at("zero area (collinear vertices)"),
+            },
+        ));
+    };
+    let (vertex, distance_m) = geometry::planarity_error(vertices, n);
+    // Tolerance: f32 coordinates carry ~1e-7 relative error; 1e-4 of the polygon's size leaves
+    // room for transformed input while catching visibly bent polygons.
+    if distance_m > 1e-4 * size + 1e-7 {
+        return Err(c.err(path.index(vertex), Invalid::NonPlanarPolygon { vertex, distance_m }));
+    }
+    if let Some(vertex) = geometry::non_convex_vertex(vertices, n) {
+        return Err(c.err(path.index(vertex), Invalid::NonConvexPolygon { vertex }));
+    }
+    Ok(n)
+}

@@ -1,0 +1,107 @@
+//! Test scenes with known answers and closed-form references, shared by unit tests, examples
+//! and benchmarks.
+
+pub mod catalogue;
+
+use crate::prepared::PreparedScene;
+use crate::scene::*;
+
+/// Prepares a description that is known to be valid.
+pub fn prepare(desc: &SceneDescription) -> PreparedScene {
+    PreparedScene::new(desc).unwrap_or_else(|e| panic!("test scene does not prepare: {e}"))
+}
+
+fn material(name: &str, reflectance: f32, emission: f32) -> MaterialDesc {
+    MaterialDesc {
+        name: name.into(),
+        reflectance: [reflectance; 3],
+        emission: [emission; 3],
+    }
+}
+
+fn object(name: &str, material: &str, shape: Shape) -> ObjectDesc {
+    ObjectDesc {
+        name: Some(name.into()),
+        material: material.into(),
+        shape,
+        transform: Transform::default(),
+        two_sided: false,
+    }
+}
+
+/// One emitting triangle (0.7 m legs) facing +z and a floor quad below it, for meshing tests.
+pub fn single_triangle_scene() -> SceneDescription {
+    SceneDescription {
+        materials: vec![material("lamp", 0.5, 1.0)],
+        objects: vec![object(
+            "triangle",
+            "lamp",
+            Shape::Polygon {
+                vertices: vec![[0.0, 0.0, 0.0], [0.7, 0.0, 0.0], [0.0, 0.7, 0.0]],
+            },
+        )],
+        ..Default::default()
+    }
+}
+
+/// A closed `size`-edged cube seen from inside, every face emitting `emission` W/m² and
+/// reflecting `reflectance`: the furnace, where B = E / (1 − ρ) everywhere.
+pub fn furnace_box(size: f32, reflectance: f32, emission: f32) -> SceneDescription {
+    SceneDescription {
+        materials: vec![material("furnace", reflectance, emission)],
+        objects: vec![object(
+            "box",
+            "furnace",
+            Shape::Box {
+                min: [0.0; 3],
+                max: [size; 3],
+                inside: true,
+                faces: BoxFaces::default(),
+            },
+        )],
+        ..Default::default()
+    }
+}
+
+/// A closed 1 m room of uniform reflectance ρ with an emitting square on the ceiling and a
+/// box on the floor (occlusion, contact edges): total power Σ B·A = Φ_e / (1 − ρ).
+pub fn closed_room(reflectance: f32) -> SceneDescription {
+    SceneDescription {
+        materials: vec![material("wall", reflectance, 0.0), material("lamp", reflectance, 10.0)],
+        objects: vec![
+            object(
+                "room",
+                "wall",
+                Shape::Box {
+                    min: [0.0; 3],
+                    max: [1.0; 3],
+                    inside: true,
+                    faces: BoxFaces::default(),
+                },
+            ),
+            object(
+                "lamp",
+                "lamp",
+                Shape::Quad {
+                    corner: [0.35, 0.999, 0.35],
+                    edge_u: [0.0, 0.0, 0.3],
+                    edge_v: [0.3, 0.0, 0.0],
+                },
+            ),
+            object(
+                "block",
+                "wall",
+                Shape::Box {
+                    min: [0.2, 0.0, 0.3],
+                    max: [0.5, 0.4, 0.6],
+                    inside: false,
+                    faces: BoxFaces {
+                        omit: vec!["bottom".into()],
+                        ..Default::default()
+                    },
+                },
+            ),
+        ],
+        ..Default::default()
+    }
+}
