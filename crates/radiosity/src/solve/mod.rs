@@ -1,1 +1,152 @@
-//! TODO
+//! Solving B_i = E_i + ρ_i Σ_j F_ij B_j for the element radiosities.
+//!
+//! - [`progressive`]: progressive refinement (Cohen, Chen, Wallace & Greenberg 1988);
+//! - [`jacobi`] and [`gauss_seidel`]: iterations on the full matrix of [`matrix`].
+
+pub mod energy;
+pub mod gauss_seidel;
+pub mod jacobi;
+pub mod matrix;
+pub mod progressive;
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+pub use energy::EnergyBalance;
+
+use crate::color::Rgb;
+use crate::enums::Solver;
+use crate::error::SolveError;
+use crate::form_factor::{self, FormFactorSettings};
+use crate::mesh::Mesh;
+use crate::prepared::PreparedScene;
+
+/// Settings of a solve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolveSettings {
+    pub solver: Solver,
+    pub form_factors: FormFactorSettings,
+    /// Stop when the unshot (progressive) or residual (matrix) power falls below this
+    /// fraction of the emitted power.
+    pub threshold: f32,
+    /// Most shots (progressive) or sweeps (matrix).
+    pub max_iterations: usize,
+    /// Largest full form-factor matrix the matrix solvers may allocate, bytes.
+    pub matrix_memory_limit: u64,
+    /// Largest cache of form-factor columns progressive refinement keeps, bytes.
+    pub column_cache_limit: u64,
+}
+
+/// The result of a solve: one radiosity per element and what it took.
+#[derive(Clone, Debug)]
+pub struct Solution {
+    /// B per element, W/m² (includes emission).
+    pub radiosity: Vec<Rgb>,
+    /// Incident irradiance H per element, W/m² (B = E + ρ H).
+    pub irradiance: Vec<Rgb>,
+    /// Unshot radiosity ΔB per element, W/m² (progressive), or the residual (matrix solvers).
+    pub unshot: Vec<Rgb>,
+    /// The ambient term of Cohen et al. 1988, W/m²: displaying B + ρ·ambient shows an
+    /// unconverged solution at about its final brightness.
+    pub ambient: Rgb,
+    pub stats: SolveStats,
+}
+
+impl Solution {
+    /// The radiosity to display for element `e`, with or without the ambient term.
+    pub fn display_radiosity(&self, mesh: &Mesh, e: usize, with_ambient: bool) -> Rgb {
+        if with_ambient {
+            self.radiosity[e] + mesh.elements[e].reflectance * self.ambient
+        } else {
+            self.radiosity[e]
+        }
+    }
+}
+
+/// Figures of a solve.
+#[derive(Clone, Debug, Default)]
+pub struct SolveStats {
+    /// Shots or sweeps done.
+    pub iterations: usize,
+    pub form_factor_time: Duration,
+    pub solve_time: Duration,
+    /// Shadow rays cast for form factors.
+    pub rays: u64,
+    /// Unshot (or residual) power as a fraction of emitted power, at the end.
+    pub unshot_fraction: f32,
+    /// The same after each iteration.
+    pub history: Vec<f32>,
+    /// Bytes of form factors held (matrix or column cache) at the peak.
+    pub form_factor_bytes: u64,
+    /// Stopped early by the caller.
+    pub cancelled: bool,
+}
+
+/// Receives progress and may ask the solver to stop (it then returns what it has).
+pub trait Progress: Sync {
+    /// After each iteration: the iteration count and the unshot (residual) fraction.
+    fn update(&self, _iteration: usize, _unshot_fraction: f32) {}
+    /// Whether to stop now.
+    fn cancelled(&self) -> bool {
+        false
+    }
+}
+
+/// Progress that reports nothing and never stops.
+pub struct Silent;
+impl Progress for Silent {}
+
+/// Progress that stops once a flag is set (e.g. by Ctrl-C).
+pub struct StopFlag<'a>(pub &'a AtomicBool);
+impl Progress for StopFlag<'_> {
+    fn cancelled(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
+/// Solves with the chosen solver.
+pub fn solve(
+    scene: &PreparedScene,
+    mesh: &Mesh,
+    settings: &SolveSettings,
+    progress: &dyn Progress,
+) -> Result<Solution, SolveError> {
+    if mesh.elements.is_empty() {
+        return Err(SolveError::EmptyMesh);
+    }
+    let engine = form_factor::engine(scene, mesh, settings.form_factors);
+    match settings.solver {
+        Solver::Progressive => Ok(progressive::solve(mesh, engine.as_ref(), settings, progress)),
+        Solver::Jacobi | Solver::GaussSeidel => {
+            let start = std::time::Instant::now();
+            let matrix = matrix::FormFactorMatrix::assemble(mesh, engine.as_ref(), settings.matrix_memory_limit)?;
+            let ff_time = start.elapsed();
+            let mut solution = if settings.solver == Solver::Jacobi {
+                jacobi::solve(mesh, &matrix, settings, progress)
+            } else {
+                gauss_seidel::solve(mesh, &matrix, settings, progress)
+            };
+            solution.stats.form_factor_time = ff_time;
+            solution.stats.rays = matrix.rays;
+            solution.stats.form_factor_bytes = matrix.bytes();
+            Ok(solution)
+        }
+    }
+}
+
+/// Scalar power of an RGB value: the channel sum, W (what "most unshot energy" ranks by).
+pub(crate) fn power(c: Rgb) -> f32 {
+    c.x + c.y + c.z
+}
+
+/// The ambient term (Cohen et al. 1988, §4): the unshot power spread uniformly, times the
+/// interreflection factor 1 / (1 − ρ_avg) with area-weighted average reflectance.
+pub(crate) fn ambient_term(mesh: &Mesh, unshot: &[Rgb]) -> Rgb {
+    let total_area: f32 = mesh.elements.iter().map(|e| e.area).sum();
+    let rho_avg: Rgb = mesh.elements.iter().map(|e| e.reflectance * e.area).sum::<Rgb>() / total_area;
+    let unshot_avg: Rgb = mesh.elements.iter().zip(unshot).map(|(e, u)| *u * e.area).sum::<Rgb>() / total_area;
+    unshot_avg / (Rgb::ONE - rho_avg)
+}
+
+#[cfg(test)]
+mod tests;

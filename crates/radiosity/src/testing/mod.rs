@@ -84,8 +84,8 @@ pub fn closed_room(reflectance: f32) -> SceneDescription {
                 "lamp",
                 Shape::Quad {
                     corner: [0.35, 0.999, 0.35],
-                    edge_u: [0.0, 0.0, 0.3],
-                    edge_v: [0.3, 0.0, 0.0],
+                    edge_u: [0.3, 0.0, 0.0],
+                    edge_v: [0.0, 0.0, 0.3],
                 },
             ),
             object(
@@ -104,4 +104,38 @@ pub fn closed_room(reflectance: f32) -> SceneDescription {
         ],
         ..Default::default()
     }
+}
+
+/// Solve settings for tests: tight threshold, generous limits.
+pub fn solve_settings(
+    solver: crate::enums::Solver,
+    method: crate::enums::FormFactorMethod,
+    threshold: f32,
+) -> crate::solve::SolveSettings {
+    crate::solve::SolveSettings {
+        solver,
+        form_factors: crate::form_factor::FormFactorSettings {
+            method,
+            shadow_rays: 16,
+            hemicube_resolution: 128,
+            seed: 1,
+        },
+        threshold,
+        max_iterations: 1_000_000,
+        matrix_memory_limit: 1 << 30,
+        column_cache_limit: 1 << 30,
+    }
+}
+
+/// Uniform mesh of a prepared scene.
+pub fn mesh(scene: &PreparedScene, element_size: f32, patch_size: f32) -> crate::mesh::Mesh {
+    let m = crate::mesh::uniform::mesh(
+        scene,
+        crate::mesh::uniform::UniformSettings {
+            element_size,
+            patch_size,
+        },
+    );
+    m.validate().unwrap_or_else(|e| panic!("test mesh is invalid: {e}"));
+    m
 }

@@ -1,0 +1,59 @@
+//! Jacobi iteration on (I − ρF) B = E: B⁽ᵏ⁺¹⁾ = E + ρ F B⁽ᵏ⁾. Starting from B⁽⁰⁾ = E, sweep k
+//! adds exactly the k-th bounce of light, so k sweeps give the k-bounce solution.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::matrix::{FormFactorMatrix, residual};
+use super::{Progress, Solution, SolveSettings, SolveStats, ambient_term};
+use crate::color::Rgb;
+use crate::mesh::Mesh;
+
+/// Iterates until the residual power is below `settings.threshold` of the emitted power.
+pub fn solve(mesh: &Mesh, f: &FormFactorMatrix, settings: &SolveSettings, progress: &dyn Progress) -> Solution {
+    let start = Instant::now();
+    let mut b: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
+    let mut stats = SolveStats::default();
+    let (mut r, mut irradiance, mut fraction) = residual(mesh, f, &b);
+    while fraction >= settings.threshold && stats.iterations < settings.max_iterations {
+        if progress.cancelled() {
+            stats.cancelled = true;
+            break;
+        }
+        b = sweep(mesh, &irradiance);
+        (r, irradiance, fraction) = residual(mesh, f, &b);
+        stats.iterations += 1;
+        stats.history.push(fraction);
+        progress.update(stats.iterations, fraction);
+    }
+    stats.unshot_fraction = fraction;
+    stats.solve_time = start.elapsed();
+    Solution {
+        ambient: ambient_term(mesh, &r),
+        radiosity: b,
+        irradiance,
+        unshot: r,
+        stats,
+    }
+}
+
+/// One Jacobi update from the irradiance H = F B of the previous iterate.
+fn sweep(mesh: &Mesh, irradiance: &[Rgb]) -> Vec<Rgb> {
+    mesh.elements
+        .par_iter()
+        .zip(irradiance.par_iter())
+        .map(|(e, h)| e.emission + e.reflectance * *h)
+        .collect()
+}
+
+/// Exactly `bounces` Jacobi sweeps from B = E: the radiosity of light that has bounced at most
+/// that many times (the lecture's L_e + T L_e + … + Tᵏ L_e).
+pub fn bounce_limited(mesh: &Mesh, f: &FormFactorMatrix, bounces: usize) -> Vec<Rgb> {
+    let mut b: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
+    for _ in 0..bounces {
+        let h: Vec<Rgb> = (0..f.n).into_par_iter().map(|i| f.gather(i, &b)).collect();
+        b = sweep(mesh, &h);
+    }
+    b
+}

@@ -1,0 +1,80 @@
+//! The full n × n form-factor matrix F_ij over elements, for the matrix solvers. Its memory
+//! grows as n²: assembly refuses, before allocating, a matrix larger than the limit.
+
+use rayon::prelude::*;
+
+use crate::color::Rgb;
+use crate::error::SolveError;
+use crate::form_factor::FormFactorEngine;
+use crate::mesh::{ElementId, Mesh};
+
+/// Dense row-major F_ij (f32).
+pub struct FormFactorMatrix {
+    pub n: usize,
+    pub values: Vec<f32>,
+    /// Shadow rays cast to assemble it.
+    pub rays: u64,
+}
+
+impl FormFactorMatrix {
+    /// Bytes the matrix for `n` elements needs.
+    pub fn bytes_for(n: usize) -> u64 {
+        (n as u64) * (n as u64) * 4
+    }
+
+    /// Assembles every row with the engine, in parallel.
+    pub fn assemble(mesh: &Mesh, engine: &dyn FormFactorEngine, limit_bytes: u64) -> Result<Self, SolveError> {
+        let n = mesh.elements.len();
+        let needed = Self::bytes_for(n);
+        if needed > limit_bytes {
+            return Err(SolveError::MatrixTooLarge {
+                elements: n,
+                needed_bytes: needed,
+                needed_gib: needed as f64 / (1u64 << 30) as f64,
+                limit_bytes,
+            });
+        }
+        let mut values = vec![0.0f32; n * n];
+        let rays = values
+            .par_chunks_mut(n)
+            .enumerate()
+            .map(|(i, row)| engine.element_row(ElementId(i as u32), row))
+            .sum();
+        Ok(FormFactorMatrix { n, values, rays })
+    }
+
+    pub fn row(&self, i: usize) -> &[f32] {
+        &self.values[i * self.n..(i + 1) * self.n]
+    }
+
+    pub fn bytes(&self) -> u64 {
+        Self::bytes_for(self.n)
+    }
+
+    /// Σ_j F_ij B_j: the irradiance at element i, W/m².
+    pub fn gather(&self, i: usize, b: &[Rgb]) -> Rgb {
+        let mut sum = glam::DVec3::ZERO;
+        for (f, bj) in self.row(i).iter().zip(b) {
+            if *f != 0.0 {
+                sum += (*bj * *f).as_dvec3();
+            }
+        }
+        sum.as_vec3()
+    }
+}
+
+/// Residual r = E + ρ (F B) − B per element, its power Σ|r|·A as a fraction of emitted power,
+/// and the irradiance F B.
+pub(crate) fn residual(mesh: &Mesh, f: &FormFactorMatrix, b: &[Rgb]) -> (Vec<Rgb>, Vec<Rgb>, f32) {
+    let irradiance: Vec<Rgb> = (0..f.n).into_par_iter().map(|i| f.gather(i, b)).collect();
+    let r: Vec<Rgb> = mesh
+        .elements
+        .iter()
+        .zip(&irradiance)
+        .zip(b)
+        .map(|((e, h), b)| (e.emission + e.reflectance * *h - *b).abs())
+        .collect();
+    let emitted: f32 = mesh.elements.iter().map(|e| super::power(e.emission) * e.area).sum();
+    let res: f32 = mesh.elements.iter().zip(&r).map(|(e, r)| super::power(*r) * e.area).sum();
+    (r, irradiance, if emitted > 0.0 { res / emitted } else { 0.0 })
+}

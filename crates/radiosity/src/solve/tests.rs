@@ -1,0 +1,156 @@
+//! Solvers against closed forms (furnace, closed-box energy) and against a direct dense solve
+//! of the very same system.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::matrix::FormFactorMatrix;
+use super::*;
+use crate::enums::{FormFactorMethod, Solver};
+use crate::form_factor::FormFactorEngine;
+use crate::mesh::{ElementId, PatchId};
+use crate::testing;
+
+const SOLVERS: [Solver; 3] = [Solver::Progressive, Solver::Jacobi, Solver::GaussSeidel];
+
+#[test]
+fn furnace_gives_e_over_one_minus_rho_with_every_solver() {
+    let (rho, e) = (0.6f32, 2.0f32);
+    let scene = testing::prepare(&testing::furnace_box(1.0, rho, e));
+    let mesh = testing::mesh(&scene, 0.2, 0.4);
+    let expected = e / (1.0 - rho);
+    for method in [FormFactorMethod::RayCast] {
+        for solver in SOLVERS {
+            let s = testing::solve_settings(solver, method, 1e-6);
+            let sol = solve(&scene, &mesh, &s, &Silent).unwrap();
+            // Converged to 1e-6 of the power, with exact (convex, unoccluded) row sums, B is
+            // uniform to f32 accumulation error; 0.2 % leaves room for the centre-point
+            // form factors' reciprocity error between unequal patches and elements.
+            for (i, b) in sol.radiosity.iter().enumerate() {
+                let err = (b.x - expected).abs() / expected;
+                assert!(err < 2e-3, "{solver:?} {method:?} element {i}: B = {b}, expected {expected}");
+            }
+        }
+    }
+}
+
+/// Serves progressive refinement's columns from an assembled element matrix, when every patch
+/// is a single element: so all three solvers see the identical F.
+struct MatrixEngine<'a> {
+    f: &'a FormFactorMatrix,
+    patch_element: Vec<usize>,
+}
+
+impl FormFactorEngine for MatrixEngine<'_> {
+    fn element_to_patch_column(&self, p: PatchId, out: &mut [f32]) -> u64 {
+        let k = self.patch_element[p.0 as usize];
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = self.f.row(j)[k];
+        }
+        0
+    }
+    fn element_row(&self, i: ElementId, out: &mut [f32]) -> u64 {
+        out.copy_from_slice(self.f.row(i.0 as usize));
+        0
+    }
+}
+
+#[test]
+fn iterative_solvers_agree_with_a_direct_dense_solve() {
+    let scene = testing::prepare(&testing::closed_room(0.7));
+    // Patch size = element size: each patch is one element.
+    let mesh = testing::mesh(&scene, 0.25, 0.25);
+    assert_eq!(mesh.patches.len(), mesh.elements.len());
+    let settings = testing::solve_settings(Solver::Jacobi, FormFactorMethod::RayCast, 1e-7);
+    let engine = crate::form_factor::engine(&scene, &mesh, settings.form_factors);
+    let f = FormFactorMatrix::assemble(&mesh, engine.as_ref(), 1 << 30).unwrap();
+    let twin = MatrixEngine {
+        f: &f,
+        patch_element: mesh.patches.iter().map(|p| p.elements.start as usize).collect(),
+    };
+    let n = mesh.elements.len();
+
+    // Direct LU solve of (I − ρF) B = E per channel, in f64.
+    let mut direct = vec![Rgb::ZERO; n];
+    for c in 0..3 {
+        let a = DMatrix::from_fn(n, n, |i, j| {
+            let rho = mesh.elements[i].reflectance[c] as f64;
+            (if i == j { 1.0 } else { 0.0 }) - rho * f.row(i)[j] as f64
+        });
+        let e = DVector::from_fn(n, |i, _| mesh.elements[i].emission[c] as f64);
+        let b = a.lu().solve(&e).expect("I − ρF is non-singular for ρ < 1");
+        for i in 0..n {
+            direct[i][c] = b[i] as f32;
+        }
+    }
+
+    let progressive = progressive::solve(&mesh, &twin, &settings, &Silent);
+    let jacobi = jacobi::solve(&mesh, &f, &settings, &Silent);
+    let gauss_seidel = gauss_seidel::solve(&mesh, &f, &settings, &Silent);
+    let max_b = direct.iter().map(|b| b.max_element()).fold(0.0, f32::max);
+    for (name, sol) in [("progressive", &progressive), ("jacobi", &jacobi), ("gauss-seidel", &gauss_seidel)] {
+        // Stopped at 1e-7 of the emitted power unshot; what remains can raise any element by
+        // at most about that fraction of the brightest radiosity over (1 − ρ); 1e-4 relative to
+        // the brightest element is far above that and far below any real disagreement.
+        for i in 0..n {
+            let d = (sol.radiosity[i] - direct[i]).abs().max_element();
+            assert!(d < 1e-4 * max_b, "{name} element {i}: {} vs direct {}", sol.radiosity[i], direct[i]);
+        }
+    }
+    assert!(gauss_seidel.stats.iterations < jacobi.stats.iterations, "Gauss–Seidel converges faster");
+}
+
+#[test]
+fn closed_room_radiates_emitted_power_over_one_minus_rho() {
+    // In a closed scene of uniform ρ every emitted watt leaves surfaces 1 + ρ + ρ² + … times:
+    // Σ B·A = Φ_e / (1 − ρ), whatever the geometry.
+    let rho = 0.5;
+    let scene = testing::prepare(&testing::closed_room(rho));
+    let mesh = testing::mesh(&scene, 0.05, 0.2);
+    let s = testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-4);
+    let sol = solve(&scene, &mesh, &s, &Silent).unwrap();
+    let balance = EnergyBalance::of(&mesh, &sol);
+    let expected = balance.emitted / (1.0 - rho);
+    let total = balance.radiated + balance.unshot / (1.0 - rho);
+    let err = ((total - expected) / expected).abs().max_element();
+    // Errors: centre-point form factors break reciprocity by O((element/distance)²) near the
+    // room's edges, and 16 shadow rays per pair leave visibility noise of a few percent per
+    // pair that largely averages out over thousands of pairs. 1 % bounds both at this mesh.
+    assert!(err < 0.01, "radiated {total} vs Φ/(1 − ρ) = {expected} (err {err})");
+    // And the budget closes: nothing escapes a closed room beyond the same error.
+    assert!((balance.escaped / balance.emitted).abs().max_element() < 0.01, "{balance:?}");
+}
+
+#[test]
+fn matrix_too_large_is_refused_before_allocating() {
+    let scene = testing::prepare(&testing::furnace_box(1.0, 0.5, 1.0));
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let mut s = testing::solve_settings(Solver::Jacobi, FormFactorMethod::RayCast, 1e-3);
+    s.matrix_memory_limit = 1000;
+    let err = solve(&scene, &mesh, &s, &Silent).unwrap_err();
+    let needed = (mesh.elements.len() as u64).pow(2) * 4;
+    match err {
+        crate::error::SolveError::MatrixTooLarge { needed_bytes, .. } => assert_eq!(needed_bytes, needed),
+        other => panic!("unexpected {other}"),
+    }
+}
+
+#[test]
+fn progressive_stops_when_cancelled_and_keeps_its_work() {
+    struct AfterThree(std::sync::atomic::AtomicUsize);
+    impl Progress for AfterThree {
+        fn update(&self, i: usize, _: f32) {
+            self.0.store(i, std::sync::atomic::Ordering::Relaxed);
+        }
+        fn cancelled(&self) -> bool {
+            self.0.load(std::sync::atomic::Ordering::Relaxed) >= 3
+        }
+    }
+    let scene = testing::prepare(&testing::closed_room(0.5));
+    let mesh = testing::mesh(&scene, 0.1, 0.2);
+    let s = testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-6);
+    let sol = solve(&scene, &mesh, &s, &AfterThree(0.into())).unwrap();
+    assert!(sol.stats.cancelled && sol.stats.iterations == 3);
+    // Three shots have lit the room; unshot power has fallen from 100 %.
+    assert!(sol.stats.unshot_fraction < 1.0);
+    assert!(sol.radiosity.iter().filter(|b| b.max_element() > 0.0).count() > mesh.elements.len() / 2);
+}
