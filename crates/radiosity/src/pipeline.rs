@@ -1,1 +1,105 @@
-//! placeholder
+//! The stages wired together with one [`Settings`] value: what the CLI, the examples and the
+//! benchmarks run. Each function reads only the previous stage's output.
+
+use std::time::{Duration, Instant};
+
+use crate::error::SolveError;
+use crate::form_factor::FormFactorSettings;
+use crate::mesh::Mesh;
+use crate::mesh::uniform::{self, UniformSettings};
+use crate::prepared::{Camera, PreparedScene};
+use crate::scene::Settings;
+use crate::solve::{self, EnergyBalance, Progress, Solution, SolveSettings};
+
+/// Default cap on the full form-factor matrix, bytes (8 GiB).
+pub const DEFAULT_MATRIX_MEMORY_LIMIT: u64 = 8 << 30;
+/// Default cap on progressive refinement's cached columns, bytes (2 GiB).
+pub const DEFAULT_COLUMN_CACHE_LIMIT: u64 = 2 << 30;
+
+/// The uniform meshing settings of a scene's settings.
+pub fn mesh_settings(s: &Settings) -> UniformSettings {
+    UniformSettings {
+        element_size: s.element_size,
+        patch_size: s.patch_size,
+    }
+}
+
+/// The solve settings of a scene's settings.
+pub fn solve_settings(s: &Settings) -> SolveSettings {
+    SolveSettings {
+        solver: s.solver,
+        form_factors: FormFactorSettings {
+            method: s.form_factors,
+            shadow_rays: s.shadow_rays,
+            hemicube_resolution: s.hemicube_resolution,
+            seed: s.seed,
+        },
+        threshold: s.threshold,
+        max_iterations: s.max_iterations,
+        matrix_memory_limit: DEFAULT_MATRIX_MEMORY_LIMIT,
+        column_cache_limit: DEFAULT_COLUMN_CACHE_LIMIT,
+    }
+}
+
+/// Meshes and solves a prepared scene.
+pub fn mesh_and_solve(
+    scene: &PreparedScene,
+    solve: &SolveSettings,
+    progress: &dyn Progress,
+) -> Result<(Mesh, Solution, Duration), SolveError> {
+    let t = Instant::now();
+    let mesh = uniform::mesh(scene, mesh_settings(&scene.settings));
+    let mesh_time = t.elapsed();
+    let solution = solve::solve(scene, &mesh, solve, progress)?;
+    Ok((mesh, solution, mesh_time))
+}
+
+/// A camera that frames the whole scene from its −z side, for scenes without cameras.
+pub fn default_camera(scene: &PreparedScene) -> Camera {
+    let (lo, hi) = scene.bounds;
+    let centre = 0.5 * (lo + hi);
+    let radius = 0.5 * (hi - lo).length();
+    let fov_deg = 50.0f32;
+    let distance = radius / (fov_deg.to_radians() * 0.5).sin();
+    Camera {
+        name: "default".into(),
+        position: centre - glam::Vec3::Z * distance,
+        look_at: centre,
+        up: glam::Vec3::Y,
+        fov_deg,
+    }
+}
+
+/// A short human summary of a solve.
+pub fn summary(mesh: &Mesh, solution: &Solution, settings: &SolveSettings) -> String {
+    let s = &solution.stats;
+    let b = EnergyBalance::of(mesh, solution);
+    let pct = |x: glam::Vec3| 100.0 * solve::power_of(x) / solve::power_of(b.emitted).max(f32::MIN_POSITIVE);
+    let ff = s.form_factor_time.as_secs_f64();
+    let rays_per_s = if ff > 0.0 { s.rays as f64 / ff } else { 0.0 };
+    format!(
+        "mesh:          {} elements in {} patches, {} vertices\n\
+         form factors:  {} ({} shadow rays, {:.2} M rays/s), {:.3} s, {:.1} MiB held\n\
+         solve:         {} with {} iterations, {:.3} s{}\n\
+         unshot:        {:.3} % of emitted power (threshold {:.3} %)\n\
+         energy:        emitted {:.3} W = absorbed {:.1} % + unshot {:.1} % + escaped {:.1} %",
+        mesh.elements.len(),
+        mesh.patches.len(),
+        mesh.vertices.len(),
+        settings.form_factors.method,
+        s.rays,
+        rays_per_s / 1e6,
+        ff,
+        s.form_factor_bytes as f64 / (1u64 << 20) as f64,
+        settings.solver,
+        s.iterations,
+        s.solve_time.as_secs_f64(),
+        if s.cancelled { " (interrupted)" } else { "" },
+        100.0 * s.unshot_fraction,
+        100.0 * settings.threshold,
+        solve::power_of(b.emitted),
+        pct(b.absorbed),
+        pct(b.unshot),
+        pct(b.escaped),
+    )
+}

@@ -1,1 +1,10 @@
-//! TODO
+//! Rendering a solution: the solution is viewpoint independent, so one solve serves any number
+//! of cameras.
+
+pub mod camera;
+pub mod display;
+pub mod image;
+
+pub use camera::CameraRays;
+pub use display::{DisplayMesh, DisplaySettings};
+pub use image::{Exposure, LinearImage};

@@ -135,9 +135,11 @@ pub fn solve(
 }
 
 /// Scalar power of an RGB value: the channel sum, W (what "most unshot energy" ranks by).
-pub(crate) fn power(c: Rgb) -> f32 {
+pub fn power_of(c: Rgb) -> f32 {
     c.x + c.y + c.z
 }
+
+pub(crate) use power_of as power;
 
 /// The ambient term (Cohen et al. 1988, §4): the unshot power spread uniformly, times the
 /// interreflection factor 1 / (1 − ρ_avg) with area-weighted average reflectance.

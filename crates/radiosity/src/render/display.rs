@@ -1,0 +1,249 @@
+//! Displaying a radiosity solution directly (the lecture's "rendering after radiosity, step 1"):
+//! primary rays against the mesh's elements, each hit shaded flat (its element's radiosity) or
+//! Gouraud (vertex radiosities interpolated over the element; Gouraud 1971). A Lambertian
+//! surface of radiosity B has radiance B/π.
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use super::camera::CameraRays;
+use super::image::LinearImage;
+use crate::color::Rgb;
+use crate::enums::Shading;
+use crate::geometry;
+use crate::mesh::Mesh;
+use crate::prepared::Camera;
+use crate::ray::{self, RayBackend, RayCaster, Triangle};
+use crate::solve::Solution;
+
+/// Display settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DisplaySettings {
+    pub width: u32,
+    pub height: u32,
+    /// Samples per pixel along each axis (n² stratified samples per pixel).
+    pub supersampling: u32,
+    pub shading: Shading,
+    /// Add the progressive-refinement ambient term (Cohen et al. 1988) to unconverged solutions.
+    pub ambient: bool,
+}
+
+/// The mesh triangulated for primary rays, with per-element and per-vertex radiosities.
+pub struct DisplayMesh<'a> {
+    mesh: &'a Mesh,
+    caster: Box<dyn RayCaster>,
+    /// Element of each display triangle.
+    triangle_element: Vec<u32>,
+    /// Displayed radiosity per element, W/m².
+    element_radiosity: Vec<Rgb>,
+    /// Area-weighted average of the adjacent elements' radiosity per vertex, W/m².
+    vertex_radiosity: Vec<Rgb>,
+}
+
+impl<'a> DisplayMesh<'a> {
+    /// Builds the display structure for a solution on `mesh`.
+    pub fn new(mesh: &'a Mesh, solution: &Solution, ambient: bool) -> Self {
+        let mut triangles = Vec::with_capacity(mesh.elements.len() * 2);
+        let mut triangle_element = Vec::with_capacity(mesh.elements.len() * 2);
+        for (i, e) in mesh.elements.iter().enumerate() {
+            let p = mesh.element_polygon(e);
+            let c = p.as_slice();
+            for k in 1..c.len() - 1 {
+                triangles.push(Triangle {
+                    a: c[0],
+                    b: c[k],
+                    c: c[k + 1],
+                });
+                triangle_element.push(i as u32);
+            }
+        }
+        let caster = ray::build(RayBackend::Obvhs, &triangles).expect("the default backend is always available");
+        let element_radiosity: Vec<Rgb> = (0..mesh.elements.len())
+            .map(|e| solution.display_radiosity(mesh, e, ambient))
+            .collect();
+        let vertex_radiosity = vertex_average(mesh, &element_radiosity);
+        DisplayMesh {
+            mesh,
+            caster,
+            triangle_element,
+            element_radiosity,
+            vertex_radiosity,
+        }
+    }
+
+    /// Per-vertex radiosities (W/m²) used by Gouraud shading.
+    pub fn vertex_radiosity(&self) -> &[Rgb] {
+        &self.vertex_radiosity
+    }
+
+    /// The radiosity seen along a ray, W/m², or `None` for a miss or a surface's back.
+    pub fn radiosity_along(&self, origin: Vec3, direction: Vec3, shading: Shading) -> Option<Rgb> {
+        let hit = self.caster.closest_hit(origin, direction, f32::INFINITY)?;
+        let e = self.triangle_element[hit.triangle as usize] as usize;
+        let element = &self.mesh.elements[e];
+        if element.normal.dot(direction) >= 0.0 {
+            return Some(Rgb::ZERO);
+        }
+        Some(match shading {
+            Shading::Flat => self.element_radiosity[e],
+            Shading::Gouraud => self.interpolate(e, origin + direction * hit.t),
+        })
+    }
+
+    /// Gouraud interpolation of vertex radiosities at a point of element `e`.
+    pub fn interpolate(&self, e: usize, point: Vec3) -> Rgb {
+        let element = &self.mesh.elements[e];
+        let ids = element.corner_ids();
+        let value = |k: usize| self.vertex_radiosity[ids[k].0 as usize];
+        let poly = self.mesh.element_polygon(element);
+        let c = poly.as_slice();
+        match c.len() {
+            3 => {
+                let (u, v) = barycentric(c[0], c[1], c[2], point);
+                value(0) * (1.0 - u - v) + value(1) * u + value(2) * v
+            }
+            _ => {
+                let (u, v) = inverse_bilinear([c[0], c[1], c[2], c[3]], element.normal, point);
+                (value(0) * (1.0 - u) + value(1) * u) * (1.0 - v) + (value(3) * (1.0 - u) + value(2) * u) * v
+            }
+        }
+    }
+
+    /// Renders one camera's image of radiance, W/(m²·sr).
+    pub fn render(&self, camera: &Camera, settings: &DisplaySettings) -> LinearImage {
+        let rays = CameraRays::new(camera, settings.width, settings.height);
+        let n = settings.supersampling.max(1);
+        let mut image = LinearImage::new(settings.width, settings.height);
+        let width = settings.width as usize;
+        image
+            .pixels
+            .par_chunks_mut(width)
+            .enumerate()
+            .for_each(|(y, row)| {
+                for (x, pixel) in row.iter_mut().enumerate() {
+                    let mut sum = Rgb::ZERO;
+                    for sy in 0..n {
+                        for sx in 0..n {
+                            let px = x as f32 + (sx as f32 + 0.5) / n as f32;
+                            let py = y as f32 + (sy as f32 + 0.5) / n as f32;
+                            let (o, d) = rays.ray(px, py);
+                            sum += self.radiosity_along(o, d, settings.shading).unwrap_or(Rgb::ZERO);
+                        }
+                    }
+                    *pixel = sum / (n * n) as f32 / std::f32::consts::PI;
+                }
+            });
+        image
+    }
+}
+
+/// Area-weighted average of element values around each vertex.
+pub fn vertex_average(mesh: &Mesh, element_values: &[Rgb]) -> Vec<Rgb> {
+    (0..mesh.vertices.len())
+        .map(|v| {
+            let around = mesh.elements_around(crate::mesh::VertexId(v as u32));
+            let (mut sum, mut area) = (Rgb::ZERO, 0.0f32);
+            for e in around {
+                let a = mesh.elements[e.0 as usize].area;
+                sum += element_values[e.0 as usize] * a;
+                area += a;
+            }
+            if area > 0.0 { sum / area } else { Rgb::ZERO }
+        })
+        .collect()
+}
+
+/// Barycentric (u, v) of `p` in triangle (a, b, c): p ≈ (1 − u − v) a + u b + v c.
+pub fn barycentric(a: Vec3, b: Vec3, c: Vec3, p: Vec3) -> (f32, f32) {
+    let (e1, e2, d) = (b - a, c - a, p - a);
+    let (d11, d12, d22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+    let (d1, d2) = (d.dot(e1), d.dot(e2));
+    let det = d11 * d22 - d12 * d12;
+    if det.abs() < 1e-30 {
+        return (0.0, 0.0);
+    }
+    ((d22 * d1 - d12 * d2) / det, (d11 * d2 - d12 * d1) / det)
+}
+
+/// Bilinear coordinates (u, v) ∈ [0, 1]² of `p` in the planar quad `q` (the inverse of
+/// [`geometry::sample_cell`] for quads), by solving the quadratic in v in the quad's plane.
+pub fn inverse_bilinear(q: [Vec3; 4], normal: Vec3, p: Vec3) -> (f32, f32) {
+    let (t, b) = geometry::orthonormal_basis(normal);
+    let to2 = |x: Vec3| glam::Vec2::new((x - q[0]).dot(t), (x - q[0]).dot(b));
+    let (a, bb, c, d, pp) = (to2(q[0]), to2(q[1]), to2(q[2]), to2(q[3]), to2(p));
+    let e = bb - a;
+    let f = d - a;
+    let g = a - bb + c - d;
+    let h = pp - a;
+    let cross = |x: glam::Vec2, y: glam::Vec2| x.x * y.y - x.y * y.x;
+    let k2 = cross(g, f);
+    let k1 = cross(e, f) + cross(h, g);
+    let k0 = cross(h, e);
+    // Numerically stable roots of k2 v² + k1 v + k0 = 0 (no cancellation when k2 → 0, as for
+    // parallelograms): q = −(k1 + sign(k1)·√disc)/2, roots q/k2 and k0/q.
+    let disc = (k1 * k1 - 4.0 * k0 * k2).max(0.0).sqrt();
+    let q = -0.5 * (k1 + disc.copysign(k1));
+    let near = if q != 0.0 { k0 / q } else { 0.0 };
+    let far = if k2 != 0.0 { q / k2 } else { f32::INFINITY };
+    let v = if (-1e-3..=1.001).contains(&near) || !(-1e-3..=1.001).contains(&far) { near } else { far };
+    let denom = e + g * v;
+    let num = h - f * v;
+    let u = if denom.x.abs() > denom.y.abs() { num.x / denom.x } else { num.y / denom.y };
+    (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inverse_bilinear_inverts_sample_cell() {
+        let q = [
+            Vec3::new(0.0, 0.0, 1.0),
+            Vec3::new(2.0, 0.1, 1.0),
+            Vec3::new(1.6, 1.5, 1.0),
+            Vec3::new(-0.2, 1.0, 1.0),
+        ];
+        let n = geometry::normal(&q).unwrap();
+        for (u, v) in [(0.1, 0.2), (0.5, 0.5), (0.9, 0.05), (0.0, 1.0), (0.77, 0.91)] {
+            let p = geometry::sample_cell(&q, u, v);
+            let (iu, iv) = inverse_bilinear(q, n, p);
+            assert!((iu - u).abs() < 1e-4 && (iv - v).abs() < 1e-4, "({u}, {v}) -> ({iu}, {iv})");
+        }
+    }
+
+    #[test]
+    fn gouraud_is_continuous_across_shared_edges_and_exact_at_vertices() {
+        let scene = crate::testing::prepare(&crate::testing::closed_room(0.5));
+        let mesh = crate::testing::mesh(&scene, 0.1, 0.2);
+        // Any per-element values: a smooth function plus noise, so vertices average unequal values.
+        let values: Vec<Rgb> = mesh
+            .elements
+            .iter()
+            .enumerate()
+            .map(|(i, e)| Rgb::splat(e.center.x + 2.0 * e.center.y + (i % 7) as f32 * 0.1))
+            .collect();
+        let solution = Solution {
+            radiosity: values.clone(),
+            irradiance: values.clone(),
+            unshot: vec![Rgb::ZERO; values.len()],
+            ambient: Rgb::ZERO,
+            stats: Default::default(),
+        };
+        let display = DisplayMesh::new(&mesh, &solution, false);
+        for (ei, e) in mesh.elements.iter().enumerate() {
+            let ids = e.corner_ids();
+            for (k, v) in ids.iter().enumerate() {
+                let p = mesh.vertices[v.0 as usize];
+                let got = display.interpolate(ei, p);
+                assert!((got - display.vertex_radiosity()[v.0 as usize]).length() < 1e-4, "vertex");
+                // The midpoint of each edge interpolates the two end values, whichever element
+                // it is evaluated from: so neighbours agree along the whole shared edge.
+                let w = ids[(k + 1) % ids.len()];
+                let m = 0.5 * (p + mesh.vertices[w.0 as usize]);
+                let expected = 0.5 * (display.vertex_radiosity()[v.0 as usize] + display.vertex_radiosity()[w.0 as usize]);
+                let got = display.interpolate(ei, m); assert!((got - expected).length() < 1e-3, "edge midpoint {ei} k={k} {got} {expected} corners {:?}", mesh.element_polygon(e).as_slice());
+            }
+        }
+    }
+}

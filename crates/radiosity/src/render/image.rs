@@ -1,0 +1,139 @@
+//! Linear radiance images and their output: PNG (sRGB, 8-bit, exposed) and linear EXR / Radiance
+//! HDR (unexposed radiance, W/(m²·sr)).
+
+use std::path::Path;
+
+use crate::color::{Rgb, luminance};
+use crate::error::OutputError;
+
+/// A linear RGB image, row-major from the top-left, radiance W/(m²·sr).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinearImage {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<Rgb>,
+}
+
+/// How radiance maps to display values for 8-bit output.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Exposure {
+    /// Scale so that the 97th percentile of the image's luminance maps to display white (0.9).
+    Auto,
+    /// Multiply radiance by 2^EV.
+    Ev(f32),
+}
+
+impl LinearImage {
+    pub fn new(width: u32, height: u32) -> Self {
+        LinearImage {
+            width,
+            height,
+            pixels: vec![Rgb::ZERO; (width * height) as usize],
+        }
+    }
+
+    /// Mean radiance over all pixels.
+    pub fn mean(&self) -> Rgb {
+        self.pixels.iter().copied().sum::<Rgb>() / self.pixels.len().max(1) as f32
+    }
+
+    /// The linear scale factor an exposure setting gives for this image.
+    pub fn exposure_scale(&self, exposure: Exposure) -> f32 {
+        match exposure {
+            Exposure::Ev(ev) => 2f32.powf(ev),
+            Exposure::Auto => {
+                let mut l: Vec<f32> = self.pixels.iter().map(|p| luminance(*p)).filter(|l| *l > 0.0).collect();
+                if l.is_empty() {
+                    return 1.0;
+                }
+                let k = ((l.len() - 1) as f32 * 0.97) as usize;
+                let (_, p97, _) = l.select_nth_unstable_by(k, f32::total_cmp);
+                0.9 / p97.max(1e-12)
+            }
+        }
+    }
+
+    /// 8-bit sRGB after exposure (clamped).
+    pub fn to_srgb8(&self, exposure: Exposure) -> image::RgbImage {
+        let scale = self.exposure_scale(exposure);
+        let mut out = image::RgbImage::new(self.width, self.height);
+        for (p, q) in self.pixels.iter().zip(out.pixels_mut()) {
+            let c = *p * scale;
+            *q = image::Rgb([encode_srgb(c.x), encode_srgb(c.y), encode_srgb(c.z)]);
+        }
+        out
+    }
+
+    /// Writes the image; the format follows the extension: `.png` (sRGB with exposure),
+    /// `.exr` or `.hdr` (linear radiance, exposure not applied).
+    pub fn save(&self, path: &Path, exposure: Exposure) -> Result<(), OutputError> {
+        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        let result = match ext.as_deref() {
+            Some("png") => self.to_srgb8(exposure).save(path),
+            Some("exr") | Some("hdr") => {
+                let raw: Vec<f32> = self.pixels.iter().flat_map(|p| p.to_array()).collect();
+                let img = image::Rgb32FImage::from_raw(self.width, self.height, raw)
+                    .expect("pixel count matches the image size");
+                image::DynamicImage::ImageRgb32F(img).save(path)
+            }
+            _ => {
+                return Err(OutputError::UnsupportedFormat {
+                    file: path.to_path_buf(),
+                });
+            }
+        };
+        result.map_err(|source| OutputError::Image {
+            file: path.to_path_buf(),
+            source,
+        })
+    }
+}
+
+/// Linear [0, 1] to 8-bit sRGB (IEC 61966-2-1 transfer curve).
+pub fn encode_srgb(linear: f32) -> u8 {
+    let c = linear.clamp(0.0, 1.0);
+    let v = if c <= 0.003_130_8 {
+        12.92 * c
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    };
+    (v * 255.0 + 0.5) as u8
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn srgb_curve_end_points_and_mid_grey() {
+        assert_eq!(encode_srgb(0.0), 0);
+        assert_eq!(encode_srgb(1.0), 255);
+        // 18 % grey is sRGB 118 (0.4613 · 255 = 117.6).
+        assert_eq!(encode_srgb(0.18), 118);
+    }
+
+    #[test]
+    fn hdr_formats_round_trip_linear_values() {
+        let mut img = LinearImage::new(3, 2);
+        img.pixels[4] = Rgb::new(12.5, 0.25, 3.0);
+        let dir = std::env::temp_dir().join(format!("radiosity-image-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for ext in ["exr", "hdr"] {
+            let path = dir.join(format!("t.{ext}"));
+            img.save(&path, Exposure::Auto).unwrap();
+            let back = image::open(&path).unwrap().to_rgb32f();
+            assert_eq!(back.dimensions(), (3, 2));
+            let p = back.get_pixel(1, 1).0;
+            // EXR stores f32 (exact here); Radiance HDR shares an 8-bit exponent: ~1 % error.
+            let tol = if ext == "exr" { 1e-6 } else { 0.01 };
+            for (a, b) in p.iter().zip([12.5, 0.25, 3.0]) {
+                assert!((a - b).abs() <= tol * 12.5, "{ext}: {p:?}");
+            }
+        }
+        assert!(matches!(
+            img.save(&dir.join("t.bmp"), Exposure::Auto),
+            Err(OutputError::UnsupportedFormat { .. })
+        ));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
