@@ -133,30 +133,37 @@ impl Source<'_> {
         if unoccluded <= 0.0 {
             return (0.0, 0);
         }
+        // Visibility: the fraction of the source's differential form factor that shadow rays to
+        // stratified, jittered points reach, each sample weighted by cosθ·cosθ'/r² (a ratio
+        // estimator that converges to the visible factor, not just the visible area).
         let origin = point + normal * self.epsilon;
         let k = self.strata;
-        let (mut above, mut visible, mut rays) = (0u32, 0u32, 0u64);
+        let (mut total, mut visible, mut rays) = (0.0f32, 0.0f32, 0u64);
         for sj in 0..k {
             for si in 0..k {
                 let u = (si as f32 + rng.random::<f32>()) / k as f32;
                 let v = (sj as f32 + rng.random::<f32>()) / k as f32;
                 let target = geometry::sample_cell(polygon, u, v);
                 let d = target - origin;
-                if d.dot(normal) <= 0.0 {
+                let r2 = d.length_squared();
+                let w = d.dot(normal).max(0.0) * (-d.dot(polygon_normal)).max(0.0) / (r2 * r2);
+                if !(w > 0.0) {
                     continue;
                 }
-                above += 1;
+                total += w;
                 rays += 1;
-                visible += self.unblocked(origin, target) as u32;
+                if self.unblocked(origin, target) {
+                    visible += w;
+                }
             }
         }
-        if above == 0 {
+        if total <= 0.0 {
             // Only a sliver of the source is above the horizon: one ray to its centroid.
             let target = geometry::centroid(scratch);
             rays += 1;
             return (unoccluded * self.unblocked(origin, target) as u32 as f32, rays);
         }
-        (unoccluded * visible as f32 / above as f32, rays)
+        (unoccluded * visible / total, rays)
     }
 
     fn unblocked(&self, origin: Vec3, target: Vec3) -> bool {

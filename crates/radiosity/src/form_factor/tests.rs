@@ -1,1 +1,180 @@
+//! Form-factor engines against closed forms: exact unoccluded values, a half-blocked source,
+//! row sums of a closed box, reciprocity, and the BVH against brute-force visibility.
 
+use glam::Vec3;
+
+use super::ray_cast::{RayCastEngine, Source, pair_rng};
+use super::*;
+use crate::geometry;
+use crate::mesh::ElementId;
+use crate::ray::{RayBackend, Triangle, brute_force::BruteForce};
+use crate::testing;
+
+fn square(center: Vec3, half: f32, facing_down: bool) -> Vec<Vec3> {
+    let mut s = vec![
+        center + Vec3::new(-half, -half, 0.0),
+        center + Vec3::new(half, -half, 0.0),
+        center + Vec3::new(half, half, 0.0),
+        center + Vec3::new(-half, half, 0.0),
+    ];
+    if facing_down {
+        s.reverse();
+    }
+    s
+}
+
+fn triangles(polygon: &[Vec3]) -> Vec<Triangle> {
+    (1..polygon.len() - 1)
+        .map(|i| Triangle {
+            a: polygon[0],
+            b: polygon[i],
+            c: polygon[i + 1],
+        })
+        .collect()
+}
+
+#[test]
+fn unoccluded_ray_cast_equals_the_analytic_factor() {
+    let source = square(Vec3::new(0.1, -0.2, 1.0), 0.5, true);
+    let caster = BruteForce::new(&triangles(&source));
+    let s = Source {
+        caster: &caster,
+        strata: 4,
+        epsilon: 1e-5,
+    };
+    let p = Vec3::new(0.3, 0.2, 0.0);
+    let exact = analytic::point_to_polygon(p, Vec3::Z, &source, &mut Vec::new());
+    let (f, rays) = s.point_to_polygon(p, Vec3::Z, &source, -Vec3::Z, &mut pair_rng(1, 0, 0, 0), &mut Vec::new());
+    assert_eq!(rays, 16);
+    // The source itself is never an occluder: every ray stops short of it.
+    assert!((f - exact).abs() < 1e-6, "{f} vs {exact}");
+}
+
+#[test]
+fn half_blocked_source_converges_to_the_visible_factor() {
+    // Source: a unit square 1 m above the receiving point, facing down. Blocker: a plate just
+    // under it hiding everything with x < 0 (seen from the off-axis point its shadow edge is a
+    // line on the source; the visible part is the source clipped by the plane through the point
+    // and the blocker's edge).
+    let p = Vec3::new(0.2, 0.1, 0.0);
+    let source = square(Vec3::new(0.0, 0.0, 1.0), 0.5, true);
+    let blocker = vec![
+        Vec3::new(-0.8, -0.8, 0.99),
+        Vec3::new(0.0, -0.8, 0.99),
+        Vec3::new(0.0, 0.8, 0.99),
+        Vec3::new(-0.8, 0.8, 0.99),
+    ];
+    let caster = BruteForce::new(&triangles(&blocker));
+    let edge_point = Vec3::new(0.0, 0.0, 0.99);
+    let mut plane_normal = Vec3::Y.cross(edge_point - p).normalize();
+    if plane_normal.x < 0.0 {
+        plane_normal = -plane_normal;
+    }
+    let mut visible = Vec::new();
+    geometry::clip_to_half_space(&source, p, plane_normal, &mut visible);
+    let exact = analytic::point_to_polygon(p, Vec3::Z, &visible, &mut Vec::new());
+
+    let mean_error = |strata: u32| {
+        let s = Source {
+            caster: &caster,
+            strata,
+            epsilon: 1e-5,
+        };
+        let seeds = 20;
+        (0..seeds)
+            .map(|seed| {
+                let (f, _) =
+                    s.point_to_polygon(p, Vec3::Z, &source, -Vec3::Z, &mut pair_rng(seed, 0, 0, 0), &mut Vec::new());
+                (f - exact).abs() / exact
+            })
+            .sum::<f32>()
+            / seeds as f32
+    };
+    let (coarse, fine) = (mean_error(2), mean_error(16));
+    // Jittered k×k strata: only the ~k strata the shadow edge crosses are uncertain, so the
+    // relative error is about 1/(2k^1.5): 18 % at k = 2, 0.8 % at k = 16 per estimate.
+    assert!(fine < 0.01, "16×16 rays: mean relative error {fine}");
+    assert!(fine < coarse / 4.0, "error falls with samples: {coarse} → {fine}");
+}
+
+#[test]
+fn rows_of_a_closed_box_sum_to_one() {
+    let scene = testing::prepare(&testing::furnace_box(1.0, 0.5, 1.0));
+    let mesh = testing::mesh(&scene, 0.25, 0.5);
+    let engine = RayCastEngine::new(&scene, &mesh, testing::solve_settings(
+        crate::enums::Solver::Jacobi,
+        crate::enums::FormFactorMethod::RayCast,
+        1e-3,
+    ).form_factors);
+    let mut row = vec![0.0; mesh.elements.len()];
+    for i in 0..mesh.elements.len() {
+        engine.element_row(ElementId(i as u32), &mut row);
+        let sum: f32 = row.iter().sum();
+        // Convex and unoccluded: the clipped polygons tile the hemisphere exactly; f32 error only.
+        assert!((sum - 1.0).abs() < 1e-4, "row {i} sums to {sum}");
+    }
+}
+
+#[test]
+fn element_factors_are_reciprocal_for_separated_pairs() {
+    let scene = testing::prepare(&testing::closed_room(0.5));
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let settings = testing::solve_settings(crate::enums::Solver::Jacobi, crate::enums::FormFactorMethod::RayCast, 1e-3);
+    let engine = RayCastEngine::new(&scene, &mesh, settings.form_factors);
+    let n = mesh.elements.len();
+    let rows: Vec<Vec<f32>> = (0..n)
+        .map(|i| {
+            let mut r = vec![0.0; n];
+            engine.element_row(ElementId(i as u32), &mut r);
+            r
+        })
+        .collect();
+    let mut worst = 0.0f32;
+    let mut checked = 0;
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let (ei, ej) = (&mesh.elements[i], &mesh.elements[j]);
+            let d = (ei.center - ej.center).length();
+            // Centre-point factors are exact to O((size/distance)²) where cosθ·cosθ'/r² varies
+            // smoothly over both elements: at ≥ 5 element sizes and away from grazing angles
+            // (cos > 0.3, where the kernel's relative variation stays below size/(d·cos)).
+            let dir = (ej.center - ei.center) / d;
+            if d < 0.5 || rows[i][j] == 0.0 || dir.dot(ei.normal) < 0.3 || -dir.dot(ej.normal) < 0.3 {
+                continue;
+            }
+            let (a, b) = (ei.area * rows[i][j], ej.area * rows[j][i]);
+            // Unoccluded pairs only: partial visibility adds sampling noise of its own.
+            let unoccluded_ij = analytic::point_to_polygon(ei.center, ei.normal, mesh.element_polygon(ej).as_slice(), &mut Vec::new());
+            let unoccluded_ji = analytic::point_to_polygon(ej.center, ej.normal, mesh.element_polygon(ei).as_slice(), &mut Vec::new());
+            if (rows[i][j] - unoccluded_ij).abs() > 1e-6 || (rows[j][i] - unoccluded_ji).abs() > 1e-6 {
+                continue;
+            }
+            worst = worst.max((a - b).abs() / a.max(b));
+            checked += 1;
+        }
+    }
+    assert!(checked > 1000, "{checked} pairs");
+    // Relative variation of the kernel over an element ≈ size/(d·cos) ≤ 0.1/(0.5·0.3) ≈ 0.67
+    // at first order, but it cancels between the two ends to second order: (0.67)²/… ≈ 5 %.
+    assert!(worst < 0.05, "worst reciprocity error {worst}");
+}
+
+#[test]
+fn bvh_visibility_matches_brute_force_visibility() {
+    let desc = testing::closed_room(0.5);
+    let fast = testing::prepare(&desc);
+    let slow = crate::prepared::PreparedScene::with_backend(&desc, RayBackend::BruteForce).unwrap();
+    let mesh = testing::mesh(&fast, 0.1, 0.2);
+    let settings = testing::solve_settings(crate::enums::Solver::Progressive, crate::enums::FormFactorMethod::RayCast, 1e-3).form_factors;
+    let (a, b) = (RayCastEngine::new(&fast, &mesh, settings), RayCastEngine::new(&slow, &mesh, settings));
+    let n = mesh.elements.len();
+    for p in (0..mesh.patches.len()).step_by(7) {
+        let (mut ca, mut cb) = (vec![0.0; n], vec![0.0; n]);
+        let ra = a.element_to_patch_column(crate::mesh::PatchId(p as u32), &mut ca);
+        let rb = b.element_to_patch_column(crate::mesh::PatchId(p as u32), &mut cb);
+        assert_eq!(ra, rb);
+        // Same seeds, same rays: identical answers unless a ray grazes an edge.
+        let differing = ca.iter().zip(&cb).filter(|(x, y)| (*x - *y).abs() > 1e-6).count();
+        assert!(differing <= n / 1000, "patch {p}: {differing} factors differ");
+    }
+}
