@@ -1,0 +1,77 @@
+//! End-to-end: the binary renders built-in scenes and reports bad input with a non-zero exit.
+
+use std::process::Command;
+
+fn radiosity() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_radiosity"))
+}
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("radiosity-cli-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn renders_the_cornell_box_with_a_plausible_image() {
+    let dir = temp_dir("cornell");
+    let out = dir.join("box.png");
+    let status = radiosity()
+        .args(["render", "cornell-box", "--width", "96", "--height", "64", "--element-size", "0.06", "--quiet", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+    let stdout = String::from_utf8_lossy(&status.stdout);
+    assert!(stdout.contains("elements") && stdout.contains("energy"), "summary: {stdout}");
+    let img = image::open(&out).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (96, 64));
+    let mean = img.pixels().map(|p| p.0.iter().map(|&c| c as f64).sum::<f64>() / 3.0).sum::<f64>() / (96.0 * 64.0);
+    // Not black, not saturated: a lit room under auto exposure.
+    assert!(mean > 20.0 && mean < 235.0, "mean {mean}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn renders_every_camera_of_the_mug_scene_from_one_solve() {
+    let dir = temp_dir("mug");
+    let out = dir.join("mug.png");
+    let status = radiosity()
+        .args(["render", "mug-in-a-box", "--camera", "all", "--width", "48", "--height", "48", "--quiet", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+    for name in ["mug-front.png", "mug-close-up.png"] {
+        assert!(dir.join(name).exists(), "{name}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_scene_file_exits_non_zero_with_file_and_line() {
+    let dir = temp_dir("bad");
+    let scene = dir.join("bad.toml");
+    std::fs::write(
+        &scene,
+        "[[material]]\nname = \"white\"\nreflectance = [0.5, 1.5, 0.5]\nemission = [1, 1, 1]\n",
+    )
+    .unwrap();
+    let out = radiosity().arg("render").arg(&scene).output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml:3:") && err.contains("reflectance"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn unknown_scene_and_bad_options_are_errors() {
+    let out = radiosity().args(["render", "no-such-scene"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cornell-box"));
+    let out = radiosity().args(["render", "cornell-box", "--element-size=-1"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("element_size"));
+    let out = radiosity().args(["render", "cornell-box", "--solver", "magic"]).output().unwrap();
+    assert!(!out.status.success());
+}
