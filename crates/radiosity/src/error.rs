@@ -11,7 +11,8 @@ pub struct Location {
     pub file: Option<PathBuf>,
     /// 1-based line and column in the file, where known.
     pub line_column: Option<(usize, usize)>,
-    /// Path of the offending value inside the scene, e.g. `material[2] "red" .reflectance`.
+    /// Path of the offending value inside the scene and its object, e.g.
+    /// `material[2].reflectance[0] (material "red")`.
     pub object: Option<String>,
 }
 
@@ -70,6 +71,8 @@ pub enum Invalid {
     NoEmitter,
     #[error("the scene has no surfaces")]
     NoSurfaces,
+    #[error("box is invalid: {reason}")]
+    BadBox { reason: String },
     #[error("camera is invalid: {reason}")]
     BadCamera { reason: String },
     #[error("{what} must be {requirement}, got {value}")]

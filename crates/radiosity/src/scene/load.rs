@@ -23,13 +23,17 @@ pub fn load_file(path: &Path) -> Result<SceneDescription, SceneError> {
 
 /// Parses and checks a TOML scene.
 pub fn parse_toml(source: &str, file: Option<&Path>) -> Result<SceneDescription, SceneError> {
-    let desc: SceneDescription = toml::from_str(source).map_err(|e| SceneError::Syntax {
-        location: Location {
-            file: file.map(Path::to_path_buf),
-            line_column: e.span().map(|s| line_column(source, s.start)),
-            object: None,
-        },
-        message: e.message().trim_end().to_string(),
+    let desc: SceneDescription = toml::from_str(source).map_err(|e| {
+        let message = e.message().trim_end().to_string();
+        let offset = e.span().map(|s| unknown_key_offset(source, s.start, &message));
+        SceneError::Syntax {
+            location: Location {
+                file: file.map(Path::to_path_buf),
+                line_column: offset.map(|o| line_column(source, o)),
+                object: offset.and_then(|o| toml_object_at(source, o)),
+            },
+            message,
+        }
     })?;
     validate::check(&desc).map_err(|e| {
         let offset = toml_offset(source, &e);
@@ -99,9 +103,110 @@ fn toml_offset(source: &str, error: &PathError) -> Option<usize> {
     offset.or(Some(root_span.start))
 }
 
+/// The path, with the object's label, of the last key or value that starts at or before a byte
+/// offset: what a deserialization error points at (an unknown key, a value of the wrong type) or
+/// the table it belongs to. Parses leniently, so a document with a syntax error still names one.
+fn toml_object_at(source: &str, offset: usize) -> Option<String> {
+    let (root, _) = DeTable::parse_recoverable(source);
+    let mut best = None;
+    visit_toml(&DeValue::Table(root.into_inner()), "", "", offset, &mut best);
+    best.map(|(_, path, label): (usize, String, String)| {
+        if label.is_empty() { path } else { format!("{path} ({label})") }
+    })
+}
+
+fn visit_toml(
+    value: &DeValue,
+    path: &str,
+    label: &str,
+    offset: usize,
+    best: &mut Option<(usize, String, String)>,
+) {
+    // Ties go to the later, deeper node (an array of tables and its first element).
+    let consider = |best: &mut Option<(usize, String, String)>, start: usize, path: &str, label: &str| {
+        if start <= offset && best.as_ref().is_none_or(|(b, _, _)| start >= *b) {
+            *best = Some((start, path.to_string(), label.to_string()));
+        }
+    };
+    match value {
+        DeValue::Table(table) => {
+            for (key, v) in table.iter() {
+                let p = if path.is_empty() {
+                    key.get_ref().to_string()
+                } else {
+                    format!("{path}.{}", key.get_ref())
+                };
+                consider(best, key.span().start.min(v.span().start), &p, label);
+                visit_toml(v.get_ref(), &p, label, offset, best);
+            }
+        }
+        DeValue::Array(array) => {
+            for (i, v) in array.iter().enumerate() {
+                // Name the scene's objects as the checks do: `material "red"`, `object #2`.
+                let own;
+                let label = match (path, v.get_ref().get("name").map(|n| n.get_ref())) {
+                    ("material" | "object" | "camera", Some(DeValue::String(name))) => {
+                        own = format!("{path} \"{name}\"");
+                        own.as_str()
+                    }
+                    ("object", _) => {
+                        own = format!("object #{}", i + 1);
+                        own.as_str()
+                    }
+                    _ => label,
+                };
+                let p = format!("{path}[{i}]");
+                consider(best, v.span().start, &p, label);
+                visit_toml(v.get_ref(), &p, label, offset, best);
+            }
+        }
+        _ => {}
+    }
+}
+
+/// For an unknown key in a table given in one piece (an inline table, an internally tagged
+/// shape), toml points at the table; point at the key itself, the first of that name after it.
+fn unknown_key_offset(source: &str, offset: usize, message: &str) -> usize {
+    fn first_key_after(value: &DeValue, name: &str, offset: usize, found: &mut Option<usize>) {
+        let children: Vec<_> = match value {
+            DeValue::Table(table) => table
+                .iter()
+                .map(|(key, v)| {
+                    let start = key.span().start;
+                    if key.get_ref() == name && start >= offset && found.is_none_or(|f| start < f) {
+                        *found = Some(start);
+                    }
+                    v
+                })
+                .collect(),
+            DeValue::Array(array) => array.iter().collect(),
+            _ => Vec::new(),
+        };
+        for v in children {
+            first_key_after(v.get_ref(), name, offset, found);
+        }
+    }
+    let Some(name) = message
+        .strip_prefix("unknown field `")
+        .and_then(|rest| rest.split('`').next())
+    else {
+        return offset;
+    };
+    let Ok(root) = DeTable::parse(source) else {
+        return offset;
+    };
+    let mut found = None;
+    first_key_after(&DeValue::Table(root.into_inner()), name, offset, &mut found);
+    found.unwrap_or(offset)
+}
+
 /// 1-based line and column (in characters) of a byte offset.
 fn line_column(source: &str, offset: usize) -> (usize, usize) {
-    let before = &source[..offset.min(source.len())];
+    let mut offset = offset.min(source.len());
+    while !source.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let before = &source[..offset];
     let line = before.matches('\n').count() + 1;
     let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
     (line, column)
@@ -115,5 +220,8 @@ mod tests {
     fn line_column_counts_from_one() {
         assert_eq!(line_column("ab\ncd", 0), (1, 1));
         assert_eq!(line_column("ab\ncd", 4), (2, 2));
+        // Inside a multi-byte character: the character's own column, no panic.
+        assert_eq!(line_column("\u{e9}x", 1), (1, 1));
+        assert_eq!(line_column("ab", 99), (1, 3));
     }
 }

@@ -243,7 +243,7 @@ pub fn check(desc: &SceneDescription) -> Result<Checked> {
                 if !["left", "right", "bottom", "top", "back", "front"].contains(&name.as_str()) {
                     return Err(c.err(
                         fp.key("omit").index(k),
-                        Invalid::DegeneratePolygon {
+                        Invalid::BadBox {
                             reason: format!("`{name}` is not a box face (left, right, bottom, top, back, front)"),
                         },
                     ));
@@ -254,19 +254,22 @@ pub fn check(desc: &SceneDescription) -> Result<Checked> {
         // A mirroring transform flips the winding; restore front faces.
         let mirrored = t.scale.iter().filter(|s| **s < 0.0).count() % 2 == 1;
         for (f, face) in primitives::tessellate(&o.shape).into_iter().enumerate() {
-            let mut vertices: Vec<Vec3> = face
+            let vertices: Vec<Vec3> = face
                 .polygon
                 .iter()
                 .map(|&p| world_from_object.transform_point3(p))
                 .collect();
-            if mirrored {
-                vertices.reverse();
-            }
             let vpath = match &o.shape {
                 Shape::Polygon { .. } => sp.key("vertices"),
                 _ => sp.clone(),
             };
-            let normal = check_polygon(&c, &vertices, &vpath, f)?;
+            // Check in the order written, so vertex numbers in messages match the file.
+            let mut normal = check_polygon(&c, &vertices, &vpath, f)?;
+            let mut vertices = vertices;
+            if mirrored {
+                vertices.reverse();
+                normal = -normal;
+            }
             let m = face.box_face.and_then(|n| face_material.get(n).copied()).unwrap_or(material);
             polygons.push(WorldPolygon {
                 vertices: vertices.clone(),
@@ -316,7 +319,11 @@ pub fn check(desc: &SceneDescription) -> Result<Checked> {
             return Err(c.err(
                 path.key("up"),
                 Invalid::BadCamera {
-                    reason: "up is zero or parallel to the viewing direction".into(),
+                    reason: format!(
+                        "up {:?} is zero or parallel to the viewing direction {:?}",
+                        cam.up,
+                        forward.normalize().to_array()
+                    ),
                 },
             ));
         }
@@ -413,8 +420,8 @@ fn check_shape(c: &Checker, shape: &Shape, path: &ValuePath) -> Result<()> {
                 if max[k] <= min[k] {
                     return Err(c.err(
                         path.key("max").index(k),
-                        Invalid::DegeneratePolygon {
-                            reason: format!("box max[{k}] = {} is not greater than min[{k}] = {}", max[k], min[k]),
+                        Invalid::BadBox {
+                            reason: format!("max[{k}] = {} is not greater than min[{k}] = {}", max[k], min[k]),
                         },
                     ));
                 }
@@ -493,6 +500,11 @@ fn check_polygon(c: &Checker, vertices: &[Vec3], path: &ValuePath, face: usize) 
         .iter()
         .map(|p| (*p - vertices[0]).length())
         .fold(0.0f32, f32::max);
+    // Tessellated shapes have no vertex list in the file: point at the shape.
+    let vertex = |i: usize| match path.0.last() {
+        Some(Segment::Key("vertices")) => path.index(i),
+        _ => path.clone(),
+    };
     let at = |what: &str| {
         if face == 0 { what.to_string() } else { format!("{what} (facet {face})") }
     };
@@ -500,7 +512,7 @@ fn check_polygon(c: &Checker, vertices: &[Vec3], path: &ValuePath, face: usize) 
         let j = (i + 1) % vertices.len();
         if (vertices[i] - vertices[j]).length() <= 1e-6 * size.max(1e-30) {
             return Err(c.err(
-                path.index(j),
+                vertex(j),
                 Invalid::DegeneratePolygon {
                     reason: at(&format!("vertices {i} and {j} coincide")),
                 },
@@ -515,14 +527,14 @@ fn check_polygon(c: &Checker, vertices: &[Vec3], path: &ValuePath, face: usize) 
             },
         ));
     };
-    let (vertex, distance_m) = geometry::planarity_error(vertices, n);
+    let (v, distance_m) = geometry::planarity_error(vertices, n);
     // Tolerance: f32 coordinates carry ~1e-7 relative error; 1e-4 of the polygon's size leaves
     // room for transformed input while catching visibly bent polygons.
     if distance_m > 1e-4 * size + 1e-7 {
-        return Err(c.err(path.index(vertex), Invalid::NonPlanarPolygon { vertex, distance_m }));
+        return Err(c.err(vertex(v), Invalid::NonPlanarPolygon { vertex: v, distance_m }));
     }
-    if let Some(vertex) = geometry::non_convex_vertex(vertices, n) {
-        return Err(c.err(path.index(vertex), Invalid::NonConvexPolygon { vertex }));
+    if let Some(v) = geometry::non_convex_vertex(vertices, n) {
+        return Err(c.err(vertex(v), Invalid::NonConvexPolygon { vertex: v }));
     }
     Ok(n)
 }
