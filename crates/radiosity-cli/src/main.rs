@@ -3,8 +3,8 @@
 //! With no arguments it renders the built-in Cornell box to `cornell-box.png`.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
@@ -37,7 +37,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Solve a scene and render it to an image (PNG, EXR or HDR by extension).
-    Render(RenderArgs),
+    Render(Box<RenderArgs>),
     /// List the built-in scenes.
     Scenes,
 }
@@ -146,9 +146,9 @@ fn run() -> Result<()> {
             }
             Ok(())
         }
-        Some(Command::Render(args)) => render(args),
+        Some(Command::Render(args)) => render(*args),
         None => match Cli::parse_from(["radiosity", "render"]).command {
-            Some(Command::Render(args)) => render(args),
+            Some(Command::Render(args)) => render(*args),
             _ => unreachable!("`render` parses as the render command"),
         },
     }
@@ -226,12 +226,15 @@ fn render(args: RenderArgs) -> Result<()> {
     apply_overrides(&mut desc, &args)?;
     let exposure = match args.exposure.as_str() {
         "auto" => Exposure::Auto,
-        ev => Exposure::Ev(ev.parse().with_context(|| format!("--exposure: `{ev}` is neither `auto` nor a number"))?),
+        ev => Exposure::Ev(
+            ev.parse()
+                .with_context(|| format!("--exposure: `{ev}` is neither `auto` nor a number"))?,
+        ),
     };
     if args.width == 0 || args.height == 0 || args.width > 16384 || args.height > 16384 {
         bail!("--width and --height must be between 1 and 16384");
     }
-    if !(args.matrix_memory_gib > 0.0) {
+    if args.matrix_memory_gib.is_nan() || args.matrix_memory_gib <= 0.0 {
         bail!("--matrix-memory-gib must be positive");
     }
     let backend: RayBackend = args.ray_backend.parse().map_err(anyhow::Error::msg)?;
@@ -263,7 +266,11 @@ fn render(args: RenderArgs) -> Result<()> {
         // Without a handler (e.g. one already installed) Ctrl-C simply ends the process.
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
     }
-    let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new_spinner() };
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new_spinner()
+    };
     bar.set_style(
         ProgressStyle::with_template("{spinner} [{elapsed_precise}] {prefix} {pos} iterations, {msg}")
             .expect("static template"),
@@ -274,7 +281,11 @@ fn render(args: RenderArgs) -> Result<()> {
     let (mesh, solution, mesh_time) = pipeline::mesh_and_solve(&scene, &solve_settings, &progress)?;
     progress.bar.finish_and_clear();
 
-    println!("scene:         {stem} ({} surfaces, prepared in {:.3} s)", scene.surfaces.len(), prepare_time.as_secs_f64());
+    println!(
+        "scene:         {stem} ({} surfaces, prepared in {:.3} s)",
+        scene.surfaces.len(),
+        prepare_time.as_secs_f64()
+    );
     println!("meshing:       uniform, {:.3} s", mesh_time.as_secs_f64());
     println!("{}", pipeline::summary(&mesh, &solution, &solve_settings));
     if solution.stats.cancelled {
@@ -290,10 +301,17 @@ fn render(args: RenderArgs) -> Result<()> {
     };
     let t = Instant::now();
     let display = DisplayMesh::new(&mesh, &solution, display_settings.ambient);
-    let base = args.output.clone().unwrap_or_else(|| PathBuf::from(format!("{stem}.png")));
+    let base = args
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{stem}.png")));
     for camera in &chosen {
         let image = display.render(camera, &display_settings);
-        let path = if chosen.len() > 1 { with_suffix(&base, &camera.name) } else { base.clone() };
+        let path = if chosen.len() > 1 {
+            with_suffix(&base, &camera.name)
+        } else {
+            base.clone()
+        };
         image.save(&path, exposure)?;
         println!(
             "image:         {} ({}×{}, camera `{}`, {} shading)",
@@ -312,6 +330,9 @@ fn render(args: RenderArgs) -> Result<()> {
 fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
     let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("image");
     let ext = path.extension().and_then(|s| s.to_str()).unwrap_or("png");
-    let safe: String = suffix.chars().map(|c| if c.is_alphanumeric() || c == '-' { c } else { '_' }).collect();
+    let safe: String = suffix
+        .chars()
+        .map(|c| if c.is_alphanumeric() || c == '-' { c } else { '_' })
+        .collect();
     path.with_file_name(format!("{stem}-{safe}.{ext}"))
 }

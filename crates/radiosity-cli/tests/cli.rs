@@ -17,16 +17,34 @@ fn renders_the_cornell_box_with_a_plausible_image() {
     let dir = temp_dir("cornell");
     let out = dir.join("box.png");
     let status = radiosity()
-        .args(["render", "cornell-box", "--width", "96", "--height", "64", "--element-size", "0.06", "--quiet", "-o"])
+        .args([
+            "render",
+            "cornell-box",
+            "--width",
+            "96",
+            "--height",
+            "64",
+            "--element-size",
+            "0.06",
+            "--quiet",
+            "-o",
+        ])
         .arg(&out)
         .output()
         .unwrap();
     assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
     let stdout = String::from_utf8_lossy(&status.stdout);
-    assert!(stdout.contains("elements") && stdout.contains("energy"), "summary: {stdout}");
+    assert!(
+        stdout.contains("elements") && stdout.contains("energy"),
+        "summary: {stdout}"
+    );
     let img = image::open(&out).unwrap().to_rgb8();
     assert_eq!(img.dimensions(), (96, 64));
-    let mean = img.pixels().map(|p| p.0.iter().map(|&c| c as f64).sum::<f64>() / 3.0).sum::<f64>() / (96.0 * 64.0);
+    let mean = img
+        .pixels()
+        .map(|p| p.0.iter().map(|&c| c as f64).sum::<f64>() / 3.0)
+        .sum::<f64>()
+        / (96.0 * 64.0);
     // Not black, not saturated: a lit room under auto exposure.
     assert!(mean > 20.0 && mean < 235.0, "mean {mean}");
     std::fs::remove_dir_all(&dir).ok();
@@ -37,7 +55,18 @@ fn renders_every_camera_of_the_mug_scene_from_one_solve() {
     let dir = temp_dir("mug");
     let out = dir.join("mug.png");
     let status = radiosity()
-        .args(["render", "mug-in-a-box", "--camera", "all", "--width", "48", "--height", "48", "--quiet", "-o"])
+        .args([
+            "render",
+            "mug-in-a-box",
+            "--camera",
+            "all",
+            "--width",
+            "48",
+            "--height",
+            "48",
+            "--quiet",
+            "-o",
+        ])
         .arg(&out)
         .output()
         .unwrap();
@@ -69,9 +98,15 @@ fn unknown_scene_and_bad_options_are_errors() {
     let out = radiosity().args(["render", "no-such-scene"]).output().unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("cornell-box"));
-    let out = radiosity().args(["render", "cornell-box", "--element-size=-1"]).output().unwrap();
+    let out = radiosity()
+        .args(["render", "cornell-box", "--element-size=-1"])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("element_size"));
-    let out = radiosity().args(["render", "cornell-box", "--solver", "magic"]).output().unwrap();
+    let out = radiosity()
+        .args(["render", "cornell-box", "--solver", "magic"])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
 }

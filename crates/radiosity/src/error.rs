@@ -51,7 +51,9 @@ impl fmt::Display for Location {
 /// What is wrong with a value of an otherwise well-formed scene.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum Invalid {
-    #[error("reflectance {value} is outside [0, 1): a surface cannot reflect all (or more than all) the light it receives")]
+    #[error(
+        "reflectance {value} is outside [0, 1): a surface cannot reflect all (or more than all) the light it receives"
+    )]
     ReflectanceOutOfRange { value: f32 },
     #[error("emission {value} is negative")]
     NegativeEmission { value: f32 },
@@ -112,9 +114,7 @@ impl SceneError {
     /// The location, if the error has one.
     pub fn location(&self) -> Option<&Location> {
         match self {
-            SceneError::Syntax { location, .. } | SceneError::Invalid { location, .. } => {
-                Some(location)
-            }
+            SceneError::Syntax { location, .. } | SceneError::Invalid { location, .. } => Some(location),
             _ => None,
         }
     }

@@ -35,10 +35,7 @@ fn parse(src: &str) -> SceneError {
 fn message_at(e: &SceneError, line: usize, column: usize, object: &str) -> String {
     let message = e.to_string();
     let prefix = format!("scene.toml:{line}:{column}: {object}");
-    assert!(
-        message.starts_with(&prefix),
-        "expected `{prefix}…`, got `{message}`"
-    );
+    assert!(message.starts_with(&prefix), "expected `{prefix}…`, got `{message}`");
     message
 }
 
@@ -84,10 +81,7 @@ fn camera(lines: &str) -> String {
 #[test]
 fn unknown_top_level_key() {
     let m = syntax("colour = 1\n", 1, 1, "colour");
-    assert!(
-        m.contains("unknown field `colour`") && m.contains("`material`"),
-        "{m}"
-    );
+    assert!(m.contains("unknown field `colour`") && m.contains("`material`"), "{m}");
 }
 
 #[test]
@@ -98,30 +92,21 @@ fn unknown_key_in_material() {
         1,
         "material[0].shine (material \"red\")",
     );
-    assert!(
-        m.contains("unknown field `shine`") && m.contains("`emission`"),
-        "{m}"
-    );
+    assert!(m.contains("unknown field `shine`") && m.contains("`emission`"), "{m}");
 }
 
 #[test]
 fn unknown_key_in_object() {
     let src = format!("{RED}[[object]]\nname = \"ball\"\nmaterial = \"red\"\ncolor = \"red\"\n");
     let m = syntax(&src, 8, 1, "object[0].color (object \"ball\")");
-    assert!(
-        m.contains("unknown field `color`") && m.contains("`two_sided`"),
-        "{m}"
-    );
+    assert!(m.contains("unknown field `color`") && m.contains("`two_sided`"), "{m}");
 }
 
 #[test]
 fn unknown_key_in_inline_shape_points_at_the_key() {
     let src = object(r#"{ type = "sphere", center = [0.0, 0.0, 0.0], raduis = 1.0 }"#);
     let m = syntax(&src, 8, 54, "object[0].shape.raduis (object \"thing\")");
-    assert!(
-        m.contains("unknown field `raduis`") && m.contains("`radius`"),
-        "{m}"
-    );
+    assert!(m.contains("unknown field `raduis`") && m.contains("`radius`"), "{m}");
 }
 
 #[test]
@@ -137,10 +122,7 @@ fn unknown_key_in_shape_table() {
 fn unknown_shape_type() {
     let src = object(r#"{ type = "sphear", radius = 1.0 }"#);
     let m = syntax(&src, 8, 18, "object[0].shape.type (object \"thing\")");
-    assert!(
-        m.contains("unknown variant `sphear`") && m.contains("`sphere`"),
-        "{m}"
-    );
+    assert!(m.contains("unknown variant `sphear`") && m.contains("`sphere`"), "{m}");
 }
 
 #[test]
@@ -170,12 +152,7 @@ fn wrong_type() {
 
 #[test]
 fn negative_integer_setting() {
-    let m = syntax(
-        "[settings]\nshadow_rays = -1\n",
-        2,
-        15,
-        "settings.shadow_rays",
-    );
+    let m = syntax("[settings]\nshadow_rays = -1\n", 2, 15, "settings.shadow_rays");
     assert!(m.contains("-1"), "{m}");
 }
 
@@ -282,9 +259,7 @@ fn infinite_emission() {
 #[test]
 fn infinite_vertex() {
     let (kind, _) = invalid(
-        &object(
-            r#"{ type = "polygon", vertices = [[0.0, 0.0, 0.0], [1.0, -inf, 0.0], [0.0, 0.0, 1.0]] }"#,
-        ),
+        &object(r#"{ type = "polygon", vertices = [[0.0, 0.0, 0.0], [1.0, -inf, 0.0], [0.0, 0.0, 1.0]] }"#),
         8,
         64,
         "object[0].shape.vertices[1][1] (object \"thing\")",
@@ -334,9 +309,7 @@ fn unknown_material_lists_the_known_ones() {
 #[test]
 fn unknown_box_face_material() {
     let (kind, _) = invalid(
-        &object(
-            r#"{ type = "box", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0], faces = { top = "blu" } }"#,
-        ),
+        &object(r#"{ type = "box", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0], faces = { top = "blu" } }"#),
         8,
         87,
         "object[0].shape.faces.top (object \"thing\")",
@@ -364,15 +337,8 @@ fn polygon_with_two_vertices() {
 
 #[test]
 fn polygon_with_no_vertices() {
-    let (kind, _) = invalid(
-        &polygon("[]"),
-        8,
-        40,
-        "object[0].shape.vertices (object \"thing\")",
-    );
-    assert!(
-        matches!(kind, Invalid::DegeneratePolygon { reason } if reason.starts_with("0 vertices"))
-    );
+    let (kind, _) = invalid(&polygon("[]"), 8, 40, "object[0].shape.vertices (object \"thing\")");
+    assert!(matches!(kind, Invalid::DegeneratePolygon { reason } if reason.starts_with("0 vertices")));
 }
 
 #[test]
@@ -408,13 +374,10 @@ fn non_planar_quadrilateral() {
         92,
         "object[0].shape.vertices[3] (object \"thing\")",
     );
-    assert!(
-        matches!(kind, Invalid::NonPlanarPolygon { vertex: 3, distance_m } if distance_m > 0.05)
-    );
+    assert!(matches!(kind, Invalid::NonPlanarPolygon { vertex: 3, distance_m } if distance_m > 0.05));
 }
 
-const NON_CONVEX: &str =
-    "[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.5, 0.0, 0.2], [1.0, 0.0, 1.0], [0.0, 0.0, 1.0]]";
+const NON_CONVEX: &str = "[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.5, 0.0, 0.2], [1.0, 0.0, 1.0], [0.0, 0.0, 1.0]]";
 
 #[test]
 fn non_convex_polygon() {
@@ -431,26 +394,18 @@ fn non_convex_polygon() {
 #[test]
 fn mirrored_polygon_reports_the_vertex_as_written() {
     // The dent is vertex 1; a mirroring transform reverses the winding internally.
-    let vertices =
-        "[[0.0, 0.0, 0.0], [0.5, 0.0, 0.2], [1.0, 0.0, 0.0], [1.0, 0.0, 1.0], [0.0, 0.0, 1.0]]";
+    let vertices = "[[0.0, 0.0, 0.0], [0.5, 0.0, 0.2], [1.0, 0.0, 0.0], [1.0, 0.0, 1.0], [0.0, 0.0, 1.0]]";
     let src = format!(
         "{RED}[[object]]\nname = \"thing\"\nmaterial = \"red\"\ntransform = {{ scale = [-1.0, 1.0, 1.0] }}\nshape = {{ type = \"polygon\", vertices = {vertices} }}\n"
     );
-    let (kind, _) = invalid(
-        &src,
-        9,
-        58,
-        "object[0].shape.vertices[1] (object \"thing\")",
-    );
+    let (kind, _) = invalid(&src, 9, 58, "object[0].shape.vertices[1] (object \"thing\")");
     assert_eq!(kind, Invalid::NonConvexPolygon { vertex: 1 });
 }
 
 #[test]
 fn zero_area_quad_points_at_the_shape() {
     let (kind, _) = invalid(
-        &object(
-            r#"{ type = "quad", corner = [0.0, 0.0, 0.0], edge_u = [1.0, 0.0, 0.0], edge_v = [2.0, 0.0, 0.0] }"#,
-        ),
+        &object(r#"{ type = "quad", corner = [0.0, 0.0, 0.0], edge_u = [1.0, 0.0, 0.0], edge_v = [2.0, 0.0, 0.0] }"#),
         8,
         9,
         "object[0].shape (object \"thing\")",
@@ -478,9 +433,7 @@ fn box_with_max_not_above_min() {
 #[test]
 fn box_omitting_an_unknown_face() {
     let (kind, m) = invalid(
-        &object(
-            r#"{ type = "box", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0], faces = { omit = ["frnt"] } }"#,
-        ),
+        &object(r#"{ type = "box", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0], faces = { omit = ["frnt"] } }"#),
         8,
         89,
         "object[0].shape.faces.omit[0] (object \"thing\")",
@@ -546,10 +499,7 @@ fn cylinder_with_too_many_slices() {
         "object[0].shape.slices (object \"thing\")",
     );
     assert!(matches!(kind, Invalid::OutOfRange { what: "slices", .. }));
-    assert!(
-        m.contains("slices must be between 3 and 4096, got 100000"),
-        "{m}"
-    );
+    assert!(m.contains("slices must be between 3 and 4096, got 100000"), "{m}");
 }
 
 #[test]
@@ -557,12 +507,7 @@ fn zero_scale() {
     let src = format!(
         "{RED}[[object]]\nname = \"thing\"\nmaterial = \"red\"\ntransform = {{ scale = [1.0, 0.0, 1.0] }}\nshape = {{ type = \"disk\", radius = 1.0 }}\n"
     );
-    let (kind, _) = invalid(
-        &src,
-        8,
-        29,
-        "object[0].transform.scale[1] (object \"thing\")",
-    );
+    let (kind, _) = invalid(&src, 8, 29, "object[0].transform.scale[1] (object \"thing\")");
     assert!(matches!(kind, Invalid::OutOfRange { what: "scale", .. }));
 }
 
@@ -587,10 +532,7 @@ fn no_emitter() {
         "{e:?}"
     );
     let m = e.to_string();
-    assert!(
-        m.starts_with("scene.toml:1:1: ") && m.contains("no emitter"),
-        "{m}"
-    );
+    assert!(m.starts_with("scene.toml:1:1: ") && m.contains("no emitter"), "{m}");
 }
 
 #[test]
@@ -691,16 +633,7 @@ fn camera_field_of_view_out_of_range() {
             11,
             "camera[0].fov_deg (camera \"eye\")",
         );
-        assert!(
-            matches!(
-                kind,
-                Invalid::OutOfRange {
-                    what: "fov_deg",
-                    ..
-                }
-            ),
-            "{m}"
-        );
+        assert!(matches!(kind, Invalid::OutOfRange { what: "fov_deg", .. }), "{m}");
         assert!(m.contains("fov_deg must be in (0, 180) degrees"), "{m}");
     }
 }
@@ -714,11 +647,7 @@ fn setting(line: &str, column: usize, object: &str) -> (Invalid, String) {
 #[test]
 fn element_size_not_positive() {
     for value in ["0.0", "-0.1"] {
-        let (kind, m) = setting(
-            &format!("element_size = {value}"),
-            16,
-            "settings.element_size",
-        );
+        let (kind, m) = setting(&format!("element_size = {value}"), 16, "settings.element_size");
         assert!(matches!(
             kind,
             Invalid::OutOfRange {
@@ -735,13 +664,7 @@ fn element_size_not_positive() {
 fn threshold_outside_unit_interval() {
     for value in ["0.0", "1.0", "1.5", "-0.5"] {
         let (kind, m) = setting(&format!("threshold = {value}"), 13, "settings.threshold");
-        assert!(matches!(
-            kind,
-            Invalid::OutOfRange {
-                what: "threshold",
-                ..
-            }
-        ));
+        assert!(matches!(kind, Invalid::OutOfRange { what: "threshold", .. }));
         assert!(m.contains("threshold must be in (0, 1)"), "{m}");
     }
 }
@@ -757,22 +680,13 @@ fn zero_shadow_rays() {
             ..
         }
     ));
-    assert!(
-        m.contains("shadow_rays must be between 1 and 1024, got 0"),
-        "{m}"
-    );
+    assert!(m.contains("shadow_rays must be between 1 and 1024, got 0"), "{m}");
 }
 
 #[test]
 fn nan_patch_size() {
     let (kind, _) = setting("patch_size = nan", 14, "settings.patch_size");
-    assert!(matches!(
-        kind,
-        Invalid::NonFinite {
-            what: "patch_size",
-            ..
-        }
-    ));
+    assert!(matches!(kind, Invalid::NonFinite { what: "patch_size", .. }));
 }
 
 // --- JSON -----------------------------------------------------------------------------------
@@ -828,10 +742,7 @@ fn json_number_too_large_for_f32_is_not_finite() {
         matches!(
             e,
             SceneError::Invalid {
-                kind: Invalid::NonFinite {
-                    what: "emission",
-                    ..
-                },
+                kind: Invalid::NonFinite { what: "emission", .. },
                 ..
             }
         ),
@@ -842,10 +753,7 @@ fn json_number_too_large_for_f32_is_not_finite() {
 // --- Files ----------------------------------------------------------------------------------
 
 fn temp_path(name: &str) -> PathBuf {
-    std::env::temp_dir().join(format!(
-        "radiosity-scene-errors-{}-{name}",
-        std::process::id()
-    ))
+    std::env::temp_dir().join(format!("radiosity-scene-errors-{}-{name}", std::process::id()))
 }
 
 #[test]
@@ -857,20 +765,13 @@ fn missing_file_is_an_io_error_naming_the_path() {
     };
     assert_eq!(file, &path);
     let m = e.to_string();
-    assert!(
-        m.starts_with(&format!("{}: cannot read", path.display())),
-        "{m}"
-    );
+    assert!(m.starts_with(&format!("{}: cannot read", path.display())), "{m}");
 }
 
 #[test]
 fn json_file_is_read_as_json() {
     let path = temp_path("bad.json");
-    std::fs::write(
-        &path,
-        "{\n  \"material\": [\n    { \"name\": \"red\" }\n  ]\n}\n",
-    )
-    .unwrap();
+    std::fs::write(&path, "{\n  \"material\": [\n    { \"name\": \"red\" }\n  ]\n}\n").unwrap();
     let e = load_file(&path).unwrap_err();
     std::fs::remove_file(&path).ok();
     let SceneError::Syntax { location, message } = &e else {
@@ -879,20 +780,13 @@ fn json_file_is_read_as_json() {
     assert_eq!(location.file.as_deref(), Some(path.as_path()));
     assert_eq!(location.line_column.map(|(l, _)| l), Some(3));
     assert!(message.contains("missing field `reflectance`"), "{message}");
-    assert!(
-        e.to_string().starts_with(&format!("{}:3:", path.display())),
-        "{e}"
-    );
+    assert!(e.to_string().starts_with(&format!("{}:3:", path.display())), "{e}");
 }
 
 #[test]
 fn toml_file_error_names_the_file() {
     let path = temp_path("bad.toml");
-    std::fs::write(
-        &path,
-        "[[material]]\nname = \"red\"\nreflectance = [0.5, 1.2, 0.5]\n",
-    )
-    .unwrap();
+    std::fs::write(&path, "[[material]]\nname = \"red\"\nreflectance = [0.5, 1.2, 0.5]\n").unwrap();
     let e = load_file(&path).unwrap_err();
     std::fs::remove_file(&path).ok();
     assert!(matches!(
@@ -914,9 +808,6 @@ fn built_in_scene_files_load() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     for name in ["cornell-box.toml", "mug-in-a-box.toml"] {
         let scene = load_file(&dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
-        assert!(
-            !scene.objects.is_empty() && !scene.cameras.is_empty(),
-            "{name}"
-        );
+        assert!(!scene.objects.is_empty() && !scene.cameras.is_empty(), "{name}");
     }
 }

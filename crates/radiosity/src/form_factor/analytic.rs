@@ -136,11 +136,15 @@ mod tests {
     #[test]
     fn opposed_unit_squares_match_the_catalogue() {
         // Catalogue (Howell C-11): two directly opposed unit squares 1 apart, F = 0.19982.
-        let f = polygon_to_polygon(&square(0.0), &{
-            let mut s = square(1.0);
-            s.reverse();
-            s
-        }, 8);
+        let f = polygon_to_polygon(
+            &square(0.0),
+            &{
+                let mut s = square(1.0);
+                s.reverse();
+                s
+            },
+            8,
+        );
         let exact = catalogue::parallel_rectangles(1.0, 1.0, 1.0);
         assert!((exact - 0.19982).abs() < 1e-5, "closed form {exact}");
         // Smooth integrand: 8×8 Gauss points per triangle are good to ~1e-6; f32 kernels ~1e-6.
@@ -177,7 +181,11 @@ mod tests {
         let area_b = crate::geometry::area(&b) as f64;
         let fab = polygon_to_polygon(&a, &b, 10);
         let fba = polygon_to_polygon(&b, &a, 10);
-        assert!((fab * 1.0 - fba * area_b).abs() < 1e-5 * fab, "{fab} vs {}", fba * area_b);
+        assert!(
+            (fab * 1.0 - fba * area_b).abs() < 1e-5 * fab,
+            "{fab} vs {}",
+            fba * area_b
+        );
     }
 
     #[test]
@@ -185,7 +193,10 @@ mod tests {
         // From a point on the floor of a closed unit cube the five other faces fill its hemisphere.
         let p = Vec3::new(0.3, 0.6, 0.0);
         let faces = crate::scene::primitives::box_faces(Vec3::ZERO, Vec3::ONE, true);
-        let sum: f32 = faces.iter().map(|f| point_to_polygon(p, Vec3::Z, &f.polygon, &mut Vec::new())).sum();
+        let sum: f32 = faces
+            .iter()
+            .map(|f| point_to_polygon(p, Vec3::Z, &f.polygon, &mut Vec::new()))
+            .sum();
         assert!((sum - 1.0).abs() < 1e-5, "{sum}");
     }
 }

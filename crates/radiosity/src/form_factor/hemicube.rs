@@ -41,11 +41,7 @@ impl<'a> HemicubeEngine<'a> {
         HemicubeEngine {
             mesh,
             hemicube: Hemicube::new(settings.hemicube_resolution).with_near(0.1 * epsilon),
-            polygons: mesh
-                .elements
-                .iter()
-                .map(|e| mesh.element_polygon(e))
-                .collect(),
+            polygons: mesh.elements.iter().map(|e| mesh.element_polygon(e)).collect(),
             epsilon,
         }
     }
@@ -68,20 +64,11 @@ impl FormFactorEngine for HemicubeEngine<'_> {
         out.fill(0.0);
         // One call per shooting step: a fresh scratch is negligible next to the rendering.
         let mut scratch = HemicubeScratch::default();
-        self.hemicube.form_factors_parallel(
-            origin,
-            patch.normal,
-            &self.polygons,
-            &mut scratch,
-            out,
-        );
+        self.hemicube
+            .form_factors_parallel(origin, patch.normal, &self.polygons, &mut scratch, out);
         // Reciprocity: F(j → p) = F(p → j) · A_p / A_j.
         for (f, e) in out.iter_mut().zip(&self.mesh.elements) {
-            *f = if e.patch == p {
-                0.0
-            } else {
-                *f * patch.area / e.area
-            };
+            *f = if e.patch == p { 0.0 } else { *f * patch.area / e.area };
         }
         0
     }
@@ -183,8 +170,7 @@ impl Hemicube {
 
     /// Sum of all delta form factors (1 up to rounding).
     pub fn total(&self) -> f64 {
-        self.top.iter().map(|&f| f as f64).sum::<f64>()
-            + 4.0 * self.side.iter().map(|&f| f as f64).sum::<f64>()
+        self.top.iter().map(|&f| f as f64).sum::<f64>() + 4.0 * self.side.iter().map(|&f| f as f64).sum::<f64>()
     }
 
     /// Adds to `out[k]` the form factor from the differential area at `origin` (unit `normal`)
@@ -313,16 +299,9 @@ struct Face {
 }
 
 impl Face {
-    fn render<P: AsRef<[Vec3]>>(
-        &self,
-        frame: &Frame,
-        origin: Vec3,
-        polygons: &[P],
-        s: &mut FaceScratch,
-    ) {
+    fn render<P: AsRef<[Vec3]>>(&self, frame: &Frame, origin: Vec3, polygons: &[P], s: &mut FaceScratch) {
         // World → face coordinates (right, up, forward), eye at 0.
-        let to_face =
-            Mat3::from_cols(self.axes[0], self.axes[1], self.axes[2]).transpose() * frame.to_local;
+        let to_face = Mat3::from_cols(self.axes[0], self.axes[1], self.axes[2]).transpose() * frame.to_local;
         // The frustum: |x| < z, y < z, and y > -z (top) or y > 0 (side); z > near.
         let planes: [(Vec3, Vec3); 5] = [
             (Vec3::ZERO, Vec3::new(-1.0, 0.0, 1.0)),
@@ -372,8 +351,7 @@ impl Face {
                 continue;
             }
             s.projected.clear();
-            s.projected
-                .extend(s.a.iter().map(|p| Vec2::new(p.x / p.z, p.y / p.z)));
+            s.projected.extend(s.a.iter().map(|p| Vec2::new(p.x / p.z, p.y / p.z)));
             self.fill(id as u32, m, h, s);
         }
     }
@@ -407,9 +385,7 @@ impl Face {
             let last = ((b - base) / step - 0.5).floor().min(n as f32 - 1.0);
             (first <= last).then_some((first as usize, last as usize))
         };
-        let (Some((i0, i1)), Some((j0, j1))) =
-            (span(lo.x, hi.x, -1.0, res), span(lo.y, hi.y, v0, rows))
-        else {
+        let (Some((i0, i1)), Some((j0, j1))) = (span(lo.x, hi.x, -1.0, res), span(lo.y, hi.y, v0, rows)) else {
             return;
         };
         for j in j0..=j1 {
@@ -462,13 +438,7 @@ mod tests {
     /// Hemicube factor from `origin` (normal `n`) to each polygon.
     fn hemicube(res: u32, origin: Vec3, n: Vec3, polygons: &[Vec<Vec3>]) -> Vec<f32> {
         let mut out = vec![0.0; polygons.len()];
-        Hemicube::new(res).form_factors(
-            origin,
-            n,
-            polygons,
-            &mut HemicubeScratch::default(),
-            &mut out,
-        );
+        Hemicube::new(res).form_factors(origin, n, polygons, &mut HemicubeScratch::default(), &mut out);
         out
     }
 
@@ -506,10 +476,7 @@ mod tests {
             let err = (got - want).abs();
             eprintln!("square res {res}: hemicube {got} analytic {want} error {err:.2e}");
             // Projection onto the top face is the square itself: perimeter 4.
-            assert!(
-                err < aliasing_bound(res, 4.0, 1.0),
-                "res {res}: error {err}"
-            );
+            assert!(err < aliasing_bound(res, 4.0, 1.0), "res {res}: error {err}");
             errors.push(err);
         }
         assert!(errors[3] < errors[0], "{errors:?}");
@@ -543,10 +510,7 @@ mod tests {
                 let err = (got - want).abs();
                 eprintln!("{name} res {res}: hemicube {got} analytic {want} error {err:.2e}");
                 // Projected perimeters are under 8 face units over at most 3 faces.
-                assert!(
-                    err < aliasing_bound(res, 8.0, 3.0),
-                    "{name} res {res}: error {err}"
-                );
+                assert!(err < aliasing_bound(res, 8.0, 3.0), "{name} res {res}: error {err}");
                 errors.push(err);
             }
             assert!(errors[3] < errors[0], "{name}: {errors:?}");
@@ -567,28 +531,17 @@ mod tests {
             for (j, &v) in x.iter().enumerate() {
                 let p = Vec3::new(u as f32, v as f32, 0.0);
                 let mut out = [0.0];
-                h.form_factors(
-                    p,
-                    Vec3::Z,
-                    std::slice::from_ref(&source),
-                    &mut scratch,
-                    &mut out,
-                );
+                h.form_factors(p, Vec3::Z, std::slice::from_ref(&source), &mut scratch, &mut out);
                 quadrature += w[i] * w[j] * out[0] as f64;
                 exact_quadrature += w[i] * w[j] * exact(p, Vec3::Z, &source) as f64;
             }
         }
-        eprintln!(
-            "opposed squares: hemicube {quadrature} analytic quadrature {exact_quadrature} catalogue {want}"
-        );
+        eprintln!("opposed squares: hemicube {quadrature} analytic quadrature {exact_quadrature} catalogue {want}");
         assert!((want - 0.19982).abs() < 1e-5);
         // The quadrature itself (exact point factors) must already be close: 6 points per axis
         // on an integrand smooth over the square.
         let quadrature_error = (exact_quadrature - want).abs();
-        assert!(
-            quadrature_error < 1e-4,
-            "quadrature error {quadrature_error}"
-        );
+        assert!(quadrature_error < 1e-4, "quadrature error {quadrature_error}");
         // The hemicube adds at most its worst-case aliasing per point (a unit square at height
         // 1 projects to perimeter 4 on the top face; some points see it on the sides too).
         let bound = quadrature_error + aliasing_bound(256, 4.0, 3.0) as f64;
@@ -631,9 +584,7 @@ mod tests {
         }
         // Without the blocker the whole source is seen.
         let whole = hemicube(256, Vec3::ZERO, Vec3::Z, std::slice::from_ref(&source))[0];
-        assert!(
-            (whole - exact(Vec3::ZERO, Vec3::Z, &source)).abs() < aliasing_bound(256, 4.0, 1.0)
-        );
+        assert!((whole - exact(Vec3::ZERO, Vec3::Z, &source)).abs() < aliasing_bound(256, 4.0, 1.0));
     }
 
     #[test]
@@ -762,22 +713,11 @@ mod tests {
             } else {
                 // Same eye, same pixels, parallel or not: equal up to f32 rounding.
                 let want = f[j] * patch.area / e.area;
-                assert!(
-                    (c1[j] - want).abs() <= 1e-6 * want,
-                    "{j}: {} vs {want}",
-                    c1[j]
-                );
+                assert!((c1[j] - want).abs() <= 1e-6 * want, "{j}: {} vs {want}", c1[j]);
             }
         }
         // Σ_j A_j F(j → p) = A_p Σ_j F(p → j) = A_p in a closed box (row sums to 1 ± 1e-6).
-        let power: f64 = c1
-            .iter()
-            .zip(&mesh.elements)
-            .map(|(f, e)| (f * e.area) as f64)
-            .sum();
-        assert!(
-            (power - patch.area as f64).abs() < 1e-5 * patch.area as f64,
-            "{power}"
-        );
+        let power: f64 = c1.iter().zip(&mesh.elements).map(|(f, e)| (f * e.area) as f64).sum();
+        assert!((power - patch.area as f64).abs() < 1e-5 * patch.area as f64, "{power}");
     }
 }

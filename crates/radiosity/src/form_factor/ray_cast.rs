@@ -147,7 +147,7 @@ impl Source<'_> {
                 let d = target - origin;
                 let r2 = d.length_squared();
                 let w = d.dot(normal).max(0.0) * (-d.dot(polygon_normal)).max(0.0) / (r2 * r2);
-                if !(w > 0.0) {
+                if w.is_nan() || w <= 0.0 {
                     continue;
                 }
                 total += w;

@@ -1,6 +1,9 @@
 //! Form-factor engines against closed forms: exact unoccluded values, a half-blocked source,
 //! row sums of a closed box, reciprocity, and the BVH against brute-force visibility.
 
+// Matrix code reads best with index loops.
+#![allow(clippy::needless_range_loop)]
+
 use glam::Vec3;
 
 use super::ray_cast::{RayCastEngine, Source, pair_rng};
@@ -44,7 +47,14 @@ fn unoccluded_ray_cast_equals_the_analytic_factor() {
     };
     let p = Vec3::new(0.3, 0.2, 0.0);
     let exact = analytic::point_to_polygon(p, Vec3::Z, &source, &mut Vec::new());
-    let (f, rays) = s.point_to_polygon(p, Vec3::Z, &source, -Vec3::Z, &mut pair_rng(1, 0, 0, 0), &mut Vec::new());
+    let (f, rays) = s.point_to_polygon(
+        p,
+        Vec3::Z,
+        &source,
+        -Vec3::Z,
+        &mut pair_rng(1, 0, 0, 0),
+        &mut Vec::new(),
+    );
     assert_eq!(rays, 16);
     // The source itself is never an occluder: every ray stops short of it.
     assert!((f - exact).abs() < 1e-6, "{f} vs {exact}");
@@ -83,8 +93,14 @@ fn half_blocked_source_converges_to_the_visible_factor() {
         let seeds = 20;
         (0..seeds)
             .map(|seed| {
-                let (f, _) =
-                    s.point_to_polygon(p, Vec3::Z, &source, -Vec3::Z, &mut pair_rng(seed, 0, 0, 0), &mut Vec::new());
+                let (f, _) = s.point_to_polygon(
+                    p,
+                    Vec3::Z,
+                    &source,
+                    -Vec3::Z,
+                    &mut pair_rng(seed, 0, 0, 0),
+                    &mut Vec::new(),
+                );
                 (f - exact).abs() / exact
             })
             .sum::<f32>()
@@ -101,11 +117,16 @@ fn half_blocked_source_converges_to_the_visible_factor() {
 fn rows_of_a_closed_box_sum_to_one() {
     let scene = testing::prepare(&testing::furnace_box(1.0, 0.5, 1.0));
     let mesh = testing::mesh(&scene, 0.25, 0.5);
-    let engine = RayCastEngine::new(&scene, &mesh, testing::solve_settings(
-        crate::enums::Solver::Jacobi,
-        crate::enums::FormFactorMethod::RayCast,
-        1e-3,
-    ).form_factors);
+    let engine = RayCastEngine::new(
+        &scene,
+        &mesh,
+        testing::solve_settings(
+            crate::enums::Solver::Jacobi,
+            crate::enums::FormFactorMethod::RayCast,
+            1e-3,
+        )
+        .form_factors,
+    );
     let mut row = vec![0.0; mesh.elements.len()];
     for i in 0..mesh.elements.len() {
         engine.element_row(ElementId(i as u32), &mut row);
@@ -119,7 +140,11 @@ fn rows_of_a_closed_box_sum_to_one() {
 fn element_factors_are_reciprocal_for_separated_pairs() {
     let scene = testing::prepare(&testing::closed_room(0.5));
     let mesh = testing::mesh(&scene, 0.1, 0.1);
-    let settings = testing::solve_settings(crate::enums::Solver::Jacobi, crate::enums::FormFactorMethod::RayCast, 1e-3);
+    let settings = testing::solve_settings(
+        crate::enums::Solver::Jacobi,
+        crate::enums::FormFactorMethod::RayCast,
+        1e-3,
+    );
     let engine = RayCastEngine::new(&scene, &mesh, settings.form_factors);
     let n = mesh.elements.len();
     let rows: Vec<Vec<f32>> = (0..n)
@@ -144,8 +169,18 @@ fn element_factors_are_reciprocal_for_separated_pairs() {
             }
             let (a, b) = (ei.area * rows[i][j], ej.area * rows[j][i]);
             // Unoccluded pairs only: partial visibility adds sampling noise of its own.
-            let unoccluded_ij = analytic::point_to_polygon(ei.center, ei.normal, mesh.element_polygon(ej).as_slice(), &mut Vec::new());
-            let unoccluded_ji = analytic::point_to_polygon(ej.center, ej.normal, mesh.element_polygon(ei).as_slice(), &mut Vec::new());
+            let unoccluded_ij = analytic::point_to_polygon(
+                ei.center,
+                ei.normal,
+                mesh.element_polygon(ej).as_slice(),
+                &mut Vec::new(),
+            );
+            let unoccluded_ji = analytic::point_to_polygon(
+                ej.center,
+                ej.normal,
+                mesh.element_polygon(ei).as_slice(),
+                &mut Vec::new(),
+            );
             if (rows[i][j] - unoccluded_ij).abs() > 1e-6 || (rows[j][i] - unoccluded_ji).abs() > 1e-6 {
                 continue;
             }
@@ -165,8 +200,16 @@ fn bvh_visibility_matches_brute_force_visibility() {
     let fast = testing::prepare(&desc);
     let slow = crate::prepared::PreparedScene::with_backend(&desc, RayBackend::BruteForce).unwrap();
     let mesh = testing::mesh(&fast, 0.1, 0.2);
-    let settings = testing::solve_settings(crate::enums::Solver::Progressive, crate::enums::FormFactorMethod::RayCast, 1e-3).form_factors;
-    let (a, b) = (RayCastEngine::new(&fast, &mesh, settings), RayCastEngine::new(&slow, &mesh, settings));
+    let settings = testing::solve_settings(
+        crate::enums::Solver::Progressive,
+        crate::enums::FormFactorMethod::RayCast,
+        1e-3,
+    )
+    .form_factors;
+    let (a, b) = (
+        RayCastEngine::new(&fast, &mesh, settings),
+        RayCastEngine::new(&slow, &mesh, settings),
+    );
     let n = mesh.elements.len();
     for p in (0..mesh.patches.len()).step_by(7) {
         let (mut ca, mut cb) = (vec![0.0; n], vec![0.0; n]);

@@ -122,7 +122,11 @@ impl Mesh {
     pub fn heap_bytes(&self) -> usize {
         self.vertices.len() * std::mem::size_of::<Vec3>()
             + self.elements.len() * std::mem::size_of::<Element>()
-            + self.patches.iter().map(|p| std::mem::size_of::<Patch>() + p.polygon.len() * 12).sum::<usize>()
+            + self
+                .patches
+                .iter()
+                .map(|p| std::mem::size_of::<Patch>() + p.polygon.len() * 12)
+                .sum::<usize>()
             + self.vertex_element_start.len() * 4
             + self.vertex_elements.len() * 4
     }
@@ -136,7 +140,10 @@ impl Mesh {
         let mut vertex_surface: Vec<Option<SurfaceId>> = vec![None; self.vertices.len()];
         for (pi, p) in self.patches.iter().enumerate() {
             if p.elements.start != covered {
-                return Err(format!("patch {pi}: elements start at {} instead of {covered}", p.elements.start));
+                return Err(format!(
+                    "patch {pi}: elements start at {} instead of {covered}",
+                    p.elements.start
+                ));
             }
             covered = p.elements.end;
             let mut sum = 0.0f64;
@@ -149,7 +156,7 @@ impl Mesh {
                 if e.patch.0 as usize != pi || e.surface != p.surface {
                     return Err(format!("element {ei}: patch/surface do not match patch {pi}"));
                 }
-                if !(e.area > 0.0) {
+                if e.area.is_nan() || e.area <= 0.0 {
                     return Err(format!("element {ei}: area {} is not positive", e.area));
                 }
                 if !(3..=4).contains(&e.corner_count) {

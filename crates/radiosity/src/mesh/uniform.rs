@@ -37,7 +37,13 @@ pub fn mesh(scene: &PreparedScene, settings: UniformSettings) -> Mesh {
             builder.quad(scene, id, [v[0], v[1], v[2], v[3]], patch_size, settings.element_size);
         } else {
             let longest = (1..v.len() - 1)
-                .flat_map(|i| [(v[i] - v[0]).length(), (v[i + 1] - v[i]).length(), (v[i + 1] - v[0]).length()])
+                .flat_map(|i| {
+                    [
+                        (v[i] - v[0]).length(),
+                        (v[i + 1] - v[i]).length(),
+                        (v[i + 1] - v[0]).length(),
+                    ]
+                })
                 .fold(0.0f32, f32::max);
             let patches = (longest / patch_size).ceil().max(1.0) as usize;
             let per_patch = (longest / patches as f32 / settings.element_size).ceil().max(1.0) as usize;
@@ -136,9 +142,7 @@ impl Builder {
         let n = patches * per_patch;
         let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
         let at = |i: usize, j: usize| t[0] + e1 * (i as f32 / n as f32) + e2 * (j as f32 / n as f32);
-        let coarse = |i: usize, j: usize| {
-            t[0] + e1 * (i as f32 / patches as f32) + e2 * (j as f32 / patches as f32)
-        };
+        let coarse = |i: usize, j: usize| t[0] + e1 * (i as f32 / patches as f32) + e2 * (j as f32 / patches as f32);
         let k = per_patch;
         for pj in 0..patches {
             for pi in 0..patches - pj {

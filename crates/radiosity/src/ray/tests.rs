@@ -8,8 +8,16 @@ use super::*;
 /// A closed room with two boxes inside: surfaces on the scene bounds, as in every real room.
 pub(crate) fn room_triangles() -> Vec<Triangle> {
     let mut faces = crate::scene::primitives::box_faces(Vec3::ZERO, Vec3::new(4.0, 3.0, 5.0), true);
-    faces.extend(crate::scene::primitives::box_faces(Vec3::new(0.5, 0.0, 0.5), Vec3::new(1.5, 1.0, 2.0), false));
-    faces.extend(crate::scene::primitives::box_faces(Vec3::new(2.5, 0.0, 3.0), Vec3::new(3.2, 2.0, 3.6), false));
+    faces.extend(crate::scene::primitives::box_faces(
+        Vec3::new(0.5, 0.0, 0.5),
+        Vec3::new(1.5, 1.0, 2.0),
+        false,
+    ));
+    faces.extend(crate::scene::primitives::box_faces(
+        Vec3::new(2.5, 0.0, 3.0),
+        Vec3::new(3.2, 2.0, 3.6),
+        false,
+    ));
     faces
         .iter()
         .flat_map(|f| {
@@ -29,9 +37,17 @@ pub(crate) fn check_against_brute_force(backend: RayBackend) {
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(7);
     let mut hits = 0;
     for _ in 0..5000 {
-        let o = Vec3::new(rng.random_range(0.01..3.99), rng.random_range(0.01..2.99), rng.random_range(0.01..4.99));
-        let d = Vec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0))
-            .normalize();
+        let o = Vec3::new(
+            rng.random_range(0.01..3.99),
+            rng.random_range(0.01..2.99),
+            rng.random_range(0.01..4.99),
+        );
+        let d = Vec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        )
+        .normalize();
         let t_max = rng.random_range(0.1..6.0);
         let want = reference.closest_hit(o, d, t_max);
         let got = caster.closest_hit(o, d, t_max);

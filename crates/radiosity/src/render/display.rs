@@ -115,24 +115,20 @@ impl<'a> DisplayMesh<'a> {
         let n = settings.supersampling.max(1);
         let mut image = LinearImage::new(settings.width, settings.height);
         let width = settings.width as usize;
-        image
-            .pixels
-            .par_chunks_mut(width)
-            .enumerate()
-            .for_each(|(y, row)| {
-                for (x, pixel) in row.iter_mut().enumerate() {
-                    let mut sum = Rgb::ZERO;
-                    for sy in 0..n {
-                        for sx in 0..n {
-                            let px = x as f32 + (sx as f32 + 0.5) / n as f32;
-                            let py = y as f32 + (sy as f32 + 0.5) / n as f32;
-                            let (o, d) = rays.ray(px, py);
-                            sum += self.radiosity_along(o, d, settings.shading).unwrap_or(Rgb::ZERO);
-                        }
+        image.pixels.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+            for (x, pixel) in row.iter_mut().enumerate() {
+                let mut sum = Rgb::ZERO;
+                for sy in 0..n {
+                    for sx in 0..n {
+                        let px = x as f32 + (sx as f32 + 0.5) / n as f32;
+                        let py = y as f32 + (sy as f32 + 0.5) / n as f32;
+                        let (o, d) = rays.ray(px, py);
+                        sum += self.radiosity_along(o, d, settings.shading).unwrap_or(Rgb::ZERO);
                     }
-                    *pixel = sum / (n * n) as f32 / std::f32::consts::PI;
                 }
-            });
+                *pixel = sum / (n * n) as f32 / std::f32::consts::PI;
+            }
+        });
         image
     }
 }
@@ -185,10 +181,18 @@ pub fn inverse_bilinear(q: [Vec3; 4], normal: Vec3, p: Vec3) -> (f32, f32) {
     let q = -0.5 * (k1 + disc.copysign(k1));
     let near = if q != 0.0 { k0 / q } else { 0.0 };
     let far = if k2 != 0.0 { q / k2 } else { f32::INFINITY };
-    let v = if (-1e-3..=1.001).contains(&near) || !(-1e-3..=1.001).contains(&far) { near } else { far };
+    let v = if (-1e-3..=1.001).contains(&near) || !(-1e-3..=1.001).contains(&far) {
+        near
+    } else {
+        far
+    };
     let denom = e + g * v;
     let num = h - f * v;
-    let u = if denom.x.abs() > denom.y.abs() { num.x / denom.x } else { num.y / denom.y };
+    let u = if denom.x.abs() > denom.y.abs() {
+        num.x / denom.x
+    } else {
+        num.y / denom.y
+    };
     (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0))
 }
 
@@ -208,7 +212,10 @@ mod tests {
         for (u, v) in [(0.1, 0.2), (0.5, 0.5), (0.9, 0.05), (0.0, 1.0), (0.77, 0.91)] {
             let p = geometry::sample_cell(&q, u, v);
             let (iu, iv) = inverse_bilinear(q, n, p);
-            assert!((iu - u).abs() < 1e-4 && (iv - v).abs() < 1e-4, "({u}, {v}) -> ({iu}, {iv})");
+            assert!(
+                (iu - u).abs() < 1e-4 && (iv - v).abs() < 1e-4,
+                "({u}, {v}) -> ({iu}, {iv})"
+            );
         }
     }
 
@@ -236,13 +243,22 @@ mod tests {
             for (k, v) in ids.iter().enumerate() {
                 let p = mesh.vertices[v.0 as usize];
                 let got = display.interpolate(ei, p);
-                assert!((got - display.vertex_radiosity()[v.0 as usize]).length() < 1e-4, "vertex");
+                assert!(
+                    (got - display.vertex_radiosity()[v.0 as usize]).length() < 1e-4,
+                    "vertex"
+                );
                 // The midpoint of each edge interpolates the two end values, whichever element
                 // it is evaluated from: so neighbours agree along the whole shared edge.
                 let w = ids[(k + 1) % ids.len()];
                 let m = 0.5 * (p + mesh.vertices[w.0 as usize]);
-                let expected = 0.5 * (display.vertex_radiosity()[v.0 as usize] + display.vertex_radiosity()[w.0 as usize]);
-                let got = display.interpolate(ei, m); assert!((got - expected).length() < 1e-3, "edge midpoint {ei} k={k} {got} {expected} corners {:?}", mesh.element_polygon(e).as_slice());
+                let expected =
+                    0.5 * (display.vertex_radiosity()[v.0 as usize] + display.vertex_radiosity()[w.0 as usize]);
+                let got = display.interpolate(ei, m);
+                assert!(
+                    (got - expected).length() < 1e-3,
+                    "edge midpoint {ei} k={k} {got} {expected} corners {:?}",
+                    mesh.element_polygon(e).as_slice()
+                );
             }
         }
     }

@@ -20,13 +20,14 @@ pub const BUILTIN_SCENES: &[(&str, &str, &str)] = &[
 
 /// A built-in scene by name.
 pub fn builtin(name: &str) -> Result<SceneDescription, SceneError> {
-    let (_, source, _) = BUILTIN_SCENES
-        .iter()
-        .find(|(n, _, _)| *n == name)
-        .ok_or_else(|| SceneError::UnknownBuiltin {
-            name: name.to_string(),
-            known: BUILTIN_SCENES.iter().map(|(n, _, _)| *n).collect::<Vec<_>>().join(", "),
-        })?;
+    let (_, source, _) =
+        BUILTIN_SCENES
+            .iter()
+            .find(|(n, _, _)| *n == name)
+            .ok_or_else(|| SceneError::UnknownBuiltin {
+                name: name.to_string(),
+                known: BUILTIN_SCENES.iter().map(|(n, _, _)| *n).collect::<Vec<_>>().join(", "),
+            })?;
     parse_toml(source, Some(std::path::Path::new(&format!("<built-in {name}>"))))
 }
 

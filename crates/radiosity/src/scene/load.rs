@@ -111,17 +111,15 @@ fn toml_object_at(source: &str, offset: usize) -> Option<String> {
     let mut best = None;
     visit_toml(&DeValue::Table(root.into_inner()), "", "", offset, &mut best);
     best.map(|(_, path, label): (usize, String, String)| {
-        if label.is_empty() { path } else { format!("{path} ({label})") }
+        if label.is_empty() {
+            path
+        } else {
+            format!("{path} ({label})")
+        }
     })
 }
 
-fn visit_toml(
-    value: &DeValue,
-    path: &str,
-    label: &str,
-    offset: usize,
-    best: &mut Option<(usize, String, String)>,
-) {
+fn visit_toml(value: &DeValue, path: &str, label: &str, offset: usize, best: &mut Option<(usize, String, String)>) {
     // Ties go to the later, deeper node (an array of tables and its first element).
     let consider = |best: &mut Option<(usize, String, String)>, start: usize, path: &str, label: &str| {
         if start <= offset && best.as_ref().is_none_or(|(b, _, _)| start >= *b) {

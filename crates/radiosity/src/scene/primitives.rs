@@ -27,11 +27,7 @@ pub const MAX_SEGMENTS: u32 = 4096;
 pub fn tessellate(shape: &Shape) -> Vec<Face> {
     match shape {
         Shape::Polygon { vertices } => vec![face(vertices.iter().map(|&v| v.into()).collect())],
-        Shape::Quad {
-            corner,
-            edge_u,
-            edge_v,
-        } => {
+        Shape::Quad { corner, edge_u, edge_v } => {
             let (c, u, v) = (Vec3::from(*corner), Vec3::from(*edge_u), Vec3::from(*edge_v));
             vec![face(vec![c, c + u, c + u + v, c + v])]
         }
@@ -110,13 +106,7 @@ fn sphere(center: Vec3, radius: f32, stacks: u32, slices: u32) -> Vec<Face> {
     let point = |i: u32, j: u32| {
         let theta = std::f32::consts::PI * i as f32 / stacks as f32;
         let phi = TAU * j as f32 / slices as f32;
-        center
-            + radius
-                * Vec3::new(
-                    theta.sin() * phi.cos(),
-                    theta.cos(),
-                    -theta.sin() * phi.sin(),
-                )
+        center + radius * Vec3::new(theta.sin() * phi.cos(), theta.cos(), -theta.sin() * phi.sin())
     };
     let mut faces = Vec::new();
     for i in 0..stacks {
@@ -238,7 +228,10 @@ mod tests {
         let faces = sphere(Vec3::ZERO, 1.0, 64, 128);
         // Inscribed facets: area is below 4π and within 0.2 % of it at this resolution.
         let a = total_area(&faces);
-        assert!(a < 4.0 * std::f32::consts::PI && a > 0.998 * 4.0 * std::f32::consts::PI, "{a}");
+        assert!(
+            a < 4.0 * std::f32::consts::PI && a > 0.998 * 4.0 * std::f32::consts::PI,
+            "{a}"
+        );
         assert_closed_outward(&faces, Vec3::ZERO);
     }
 

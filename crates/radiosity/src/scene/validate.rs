@@ -140,7 +140,13 @@ impl Checker<'_> {
     }
 
     fn segments(&self, path: ValuePath, what: &'static str, n: u32) -> Result<()> {
-        self.in_range(path, what, "between 3 and 4096", n as f64, (3..=MAX_SEGMENTS).contains(&n))
+        self.in_range(
+            path,
+            what,
+            "between 3 and 4096",
+            n as f64,
+            (3..=MAX_SEGMENTS).contains(&n),
+        )
     }
 }
 
@@ -169,7 +175,10 @@ pub fn check(desc: &SceneDescription) -> Result<Checked> {
         c.finite(&path.key("reflectance"), "reflectance", &m.reflectance)?;
         for (k, &r) in m.reflectance.iter().enumerate() {
             if !(0.0..1.0).contains(&r) {
-                return Err(c.err(path.key("reflectance").index(k), Invalid::ReflectanceOutOfRange { value: r }));
+                return Err(c.err(
+                    path.key("reflectance").index(k),
+                    Invalid::ReflectanceOutOfRange { value: r },
+                ));
             }
         }
         c.finite(&path.key("emission"), "emission", &m.emission)?;
@@ -182,7 +191,11 @@ pub fn check(desc: &SceneDescription) -> Result<Checked> {
     let known = || {
         let mut names: Vec<&str> = desc.materials.iter().map(|m| m.name.as_str()).collect();
         names.sort_unstable();
-        if names.is_empty() { "(none)".to_string() } else { names.join(", ") }
+        if names.is_empty() {
+            "(none)".to_string()
+        } else {
+            names.join(", ")
+        }
     };
     let lookup = |c: &Checker, path: ValuePath, name: &str| -> Result<usize> {
         materials.get(name).copied().ok_or_else(|| {
@@ -270,7 +283,10 @@ pub fn check(desc: &SceneDescription) -> Result<Checked> {
                 vertices.reverse();
                 normal = -normal;
             }
-            let m = face.box_face.and_then(|n| face_material.get(n).copied()).unwrap_or(material);
+            let m = face
+                .box_face
+                .and_then(|n| face_material.get(n).copied())
+                .unwrap_or(material);
             polygons.push(WorldPolygon {
                 vertices: vertices.clone(),
                 normal,
@@ -404,11 +420,7 @@ fn check_shape(c: &Checker, shape: &Shape, path: &ValuePath) -> Result<()> {
                 c.finite(&vp.index(i), "vertex coordinate", v)?;
             }
         }
-        Shape::Quad {
-            corner,
-            edge_u,
-            edge_v,
-        } => {
+        Shape::Quad { corner, edge_u, edge_v } => {
             c.finite(&path.key("corner"), "corner", corner)?;
             c.finite(&path.key("edge_u"), "edge_u", edge_u)?;
             c.finite(&path.key("edge_v"), "edge_v", edge_v)?;
@@ -435,14 +447,17 @@ fn check_shape(c: &Checker, shape: &Shape, path: &ValuePath) -> Result<()> {
         } => {
             c.finite(&path.key("center"), "sphere center", center)?;
             c.positive(path.key("radius"), "radius", *radius)?;
-            c.in_range(path.key("stacks"), "stacks", "between 2 and 4096", *stacks as f64, (2..=MAX_SEGMENTS).contains(stacks))?;
+            c.in_range(
+                path.key("stacks"),
+                "stacks",
+                "between 2 and 4096",
+                *stacks as f64,
+                (2..=MAX_SEGMENTS).contains(stacks),
+            )?;
             c.segments(path.key("slices"), "slices", *slices)?;
         }
         Shape::Cylinder {
-            radius,
-            height,
-            slices,
-            ..
+            radius, height, slices, ..
         } => {
             c.positive(path.key("radius"), "radius", *radius)?;
             c.positive(path.key("height"), "height", *height)?;
@@ -506,7 +521,11 @@ fn check_polygon(c: &Checker, vertices: &[Vec3], path: &ValuePath, face: usize) 
         _ => path.clone(),
     };
     let at = |what: &str| {
-        if face == 0 { what.to_string() } else { format!("{what} (facet {face})") }
+        if face == 0 {
+            what.to_string()
+        } else {
+            format!("{what} (facet {face})")
+        }
     };
     for i in 0..vertices.len() {
         let j = (i + 1) % vertices.len();

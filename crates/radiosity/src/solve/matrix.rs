@@ -75,6 +75,11 @@ pub(crate) fn residual(mesh: &Mesh, f: &FormFactorMatrix, b: &[Rgb]) -> (Vec<Rgb
         .map(|((e, h), b)| (e.emission + e.reflectance * *h - *b).abs())
         .collect();
     let emitted: f32 = mesh.elements.iter().map(|e| super::power(e.emission) * e.area).sum();
-    let res: f32 = mesh.elements.iter().zip(&r).map(|(e, r)| super::power(*r) * e.area).sum();
+    let res: f32 = mesh
+        .elements
+        .iter()
+        .zip(&r)
+        .map(|(e, r)| super::power(*r) * e.area)
+        .sum();
     (r, irradiance, if emitted > 0.0 { res / emitted } else { 0.0 })
 }

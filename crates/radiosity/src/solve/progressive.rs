@@ -16,7 +16,12 @@ use crate::mesh::{Mesh, PatchId};
 
 /// Runs progressive refinement until the unshot power is below `settings.threshold` of the
 /// emitted power, `settings.max_iterations` shots, or the caller cancels.
-pub fn solve(mesh: &Mesh, engine: &dyn FormFactorEngine, settings: &SolveSettings, progress: &dyn Progress) -> Solution {
+pub fn solve(
+    mesh: &Mesh,
+    engine: &dyn FormFactorEngine,
+    settings: &SolveSettings,
+    progress: &dyn Progress,
+) -> Solution {
     let start = Instant::now();
     let n = mesh.elements.len();
     let mut radiosity: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
@@ -26,7 +31,12 @@ pub fn solve(mesh: &Mesh, engine: &dyn FormFactorEngine, settings: &SolveSetting
     let mut patch_unshot: Vec<Rgb> = mesh
         .patches
         .iter()
-        .map(|p| p.elements.clone().map(|j| unshot[j as usize] * mesh.elements[j as usize].area).sum())
+        .map(|p| {
+            p.elements
+                .clone()
+                .map(|j| unshot[j as usize] * mesh.elements[j as usize].area)
+                .sum()
+        })
         .collect();
 
     let mut cache = ColumnCache::new(mesh.patches.len(), n, settings.column_cache_limit);
@@ -76,7 +86,11 @@ pub fn solve(mesh: &Mesh, engine: &dyn FormFactorEngine, settings: &SolveSetting
             .par_iter_mut()
             .zip(mesh.patches.par_iter())
             .for_each(|(pu, q)| {
-                *pu = q.elements.clone().map(|j| unshot[j as usize] * mesh.elements[j as usize].area).sum();
+                *pu = q
+                    .elements
+                    .clone()
+                    .map(|j| unshot[j as usize] * mesh.elements[j as usize].area)
+                    .sum();
             });
         total_unshot = patch_unshot.iter().map(|u| power(*u)).sum();
         stats.iterations += 1;

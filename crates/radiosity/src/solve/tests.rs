@@ -1,6 +1,9 @@
 //! Solvers against closed forms (furnace, closed-box energy) and against a direct dense solve
 //! of the very same system.
 
+// Matrix code reads best with index loops.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{DMatrix, DVector};
 
 use super::matrix::FormFactorMatrix;
@@ -18,17 +21,39 @@ fn furnace_gives_e_over_one_minus_rho_with_every_solver() {
     let scene = testing::prepare(&testing::furnace_box(1.0, rho, e));
     let mesh = testing::mesh(&scene, 0.2, 0.4);
     let expected = e / (1.0 - rho);
-    for method in [FormFactorMethod::RayCast] {
+    for method in [FormFactorMethod::RayCast, FormFactorMethod::Hemicube] {
         for solver in SOLVERS {
             let s = testing::solve_settings(solver, method, 1e-6);
             let sol = solve(&scene, &mesh, &s, &Silent).unwrap();
-            // Converged to 1e-6 of the power, with exact (convex, unoccluded) row sums, B is
-            // uniform to f32 accumulation error; 0.2 % leaves room for the centre-point
-            // form factors' reciprocity error between unequal patches and elements.
-            for (i, b) in sol.radiosity.iter().enumerate() {
-                let err = (b.x - expected).abs() / expected;
-                assert!(err < 2e-3, "{solver:?} {method:?} element {i}: B = {b}, expected {expected}");
-            }
+            let total_area: f32 = mesh.elements.iter().map(|e| e.area).sum();
+            let mean = mesh
+                .elements
+                .iter()
+                .zip(&sol.radiosity)
+                .map(|(e, b)| b.x * e.area)
+                .sum::<f32>()
+                / total_area;
+            let worst = sol
+                .radiosity
+                .iter()
+                .map(|b| (b.x - expected).abs() / expected)
+                .fold(0.0, f32::max);
+            // Power: hemicube delta factors are normalised to sum to 1 and ray-cast rows of a
+            // convex box sum to 1, so no power is lost or made; 0.1 % covers f32 accumulation.
+            assert!(
+                (mean - expected).abs() / expected < 1e-3,
+                "{solver:?} {method:?}: mean B {mean} vs {expected}"
+            );
+            // Per element: receiver-centred factors (ray-cast, every matrix row) tile each
+            // receiver's hemisphere exactly, so B is uniform to 0.2 %. A shooting hemicube at a
+            // patch centre gives F(p → j)·A_p/A_j, whose reciprocity error for elements next to
+            // the shooter is of order one (Cohen et al. 1988 §5): allow 15 % there.
+            let tolerance = if solver == Solver::Progressive && method == FormFactorMethod::Hemicube {
+                0.15
+            } else {
+                2e-3
+            };
+            assert!(worst < tolerance, "{solver:?} {method:?}: worst element off by {worst}");
         }
     }
 }
@@ -87,16 +112,28 @@ fn iterative_solvers_agree_with_a_direct_dense_solve() {
     let jacobi = jacobi::solve(&mesh, &f, &settings, &Silent);
     let gauss_seidel = gauss_seidel::solve(&mesh, &f, &settings, &Silent);
     let max_b = direct.iter().map(|b| b.max_element()).fold(0.0, f32::max);
-    for (name, sol) in [("progressive", &progressive), ("jacobi", &jacobi), ("gauss-seidel", &gauss_seidel)] {
+    for (name, sol) in [
+        ("progressive", &progressive),
+        ("jacobi", &jacobi),
+        ("gauss-seidel", &gauss_seidel),
+    ] {
         // Stopped at 1e-7 of the emitted power unshot; what remains can raise any element by
         // at most about that fraction of the brightest radiosity over (1 − ρ); 1e-4 relative to
         // the brightest element is far above that and far below any real disagreement.
         for i in 0..n {
             let d = (sol.radiosity[i] - direct[i]).abs().max_element();
-            assert!(d < 1e-4 * max_b, "{name} element {i}: {} vs direct {}", sol.radiosity[i], direct[i]);
+            assert!(
+                d < 1e-4 * max_b,
+                "{name} element {i}: {} vs direct {}",
+                sol.radiosity[i],
+                direct[i]
+            );
         }
     }
-    assert!(gauss_seidel.stats.iterations < jacobi.stats.iterations, "Gauss–Seidel converges faster");
+    assert!(
+        gauss_seidel.stats.iterations < jacobi.stats.iterations,
+        "Gauss–Seidel converges faster"
+    );
 }
 
 #[test]
@@ -117,7 +154,10 @@ fn closed_room_radiates_emitted_power_over_one_minus_rho() {
     // pair that largely averages out over thousands of pairs. 1 % bounds both at this mesh.
     assert!(err < 0.01, "radiated {total} vs Φ/(1 − ρ) = {expected} (err {err})");
     // And the budget closes: nothing escapes a closed room beyond the same error.
-    assert!((balance.escaped / balance.emitted).abs().max_element() < 0.01, "{balance:?}");
+    assert!(
+        (balance.escaped / balance.emitted).abs().max_element() < 0.01,
+        "{balance:?}"
+    );
 }
 
 #[test]
