@@ -2,7 +2,8 @@
 //! solve time to 1 % unshot power, shadow-ray throughput of the form-factor stage against the
 //! BVH's raw occlusion throughput on random rays, and peak heap memory.
 //!
-//! `cargo bench -p radiosity --bench pipeline` (add `-- --quick` for 1k and 10k only).
+//! `cargo bench -p radiosity --bench pipeline` (add `-- --quick` for 1k and 10k only, and
+//! `-- --shadow-rays N` to override the scene's shadow rays per pair).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -94,15 +95,34 @@ fn element_size_for(scene: &PreparedScene, patch_size: f32, target: usize) -> f3
 }
 
 fn main() {
-    let quick = std::env::args().any(|a| a == "--quick");
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    let shadow_rays: Option<u32> = args
+        .iter()
+        .position(|a| a == "--shadow-rays")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok());
     let desc = builtin("cornell-box").expect("built-in scene");
     let scene = PreparedScene::new(&desc).expect("built-in scene prepares");
     println!("threads: {}", rayon::current_num_threads());
     let raw = raw_throughput(&scene);
-    println!("raw occlusion throughput (random rays in the box): {:.2} M rays/s\n", raw / 1e6);
+    println!(
+        "raw occlusion throughput (random rays in the box): {:.2} M rays/s\n",
+        raw / 1e6
+    );
     println!(
         "{:>9} {:>8} {:>7} {:>9} {:>9} {:>9} {:>7} {:>8} {:>9} {:>7} {:>9}",
-        "solver", "elements", "patches", "ff s", "solve s", "total s", "shots", "unshot%", "M rays/s", "of raw", "peak MiB"
+        "solver",
+        "elements",
+        "patches",
+        "ff s",
+        "solve s",
+        "total s",
+        "shots",
+        "unshot%",
+        "M rays/s",
+        "of raw",
+        "peak MiB"
     );
     let mut cases: Vec<(Solver, FormFactorMethod, usize)> = vec![
         (Solver::Progressive, FormFactorMethod::RayCast, 1_000),
@@ -119,6 +139,9 @@ fn main() {
         settings.solver = solver;
         settings.form_factors = method;
         settings.threshold = 0.01;
+        if let Some(n) = shadow_rays {
+            settings.shadow_rays = n;
+        }
         settings.element_size = element_size_for(&scene, settings.patch_size, target);
         let mesh_settings = pipeline::mesh_settings(&settings);
         let solve_settings = pipeline::solve_settings(&settings);
