@@ -72,7 +72,14 @@ fn renders_every_camera_of_the_mug_scene_from_one_solve() {
         .unwrap();
     assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
     for name in ["mug-front.png", "mug-close-up.png"] {
-        assert!(dir.join(name).exists(), "{name}");
+        let img = image::open(dir.join(name)).unwrap().to_rgb8();
+        let mean = img
+            .pixels()
+            .map(|p| p.0.iter().map(|&c| c as f64).sum::<f64>() / 3.0)
+            .sum::<f64>()
+            / (48.0 * 48.0);
+        // Each camera is inside the room and sees lit front faces.
+        assert!(mean > 20.0 && mean < 235.0, "{name}: mean {mean}");
     }
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -52,7 +52,7 @@ impl Default for Settings {
             form_factors: FormFactorMethod::RayCast,
             threshold: 0.01,
             max_iterations: 100_000,
-            shadow_rays: 4,
+            shadow_rays: 16,
             hemicube_resolution: 128,
             seed: 1,
             shading: Shading::Gouraud,
