@@ -1,41 +1,18 @@
 //! Jacobi iteration on (I − ρF) B = E: B⁽ᵏ⁺¹⁾ = E + ρ F B⁽ᵏ⁾. Starting from B⁽⁰⁾ = E, sweep k
 //! adds exactly the k-th bounce of light, so k sweeps give the k-bounce solution.
 
-use std::time::Instant;
-
 use rayon::prelude::*;
 
-use super::matrix::{FormFactorMatrix, residual};
-use super::{Progress, Solution, SolveSettings, SolveStats, ambient_term};
+use super::matrix::{FormFactorMatrix, iterate};
+use super::{Progress, Solution, SolveSettings};
 use crate::color::Rgb;
 use crate::mesh::Mesh;
 
 /// Iterates until the residual power is below `settings.threshold` of the emitted power.
 pub fn solve(mesh: &Mesh, f: &FormFactorMatrix, settings: &SolveSettings, progress: &dyn Progress) -> Solution {
-    let start = Instant::now();
-    let mut b: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
-    let mut stats = SolveStats::default();
-    let (mut r, mut irradiance, mut fraction) = residual(mesh, f, &b);
-    while fraction >= settings.threshold && stats.iterations < settings.max_iterations {
-        if progress.cancelled() {
-            stats.cancelled = true;
-            break;
-        }
-        b = sweep(mesh, &irradiance);
-        (r, irradiance, fraction) = residual(mesh, f, &b);
-        stats.iterations += 1;
-        stats.history.push(fraction);
-        progress.update(stats.iterations, fraction);
-    }
-    stats.unshot_fraction = fraction;
-    stats.solve_time = start.elapsed();
-    Solution {
-        ambient: ambient_term(mesh, &r),
-        radiosity: b,
-        irradiance,
-        unshot: r,
-        stats,
-    }
+    iterate(mesh, f, settings, progress, |b, irradiance| {
+        *b = sweep(mesh, irradiance)
+    })
 }
 
 /// One Jacobi update from the irradiance H = F B of the previous iterate.

@@ -1,12 +1,16 @@
 //! The full n × n form-factor matrix F_ij over elements, for the matrix solvers. Its memory
 //! grows as n²: assembly refuses, before allocating, a matrix larger than the limit.
 
+use std::time::Instant;
+
 use rayon::prelude::*;
 
 use crate::color::Rgb;
 use crate::error::SolveError;
 use crate::form_factor::FormFactorEngine;
 use crate::mesh::{ElementId, Mesh};
+
+use super::{Progress, Solution, SolveSettings, SolveStats, ambient_term};
 
 /// Dense row-major F_ij (f32).
 pub struct FormFactorMatrix {
@@ -82,4 +86,40 @@ pub(crate) fn residual(mesh: &Mesh, f: &FormFactorMatrix, b: &[Rgb]) -> (Vec<Rgb
         .map(|(e, r)| super::power(*r) * e.area)
         .sum();
     (r, irradiance, if emitted > 0.0 { res / emitted } else { 0.0 })
+}
+
+/// The sweep loop of the matrix solvers: from B = E, `sweep(B, F·B)` updates B until the
+/// residual power falls below `settings.threshold` of the emitted power, the sweep limit is
+/// reached, or the caller cancels. Records the residual after every sweep.
+pub(crate) fn iterate(
+    mesh: &Mesh,
+    f: &FormFactorMatrix,
+    settings: &SolveSettings,
+    progress: &dyn Progress,
+    mut sweep: impl FnMut(&mut Vec<Rgb>, &[Rgb]),
+) -> Solution {
+    let start = Instant::now();
+    let mut b: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
+    let mut stats = SolveStats::default();
+    let (mut r, mut irradiance, mut fraction) = residual(mesh, f, &b);
+    while fraction >= settings.threshold && stats.iterations < settings.max_iterations {
+        if progress.cancelled() {
+            stats.cancelled = true;
+            break;
+        }
+        sweep(&mut b, &irradiance);
+        (r, irradiance, fraction) = residual(mesh, f, &b);
+        stats.iterations += 1;
+        stats.history.push(fraction);
+        progress.update(stats.iterations, fraction);
+    }
+    stats.unshot_fraction = fraction;
+    stats.solve_time = start.elapsed();
+    Solution {
+        ambient: ambient_term(mesh, &r),
+        radiosity: b,
+        irradiance,
+        unshot: r,
+        stats,
+    }
 }
