@@ -130,6 +130,16 @@ struct RenderArgs {
     quiet: bool,
 }
 
+/// `println!` that ends the process quietly when stdout is closed (`radiosity … | head`).
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write;
+        if writeln!(std::io::stdout(), $($t)*).is_err() {
+            std::process::exit(0);
+        }
+    }};
+}
+
 fn main() {
     if let Err(e) = run() {
         eprintln!("error: {e:#}");
@@ -142,7 +152,7 @@ fn run() -> Result<()> {
     match cli.command {
         Some(Command::Scenes) => {
             for (name, _, about) in BUILTIN_SCENES {
-                println!("{name:14} {about}");
+                say!("{name:14} {about}");
             }
             Ok(())
         }
@@ -281,15 +291,15 @@ fn render(args: RenderArgs) -> Result<()> {
     let (mesh, solution, mesh_time) = pipeline::mesh_and_solve(&scene, &solve_settings, &progress)?;
     progress.bar.finish_and_clear();
 
-    println!(
+    say!(
         "scene:         {stem} ({} surfaces, prepared in {:.3} s)",
         scene.surfaces.len(),
         prepare_time.as_secs_f64()
     );
-    println!("meshing:       uniform, {:.3} s", mesh_time.as_secs_f64());
-    println!("{}", pipeline::summary(&mesh, &solution, &solve_settings));
+    say!("meshing:       uniform, {:.3} s", mesh_time.as_secs_f64());
+    say!("{}", pipeline::summary(&mesh, &solution, &solve_settings));
     if solution.stats.cancelled {
-        println!("interrupted:   rendering the solution so far (with the ambient term)");
+        say!("interrupted:   rendering the solution so far (with the ambient term)");
     }
 
     let display_settings = DisplaySettings {
@@ -313,7 +323,7 @@ fn render(args: RenderArgs) -> Result<()> {
             base.clone()
         };
         image.save(&path, exposure)?;
-        println!(
+        say!(
             "image:         {} ({}×{}, camera `{}`, {} shading)",
             path.display(),
             args.width,
@@ -322,7 +332,7 @@ fn render(args: RenderArgs) -> Result<()> {
             display_settings.shading
         );
     }
-    println!("render:        {:.3} s", t.elapsed().as_secs_f64());
+    say!("render:        {:.3} s", t.elapsed().as_secs_f64());
     Ok(())
 }
 

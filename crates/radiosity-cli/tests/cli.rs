@@ -6,6 +6,16 @@ fn radiosity() -> Command {
     Command::new(env!("CARGO_BIN_EXE_radiosity"))
 }
 
+/// Mean 8-bit channel value of a PNG, checking its size.
+fn mean_brightness(path: &std::path::Path, width: u32, height: u32) -> f64 {
+    let img = image::open(path).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (width, height));
+    img.pixels()
+        .map(|p| p.0.iter().map(|&c| c as f64).sum::<f64>() / 3.0)
+        .sum::<f64>()
+        / (width * height) as f64
+}
+
 fn temp_dir(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("radiosity-cli-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -38,13 +48,7 @@ fn renders_the_cornell_box_with_a_plausible_image() {
         stdout.contains("elements") && stdout.contains("energy"),
         "summary: {stdout}"
     );
-    let img = image::open(&out).unwrap().to_rgb8();
-    assert_eq!(img.dimensions(), (96, 64));
-    let mean = img
-        .pixels()
-        .map(|p| p.0.iter().map(|&c| c as f64).sum::<f64>() / 3.0)
-        .sum::<f64>()
-        / (96.0 * 64.0);
+    let mean = mean_brightness(&out, 96, 64);
     // Not black, not saturated: a lit room under auto exposure.
     assert!(mean > 20.0 && mean < 235.0, "mean {mean}");
     std::fs::remove_dir_all(&dir).ok();
@@ -72,12 +76,7 @@ fn renders_every_camera_of_the_mug_scene_from_one_solve() {
         .unwrap();
     assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
     for name in ["mug-front.png", "mug-close-up.png"] {
-        let img = image::open(dir.join(name)).unwrap().to_rgb8();
-        let mean = img
-            .pixels()
-            .map(|p| p.0.iter().map(|&c| c as f64).sum::<f64>() / 3.0)
-            .sum::<f64>()
-            / (48.0 * 48.0);
+        let mean = mean_brightness(&dir.join(name), 48, 48);
         // Each camera is inside the room and sees lit front faces.
         assert!(mean > 20.0 && mean < 235.0, "{name}: mean {mean}");
     }

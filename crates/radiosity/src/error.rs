@@ -134,6 +134,8 @@ pub enum SolveError {
     },
     #[error("the mesh has no elements")]
     EmptyMesh,
+    #[error("interrupted while assembling the form-factor matrix ({rows_done} of {rows} rows)")]
+    Cancelled { rows_done: usize, rows: usize },
 }
 
 /// Errors from writing images.

@@ -450,6 +450,25 @@ mod tests {
     /// perimeter `perimeter` (face units, the face being 2 wide): each pixel the boundary
     /// crosses may be wrongly in or out, there are at most perimeter·res/2 + 4 of them per
     /// face touched, and each weighs at most ΔF_max = ΔA/π = 4/(π res²).
+    /// Hemicube errors against the analytic factor at resolutions 32, 64, 128, 256, each
+    /// checked against the aliasing bound for the projected `perimeter` over `faces` faces.
+    fn errors_by_resolution(name: &str, normal: Vec3, polygon: &[Vec3], perimeter: f32, faces: f32) -> Vec<f32> {
+        let want = exact(Vec3::ZERO, normal, polygon);
+        [32, 64, 128, 256]
+            .into_iter()
+            .map(|res| {
+                let got = hemicube(res, Vec3::ZERO, normal, &[polygon.to_vec()])[0];
+                let err = (got - want).abs();
+                eprintln!("{name} res {res}: hemicube {got} analytic {want} error {err:.2e}");
+                assert!(
+                    err < aliasing_bound(res, perimeter, faces),
+                    "{name} res {res}: error {err}"
+                );
+                err
+            })
+            .collect()
+    }
+
     fn aliasing_bound(res: u32, perimeter: f32, faces: f32) -> f32 {
         let r = res as f32;
         (perimeter * r / 2.0 + 4.0 * faces) * 4.0 / (std::f32::consts::PI * r * r)
@@ -469,16 +488,8 @@ mod tests {
     fn point_to_square_matches_analytic() {
         // An off-centre unit square at height 1: top face only.
         let square = rect(-0.3, 0.7, -0.2, 0.8, 1.0);
-        let want = exact(Vec3::ZERO, Vec3::Z, &square);
-        let mut errors = Vec::new();
-        for res in [32, 64, 128, 256] {
-            let got = hemicube(res, Vec3::ZERO, Vec3::Z, std::slice::from_ref(&square))[0];
-            let err = (got - want).abs();
-            eprintln!("square res {res}: hemicube {got} analytic {want} error {err:.2e}");
-            // Projection onto the top face is the square itself: perimeter 4.
-            assert!(err < aliasing_bound(res, 4.0, 1.0), "res {res}: error {err}");
-            errors.push(err);
-        }
+        // Projection onto the top face is the square itself: perimeter 4.
+        let errors = errors_by_resolution("square", Vec3::Z, &square, 4.0, 1.0);
         assert!(errors[3] < errors[0], "{errors:?}");
     }
 
@@ -503,16 +514,8 @@ mod tests {
         ];
         let normal = Vec3::new(0.1, -0.2, 1.0).normalize();
         for (name, poly) in [("triangle", triangle), ("wall", wall)] {
-            let want = exact(Vec3::ZERO, normal, &poly);
-            let mut errors = Vec::new();
-            for res in [32, 64, 128, 256] {
-                let got = hemicube(res, Vec3::ZERO, normal, std::slice::from_ref(&poly))[0];
-                let err = (got - want).abs();
-                eprintln!("{name} res {res}: hemicube {got} analytic {want} error {err:.2e}");
-                // Projected perimeters are under 8 face units over at most 3 faces.
-                assert!(err < aliasing_bound(res, 8.0, 3.0), "{name} res {res}: error {err}");
-                errors.push(err);
-            }
+            // Projected perimeters are under 8 face units over at most 3 faces.
+            let errors = errors_by_resolution(name, normal, &poly, 8.0, 3.0);
             assert!(errors[3] < errors[0], "{name}: {errors:?}");
         }
     }

@@ -13,7 +13,7 @@ use crate::enums::Shading;
 use crate::geometry;
 use crate::mesh::Mesh;
 use crate::prepared::Camera;
-use crate::ray::{self, RayBackend, RayCaster, Triangle};
+use crate::ray::{self, RayCaster, Triangle};
 use crate::solve::Solution;
 
 /// Display settings.
@@ -57,7 +57,7 @@ impl<'a> DisplayMesh<'a> {
                 triangle_element.push(i as u32);
             }
         }
-        let caster = ray::build(RayBackend::Obvhs, &triangles).expect("the default backend is always available");
+        let caster = Box::new(ray::obvhs::ObvhsCaster::new(&triangles));
         let element_radiosity: Vec<Rgb> = (0..mesh.elements.len())
             .map(|e| solution.display_radiosity(mesh, e, ambient))
             .collect();

@@ -71,9 +71,9 @@ impl LinearImage {
         let result = match ext.as_deref() {
             Some("png") => self.to_srgb8(exposure).save(path),
             Some("exr") | Some("hdr") => {
-                let raw: Vec<f32> = self.pixels.iter().flat_map(|p| p.to_array()).collect();
-                let img = image::Rgb32FImage::from_raw(self.width, self.height, raw)
-                    .expect("pixel count matches the image size");
+                let img = image::Rgb32FImage::from_fn(self.width, self.height, |x, y| {
+                    image::Rgb(self.pixels[(y * self.width + x) as usize].to_array())
+                });
                 image::DynamicImage::ImageRgb32F(img).save(path)
             }
             _ => {

@@ -26,8 +26,14 @@ impl FormFactorMatrix {
         (n as u64) * (n as u64) * 4
     }
 
-    /// Assembles every row with the engine, in parallel.
-    pub fn assemble(mesh: &Mesh, engine: &dyn FormFactorEngine, limit_bytes: u64) -> Result<Self, SolveError> {
+    /// Assembles every row with the engine, in parallel. Stops with [`SolveError::Cancelled`]
+    /// if `progress` asks to.
+    pub fn assemble(
+        mesh: &Mesh,
+        engine: &dyn FormFactorEngine,
+        limit_bytes: u64,
+        progress: &dyn Progress,
+    ) -> Result<Self, SolveError> {
         let n = mesh.elements.len();
         let needed = Self::bytes_for(n);
         if needed > limit_bytes {
@@ -39,11 +45,22 @@ impl FormFactorMatrix {
             });
         }
         let mut values = vec![0.0f32; n * n];
+        let done = std::sync::atomic::AtomicUsize::new(0);
         let rays = values
             .par_chunks_mut(n)
             .enumerate()
-            .map(|(i, row)| engine.element_row(ElementId(i as u32), row))
+            .map(|(i, row)| {
+                if progress.cancelled() {
+                    return 0;
+                }
+                done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                engine.element_row(ElementId(i as u32), row)
+            })
             .sum();
+        let rows_done = done.into_inner();
+        if rows_done < n {
+            return Err(SolveError::Cancelled { rows_done, rows: n });
+        }
         Ok(FormFactorMatrix { n, values, rays })
     }
 

@@ -119,7 +119,8 @@ pub fn solve(
         Solver::Progressive => Ok(progressive::solve(mesh, engine.as_ref(), settings, progress)),
         Solver::Jacobi | Solver::GaussSeidel => {
             let start = std::time::Instant::now();
-            let matrix = matrix::FormFactorMatrix::assemble(mesh, engine.as_ref(), settings.matrix_memory_limit)?;
+            let matrix =
+                matrix::FormFactorMatrix::assemble(mesh, engine.as_ref(), settings.matrix_memory_limit, progress)?;
             let ff_time = start.elapsed();
             let mut solution = if settings.solver == Solver::Jacobi {
                 jacobi::solve(mesh, &matrix, settings, progress)

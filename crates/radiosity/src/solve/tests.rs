@@ -87,7 +87,7 @@ fn iterative_solvers_agree_with_a_direct_dense_solve() {
     assert_eq!(mesh.patches.len(), mesh.elements.len());
     let settings = testing::solve_settings(Solver::Jacobi, FormFactorMethod::RayCast, 1e-7);
     let engine = crate::form_factor::engine(&scene, &mesh, settings.form_factors);
-    let f = FormFactorMatrix::assemble(&mesh, engine.as_ref(), 1 << 30).unwrap();
+    let f = FormFactorMatrix::assemble(&mesh, engine.as_ref(), 1 << 30, &Silent).unwrap();
     let twin = MatrixEngine {
         f: &f,
         patch_element: mesh.patches.iter().map(|p| p.elements.start as usize).collect(),
