@@ -87,4 +87,20 @@ named_enum! {
     }
 }
 
+named_enum! {
+    /// How an image is made from a scene and its radiosity solution.
+    pub enum RenderMode {
+        /// The solution displayed directly (flat or Gouraud).
+        Radiosity => ("radiosity", "the radiosity solution displayed directly (flat or Gouraud)"),
+        /// Radiosity for indirect light only; direct light re-traced per pixel.
+        Indirect => ("indirect", "radiosity for indirect light; direct light re-traced per pixel (soft and sharp shadows)"),
+        /// Final gather: direct re-traced, indirect gathered over the hemisphere from the solution.
+        Gather => ("gather", "final gather: direct light re-traced, indirect gathered from every patch as a light source"),
+        /// Whitted ray tracing with constant ambient.
+        Whitted => ("whitted", "Whitted ray tracing: point lights, sharp shadows, mirrors, refraction, constant ambient"),
+        /// Unbiased path tracing with next-event estimation: the reference.
+        Path => ("path", "path tracing with next-event estimation: the complete L(D|S)*E reference"),
+    }
+}
+
 pub(crate) use named_enum;

@@ -69,8 +69,14 @@ pub enum Invalid {
     UnknownMaterial { name: String, known: String },
     #[error("{kind} name `{name}` is defined twice")]
     DuplicateName { kind: &'static str, name: String },
-    #[error("the scene has no emitter: no material with emission > 0 is used by any surface")]
+    #[error("the scene has no emitter: no light, and no material with emission > 0 is used by any surface")]
     NoEmitter,
+    #[error(
+        "reflectance + specular + mirror + transmission = {total} in channel {channel}: a surface cannot scatter more light than it receives"
+    )]
+    NotEnergyConserving { channel: usize, total: f32 },
+    #[error("light is invalid: {reason}")]
+    BadLight { reason: String },
     #[error("the scene has no surfaces")]
     NoSurfaces,
     #[error("box is invalid: {reason}")]

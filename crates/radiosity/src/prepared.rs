@@ -8,7 +8,7 @@ use crate::color::Rgb;
 use crate::error::SceneError;
 use crate::geometry;
 use crate::ray::{self, RayBackend, RayCaster, Triangle};
-use crate::scene::{SceneDescription, Settings, load::check_description};
+use crate::scene::{LightDesc, SceneDescription, Settings, load::check_description};
 
 /// Index of a material in [`PreparedScene::materials`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -26,6 +26,75 @@ pub struct Material {
     pub reflectance: Rgb,
     /// Radiant exitance E, W/m².
     pub emission: Rgb,
+    /// Phong highlight strength and exponent (ray-traced passes).
+    pub specular: f32,
+    pub specular_exponent: f32,
+    /// Mirror reflectance (ray-traced passes).
+    pub mirror: Rgb,
+    /// Dielectric transmittance and index of refraction (ray-traced passes).
+    pub transmission: Rgb,
+    pub ior: f32,
+    /// Constant-ambient coefficient (Whitted mode's scanline look).
+    pub ambient: f32,
+}
+
+impl Material {
+    /// Whether the material scatters any light specularly (mirror, glass or highlight).
+    pub fn is_specular(&self) -> bool {
+        self.mirror.max_element() > 0.0 || self.transmission.max_element() > 0.0
+    }
+}
+
+/// A point light, or a spot light when `spot` is set.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PointLight {
+    pub name: String,
+    pub position: Vec3,
+    /// Emitted power, W per channel.
+    pub power: Rgb,
+    /// Radiant intensity on the axis (everywhere for a point light), W/sr.
+    pub intensity: Rgb,
+    pub spot: Option<SpotCone>,
+}
+
+/// The cone of a spot light: full intensity within `cos_falloff` of the axis, smoothly (in
+/// cos θ) down to zero at `cos_cone`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpotCone {
+    pub axis: Vec3,
+    pub cos_cone: f32,
+    pub cos_falloff: f32,
+}
+
+impl SpotCone {
+    /// Relative intensity in [0, 1] toward the unit direction `dir` from the light.
+    pub fn profile(&self, dir: Vec3) -> f32 {
+        let mu = dir.dot(self.axis);
+        if mu >= self.cos_falloff {
+            1.0
+        } else if mu <= self.cos_cone {
+            0.0
+        } else {
+            let t = (mu - self.cos_cone) / (self.cos_falloff - self.cos_cone);
+            t * t * (3.0 - 2.0 * t)
+        }
+    }
+
+    /// ∫ profile dω over the sphere, sr: 2π[(1 − cos_falloff) + (cos_falloff − cos_cone)/2],
+    /// since the smoothstep in cos θ integrates to one half over its interval.
+    pub fn solid_angle(&self) -> f32 {
+        std::f32::consts::TAU * ((1.0 - self.cos_falloff) + 0.5 * (self.cos_falloff - self.cos_cone))
+    }
+}
+
+impl PointLight {
+    /// Radiant intensity toward the unit direction `dir` from the light, W/sr.
+    pub fn intensity_toward(&self, dir: Vec3) -> Rgb {
+        match &self.spot {
+            None => self.intensity,
+            Some(cone) => self.intensity * cone.profile(dir),
+        }
+    }
 }
 
 /// One planar convex polygon, front side toward `normal`.
@@ -56,6 +125,7 @@ pub struct PreparedScene {
     pub materials: Vec<Material>,
     pub surfaces: Vec<Surface>,
     pub cameras: Vec<Camera>,
+    pub lights: Vec<PointLight>,
     pub settings: Settings,
     /// Fan triangulation of the surfaces, in surface order.
     pub triangles: Vec<Triangle>,
@@ -83,6 +153,12 @@ impl PreparedScene {
                 name: m.name.clone(),
                 reflectance: m.reflectance.into(),
                 emission: m.emission.into(),
+                specular: m.specular,
+                specular_exponent: m.specular_exponent,
+                mirror: m.mirror.into(),
+                transmission: m.transmission.into(),
+                ior: m.ior,
+                ambient: m.ambient,
             })
             .collect();
         let surfaces: Vec<Surface> = checked
@@ -130,10 +206,12 @@ impl PreparedScene {
                 fov_deg: c.fov_deg,
             })
             .collect();
+        let lights = desc.lights.iter().map(prepare_light).collect();
         Ok(PreparedScene {
             materials,
             surfaces,
             cameras,
+            lights,
             settings: desc.settings.clone(),
             triangles,
             triangle_surface,
@@ -152,12 +230,46 @@ impl PreparedScene {
         (self.bounds.1 - self.bounds.0).length().max(1e-6)
     }
 
-    /// Total emitted power Σ E·A, W per channel.
+    /// Total emitted power Σ E·A of the surfaces plus the lights' power, W per channel.
     pub fn emitted_power(&self) -> Rgb {
         self.surfaces
             .iter()
             .map(|s| self.materials[s.material.0 as usize].emission * s.area)
-            .sum()
+            .sum::<Rgb>()
+            + self.lights.iter().map(|l| l.power).sum::<Rgb>()
+    }
+}
+
+fn prepare_light(desc: &LightDesc) -> PointLight {
+    match desc {
+        LightDesc::Point { name, position, power } => PointLight {
+            name: name.clone(),
+            position: (*position).into(),
+            power: (*power).into(),
+            intensity: Rgb::from(*power) / (4.0 * std::f32::consts::PI),
+            spot: None,
+        },
+        LightDesc::Spot {
+            name,
+            position,
+            look_at,
+            power,
+            cone_deg,
+            falloff_deg,
+        } => {
+            let cone = SpotCone {
+                axis: (Vec3::from(*look_at) - Vec3::from(*position)).normalize(),
+                cos_cone: cone_deg.to_radians().cos(),
+                cos_falloff: falloff_deg.unwrap_or(*cone_deg).to_radians().cos(),
+            };
+            PointLight {
+                name: name.clone(),
+                position: (*position).into(),
+                power: (*power).into(),
+                intensity: Rgb::from(*power) / cone.solid_angle(),
+                spot: Some(cone),
+            }
+        }
     }
 }
 

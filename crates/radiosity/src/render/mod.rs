@@ -4,6 +4,10 @@
 pub mod camera;
 pub mod display;
 pub mod image;
+pub mod lights;
+pub mod optics;
+pub mod pixels;
+pub mod trace;
 
 pub use camera::CameraRays;
 pub use display::{DisplayMesh, DisplaySettings};

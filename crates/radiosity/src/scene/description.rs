@@ -17,6 +17,9 @@ pub struct SceneDescription {
     pub objects: Vec<ObjectDesc>,
     #[serde(default, rename = "camera")]
     pub cameras: Vec<CameraDesc>,
+    /// Point and spot lights (besides emitting surfaces).
+    #[serde(default, rename = "light")]
+    pub lights: Vec<LightDesc>,
 }
 
 /// Settings of the pipeline, with the defaults a first render should use.
@@ -70,6 +73,84 @@ pub struct MaterialDesc {
     /// Emitted radiant exitance E per RGB channel, W/m², each ≥ 0.
     #[serde(default)]
     pub emission: [f32; 3],
+    /// Strength of a Phong highlight (like POV-Ray's `finish { specular }`), in [0, 1); used by
+    /// the ray-traced passes, not by the radiosity solve.
+    #[serde(default)]
+    pub specular: f32,
+    /// Phong exponent of the highlight, in [1, 10000].
+    #[serde(default = "default_specular_exponent")]
+    pub specular_exponent: f32,
+    /// Mirror reflectance per channel, in [0, 1]; ray-traced passes only.
+    #[serde(default)]
+    pub mirror: [f32; 3],
+    /// Transmittance of a dielectric per channel, in [0, 1], split into reflection and refraction
+    /// by the Fresnel equations at index of refraction `ior`; ray-traced passes only.
+    #[serde(default)]
+    pub transmission: [f32; 3],
+    /// Index of refraction (relative to the medium on the normal's side), in [1, 4].
+    #[serde(default = "default_ior")]
+    pub ior: f32,
+    /// Constant-ambient coefficient for the scanline look (POV-Ray `ambient`), in [0, 1];
+    /// used only by the Whitted mode's ambient comparison.
+    #[serde(default)]
+    pub ambient: f32,
+}
+
+fn default_specular_exponent() -> f32 {
+    20.0
+}
+fn default_ior() -> f32 {
+    1.5
+}
+
+impl MaterialDesc {
+    /// A Lambertian material with no specular parts.
+    pub fn diffuse(name: &str, reflectance: [f32; 3], emission: [f32; 3]) -> Self {
+        MaterialDesc {
+            name: name.to_string(),
+            reflectance,
+            emission,
+            specular: 0.0,
+            specular_exponent: default_specular_exponent(),
+            mirror: [0.0; 3],
+            transmission: [0.0; 3],
+            ior: default_ior(),
+            ambient: 0.0,
+        }
+    }
+}
+
+/// A light that is not a surface: a point light, or a spot light with a cone.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum LightDesc {
+    /// Emits `power` W (per channel) uniformly in all directions.
+    Point {
+        name: String,
+        position: [f32; 3],
+        power: [f32; 3],
+    },
+    /// Emits `power` W into a cone around `look_at`: full intensity within `falloff_deg` of the
+    /// axis, fading smoothly to zero at `cone_deg`.
+    Spot {
+        name: String,
+        position: [f32; 3],
+        look_at: [f32; 3],
+        power: [f32; 3],
+        /// Half-angle of the cone's edge, degrees, in (0, 90].
+        cone_deg: f32,
+        /// Half-angle where the fall-off begins, degrees, in [0, cone_deg]; defaults to `cone_deg`.
+        #[serde(default)]
+        falloff_deg: Option<f32>,
+    },
+}
+
+impl LightDesc {
+    pub fn name(&self) -> &str {
+        match self {
+            LightDesc::Point { name, .. } | LightDesc::Spot { name, .. } => name,
+        }
+    }
 }
 
 /// One object: a shape, its material and where it stands.

@@ -187,6 +187,7 @@ pub fn check(desc: &SceneDescription) -> Result<Checked> {
                 return Err(c.err(path.key("emission").index(k), Invalid::NegativeEmission { value: e }));
             }
         }
+        check_optics(&c, m, &path)?;
     }
     let known = || {
         let mut names: Vec<&str> = desc.materials.iter().map(|m| m.name.as_str()).collect();
@@ -352,15 +353,127 @@ pub fn check(desc: &SceneDescription) -> Result<Checked> {
         )?;
     }
 
+    let mut lights: HashMap<&str, usize> = HashMap::new();
+    for (i, light) in desc.lights.iter().enumerate() {
+        let path = root.key("light").index(i);
+        c.object = format!("light \"{}\"", light.name());
+        if lights.insert(light.name(), i).is_some() {
+            return Err(c.err(
+                path.key("name"),
+                Invalid::DuplicateName {
+                    kind: "light",
+                    name: light.name().to_string(),
+                },
+            ));
+        }
+        check_light(&c, light, &path)?;
+    }
+
     c.object = String::new();
     if polygons.is_empty() {
         return Err(c.err(root.key("object"), Invalid::NoSurfaces));
     }
     let emits = |m: usize| desc.materials[m].emission.iter().any(|&e| e > 0.0);
-    if !polygons.iter().any(|p| emits(p.material)) {
+    if desc.lights.is_empty() && !polygons.iter().any(|p| emits(p.material)) {
         return Err(c.err(root, Invalid::NoEmitter));
     }
     Ok(Checked { polygons })
+}
+
+fn check_optics(c: &Checker, m: &MaterialDesc, path: &ValuePath) -> Result<()> {
+    c.finite(&path.key("specular"), "specular", &[m.specular])?;
+    c.in_range(
+        path.key("specular"),
+        "specular",
+        "in [0, 1)",
+        m.specular as f64,
+        (0.0..1.0).contains(&m.specular),
+    )?;
+    c.in_range(
+        path.key("specular_exponent"),
+        "specular_exponent",
+        "in [1, 10000]",
+        m.specular_exponent as f64,
+        (1.0..=10000.0).contains(&m.specular_exponent),
+    )?;
+    for (key, values) in [("mirror", &m.mirror), ("transmission", &m.transmission)] {
+        c.finite(&path.key(key), key, values)?;
+        for (k, &v) in values.iter().enumerate() {
+            c.in_range(
+                path.key(key).index(k),
+                key,
+                "in [0, 1]",
+                v as f64,
+                (0.0..=1.0).contains(&v),
+            )?;
+        }
+    }
+    c.in_range(
+        path.key("ior"),
+        "ior",
+        "in [1, 4]",
+        m.ior as f64,
+        (1.0..=4.0).contains(&m.ior),
+    )?;
+    c.in_range(
+        path.key("ambient"),
+        "ambient",
+        "in [0, 1]",
+        m.ambient as f64,
+        (0.0..=1.0).contains(&m.ambient),
+    )?;
+    for channel in 0..3 {
+        let total = m.reflectance[channel] + m.specular + m.mirror[channel] + m.transmission[channel];
+        // A small allowance for decimal inputs that sum to exactly 1 on paper.
+        if total > 1.0 + 1e-6 {
+            return Err(c.err(path.clone(), Invalid::NotEnergyConserving { channel, total }));
+        }
+    }
+    Ok(())
+}
+
+fn check_light(c: &Checker, light: &LightDesc, path: &ValuePath) -> Result<()> {
+    let bad = |key: &'static str, reason: String| Err(c.err(path.key(key), Invalid::BadLight { reason }));
+    let (position, power) = match light {
+        LightDesc::Point { position, power, .. } | LightDesc::Spot { position, power, .. } => (position, power),
+    };
+    c.finite(&path.key("position"), "light position", position)?;
+    c.finite(&path.key("power"), "light power", power)?;
+    if power.iter().any(|&p| p < 0.0) {
+        return bad("power", format!("power {power:?} W has a negative channel"));
+    }
+    if power.iter().all(|&p| p == 0.0) {
+        return bad("power", "power is zero: the light emits nothing".into());
+    }
+    if let LightDesc::Spot {
+        look_at,
+        cone_deg,
+        falloff_deg,
+        ..
+    } = light
+    {
+        c.finite(&path.key("look_at"), "spot look_at", look_at)?;
+        if (Vec3::from(*look_at) - Vec3::from(*position)).length() < 1e-6 {
+            return bad("look_at", "look_at equals position".into());
+        }
+        c.in_range(
+            path.key("cone_deg"),
+            "cone_deg",
+            "in (0, 90] degrees",
+            *cone_deg as f64,
+            *cone_deg > 0.0 && *cone_deg <= 90.0,
+        )?;
+        if let Some(f) = falloff_deg {
+            c.in_range(
+                path.key("falloff_deg"),
+                "falloff_deg",
+                "in [0, cone_deg] degrees",
+                *f as f64,
+                *f >= 0.0 && f <= cone_deg,
+            )?;
+        }
+    }
+    Ok(())
 }
 
 fn check_settings(c: &Checker, s: &Settings, path: ValuePath) -> Result<()> {

@@ -12,11 +12,7 @@ pub fn prepare(desc: &SceneDescription) -> PreparedScene {
 }
 
 fn material(name: &str, reflectance: f32, emission: f32) -> MaterialDesc {
-    MaterialDesc {
-        name: name.into(),
-        reflectance: [reflectance; 3],
-        emission: [emission; 3],
-    }
+    MaterialDesc::diffuse(name, [reflectance; 3], [emission; 3])
 }
 
 fn object(name: &str, material: &str, shape: Shape) -> ObjectDesc {
