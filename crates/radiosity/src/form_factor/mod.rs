@@ -7,6 +7,7 @@
 
 pub mod analytic;
 pub mod hemicube;
+pub mod point_light;
 pub mod ray_cast;
 
 use crate::enums::FormFactorMethod;

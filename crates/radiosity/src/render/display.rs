@@ -233,6 +233,8 @@ mod tests {
         let solution = Solution {
             radiosity: values.clone(),
             irradiance: values.clone(),
+            direct_irradiance: values.clone(),
+            light_power: Rgb::ZERO,
             unshot: vec![Rgb::ZERO; values.len()],
             ambient: Rgb::ZERO,
             stats: Default::default(),

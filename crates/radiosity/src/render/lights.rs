@@ -9,7 +9,7 @@ use rand::Rng;
 
 use super::trace;
 use crate::color::Rgb;
-use crate::form_factor::ray_cast::Source;
+use crate::form_factor::{point_light, ray_cast::Source};
 use crate::geometry;
 use crate::prepared::{PreparedScene, SurfaceId};
 
@@ -107,17 +107,11 @@ impl<'a> Lights<'a> {
 
     /// The point and spot lights' part of [`Lights::irradiance`].
     pub fn point_irradiance(&self, x: Vec3, n: Vec3) -> Rgb {
-        let mut sum = Rgb::ZERO;
-        for light in &self.scene.lights {
-            let d = light.position - x;
-            let r2 = d.length_squared();
-            let cos = d.dot(n) / r2.sqrt();
-            if cos <= 0.0 || !self.visible(x, n, light.position) {
-                continue;
-            }
-            sum += light.intensity_toward(-d / r2.sqrt()) * (cos / r2);
-        }
-        sum
+        self.scene
+            .lights
+            .iter()
+            .map(|l| point_light::irradiance(l, x, n, self.scene.caster.as_ref(), self.epsilon))
+            .sum()
     }
 
     /// A point on an emitter, the emitter chosen in proportion to its power and the point

@@ -9,7 +9,7 @@ use super::Solution;
 /// Power budget of a solution, W per channel.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EnergyBalance {
-    /// Σ E·A.
+    /// Σ E·A plus the point/spot lights' power.
     pub emitted: Rgb,
     /// Σ (1 − ρ)·H·A.
     pub absorbed: Rgb,
@@ -36,6 +36,7 @@ impl EnergyBalance {
             b.unshot += solution.unshot[i] * e.area;
             b.radiated += solution.radiosity[i] * e.area;
         }
+        b.emitted += solution.light_power;
         b.escaped = b.emitted - b.absorbed - b.unshot;
         b
     }

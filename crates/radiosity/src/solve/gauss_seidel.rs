@@ -3,15 +3,21 @@
 //! Jacobi (Cohen & Greenberg 1985 used it for the hemicube radiosity matrix).
 
 use super::matrix::{FormFactorMatrix, iterate};
-use super::{Progress, Solution, SolveSettings};
+use super::{Progress, Solution, SolveSettings, Sources};
 use crate::mesh::Mesh;
 
 /// Sweeps until the residual power is below `settings.threshold` of the emitted power.
-pub fn solve(mesh: &Mesh, f: &FormFactorMatrix, settings: &SolveSettings, progress: &dyn Progress) -> Solution {
-    iterate(mesh, f, settings, progress, |b, _| {
+pub fn solve(
+    mesh: &Mesh,
+    f: &FormFactorMatrix,
+    sources: &Sources,
+    settings: &SolveSettings,
+    progress: &dyn Progress,
+) -> Solution {
+    iterate(mesh, f, sources, settings, progress, |b, _| {
         for (i, e) in mesh.elements.iter().enumerate() {
             // F_ii = 0 for planar elements, so B_i's old value does not enter.
-            b[i] = e.emission + e.reflectance * f.gather(i, b);
+            b[i] = e.emission + e.reflectance * (f.gather(i, b) + sources.light_irradiance[i]);
         }
     })
 }

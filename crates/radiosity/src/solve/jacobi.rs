@@ -4,13 +4,19 @@
 use rayon::prelude::*;
 
 use super::matrix::{FormFactorMatrix, iterate};
-use super::{Progress, Solution, SolveSettings};
+use super::{Progress, Solution, SolveSettings, Sources};
 use crate::color::Rgb;
 use crate::mesh::Mesh;
 
 /// Iterates until the residual power is below `settings.threshold` of the emitted power.
-pub fn solve(mesh: &Mesh, f: &FormFactorMatrix, settings: &SolveSettings, progress: &dyn Progress) -> Solution {
-    iterate(mesh, f, settings, progress, |b, irradiance| {
+pub fn solve(
+    mesh: &Mesh,
+    f: &FormFactorMatrix,
+    sources: &Sources,
+    settings: &SolveSettings,
+    progress: &dyn Progress,
+) -> Solution {
+    iterate(mesh, f, sources, settings, progress, |b, irradiance| {
         *b = sweep(mesh, irradiance)
     })
 }
@@ -26,10 +32,14 @@ fn sweep(mesh: &Mesh, irradiance: &[Rgb]) -> Vec<Rgb> {
 
 /// Exactly `bounces` Jacobi sweeps from B = E: the radiosity of light that has bounced at most
 /// that many times (the lecture's L_e + T L_e + … + Tᵏ L_e).
-pub fn bounce_limited(mesh: &Mesh, f: &FormFactorMatrix, bounces: usize) -> Vec<Rgb> {
+/// Point and spot lights arrive with the first bounce.
+pub fn bounce_limited(mesh: &Mesh, f: &FormFactorMatrix, sources: &Sources, bounces: usize) -> Vec<Rgb> {
     let mut b: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
     for _ in 0..bounces {
-        let h: Vec<Rgb> = (0..f.n).into_par_iter().map(|i| f.gather(i, &b)).collect();
+        let h: Vec<Rgb> = (0..f.n)
+            .into_par_iter()
+            .map(|i| f.gather(i, &b) + sources.light_irradiance[i])
+            .collect();
         b = sweep(mesh, &h);
     }
     b

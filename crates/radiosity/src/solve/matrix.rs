@@ -10,7 +10,7 @@ use crate::error::SolveError;
 use crate::form_factor::FormFactorEngine;
 use crate::mesh::{ElementId, Mesh};
 
-use super::{Progress, Solution, SolveSettings, SolveStats, ambient_term};
+use super::{Progress, Solution, SolveSettings, SolveStats, Sources, ambient_term};
 
 /// Dense row-major F_ij (f32).
 pub struct FormFactorMatrix {
@@ -84,10 +84,13 @@ impl FormFactorMatrix {
     }
 }
 
-/// Residual r = E + ρ (F B) − B per element, its power Σ|r|·A as a fraction of emitted power,
-/// and the irradiance F B.
-pub(crate) fn residual(mesh: &Mesh, f: &FormFactorMatrix, b: &[Rgb]) -> (Vec<Rgb>, Vec<Rgb>, f32) {
-    let irradiance: Vec<Rgb> = (0..f.n).into_par_iter().map(|i| f.gather(i, b)).collect();
+/// Residual r = E + ρ (F B + H_light) − B per element, its power Σ|r|·A as a fraction of the
+/// initial power, and the irradiance H = F B + H_light.
+pub(crate) fn residual(mesh: &Mesh, f: &FormFactorMatrix, sources: &Sources, b: &[Rgb]) -> (Vec<Rgb>, Vec<Rgb>, f32) {
+    let irradiance: Vec<Rgb> = (0..f.n)
+        .into_par_iter()
+        .map(|i| f.gather(i, b) + sources.light_irradiance[i])
+        .collect();
     let r: Vec<Rgb> = mesh
         .elements
         .iter()
@@ -95,7 +98,7 @@ pub(crate) fn residual(mesh: &Mesh, f: &FormFactorMatrix, b: &[Rgb]) -> (Vec<Rgb
         .zip(b)
         .map(|((e, h), b)| (e.emission + e.reflectance * *h - *b).abs())
         .collect();
-    let emitted: f32 = mesh.elements.iter().map(|e| super::power(e.emission) * e.area).sum();
+    let emitted = sources.initial_power(mesh);
     let res: f32 = mesh
         .elements
         .iter()
@@ -111,31 +114,39 @@ pub(crate) fn residual(mesh: &Mesh, f: &FormFactorMatrix, b: &[Rgb]) -> (Vec<Rgb
 pub(crate) fn iterate(
     mesh: &Mesh,
     f: &FormFactorMatrix,
+    sources: &Sources,
     settings: &SolveSettings,
     progress: &dyn Progress,
     mut sweep: impl FnMut(&mut Vec<Rgb>, &[Rgb]),
 ) -> Solution {
     let start = Instant::now();
-    let mut b: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
+    let mut b = sources.initial_radiosity(mesh);
     let mut stats = SolveStats::default();
-    let (mut r, mut irradiance, mut fraction) = residual(mesh, f, &b);
+    let (mut r, mut irradiance, mut fraction) = residual(mesh, f, sources, &b);
     while fraction >= settings.threshold && stats.iterations < settings.max_iterations {
         if progress.cancelled() {
             stats.cancelled = true;
             break;
         }
         sweep(&mut b, &irradiance);
-        (r, irradiance, fraction) = residual(mesh, f, &b);
+        (r, irradiance, fraction) = residual(mesh, f, sources, &b);
         stats.iterations += 1;
         stats.history.push(fraction);
         progress.update(stats.iterations, fraction);
     }
     stats.unshot_fraction = fraction;
     stats.solve_time = start.elapsed();
+    let emission: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
+    let direct_irradiance = (0..f.n)
+        .into_par_iter()
+        .map(|i| f.gather(i, &emission) + sources.light_irradiance[i])
+        .collect();
     Solution {
         ambient: ambient_term(mesh, &r),
         radiosity: b,
         irradiance,
+        direct_irradiance,
+        light_power: sources.light_power,
         unshot: r,
         stats,
     }

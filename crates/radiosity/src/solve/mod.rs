@@ -44,6 +44,11 @@ pub struct Solution {
     pub radiosity: Vec<Rgb>,
     /// Incident irradiance H per element, W/m² (B = E + ρ H).
     pub irradiance: Vec<Rgb>,
+    /// The part of H that comes straight from emitters and point/spot lights, W/m²: H − direct
+    /// is the indirect (interreflected) irradiance.
+    pub direct_irradiance: Vec<Rgb>,
+    /// Power of the point/spot lights, W (their share of the energy balance).
+    pub light_power: Rgb,
     /// Unshot radiosity ΔB per element, W/m² (progressive), or the residual (matrix solvers).
     pub unshot: Vec<Rgb>,
     /// The ambient term of Cohen et al. 1988, W/m²: displaying B + ρ·ambient shows an
@@ -104,6 +109,42 @@ impl Progress for StopFlag<'_> {
     }
 }
 
+/// What drives the system besides surface emission: irradiance from point and spot lights at
+/// each element (their first shot), and their power.
+#[derive(Clone, Debug)]
+pub struct Sources {
+    pub light_irradiance: Vec<Rgb>,
+    pub light_power: Rgb,
+}
+
+impl Sources {
+    /// No point or spot lights.
+    pub fn none(elements: usize) -> Self {
+        Sources {
+            light_irradiance: vec![Rgb::ZERO; elements],
+            light_power: Rgb::ZERO,
+        }
+    }
+
+    /// The first-shot radiosity E + ρ·H_light per element, W/m².
+    pub fn initial_radiosity(&self, mesh: &Mesh) -> Vec<Rgb> {
+        mesh.elements
+            .iter()
+            .zip(&self.light_irradiance)
+            .map(|(e, h)| e.emission + e.reflectance * *h)
+            .collect()
+    }
+
+    /// Σ (E + ρ·H_light)·A: the power the solve starts with, W (scalar).
+    pub fn initial_power(&self, mesh: &Mesh) -> f32 {
+        self.initial_radiosity(mesh)
+            .iter()
+            .zip(&mesh.elements)
+            .map(|(b, e)| power_of(*b) * e.area)
+            .sum()
+    }
+}
+
 /// Solves with the chosen solver.
 pub fn solve(
     scene: &PreparedScene,
@@ -115,17 +156,21 @@ pub fn solve(
         return Err(SolveError::EmptyMesh);
     }
     let engine = form_factor::engine(scene, mesh, settings.form_factors);
+    let sources = Sources {
+        light_irradiance: form_factor::point_light::element_irradiance(scene, mesh),
+        light_power: scene.lights.iter().map(|l| l.power).sum(),
+    };
     match settings.solver {
-        Solver::Progressive => Ok(progressive::solve(mesh, engine.as_ref(), settings, progress)),
+        Solver::Progressive => Ok(progressive::solve(mesh, engine.as_ref(), &sources, settings, progress)),
         Solver::Jacobi | Solver::GaussSeidel => {
             let start = std::time::Instant::now();
             let matrix =
                 matrix::FormFactorMatrix::assemble(mesh, engine.as_ref(), settings.matrix_memory_limit, progress)?;
             let ff_time = start.elapsed();
             let mut solution = if settings.solver == Solver::Jacobi {
-                jacobi::solve(mesh, &matrix, settings, progress)
+                jacobi::solve(mesh, &matrix, &sources, settings, progress)
             } else {
-                gauss_seidel::solve(mesh, &matrix, settings, progress)
+                gauss_seidel::solve(mesh, &matrix, &sources, settings, progress)
             };
             solution.stats.form_factor_time = ff_time;
             solution.stats.rays = matrix.rays;

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::{Progress, Solution, SolveSettings, SolveStats, ambient_term, power};
+use super::{Progress, Solution, SolveSettings, SolveStats, Sources, ambient_term, power};
 use crate::color::Rgb;
 use crate::form_factor::FormFactorEngine;
 use crate::mesh::{Mesh, PatchId};
@@ -19,15 +19,20 @@ use crate::mesh::{Mesh, PatchId};
 pub fn solve(
     mesh: &Mesh,
     engine: &dyn FormFactorEngine,
+    sources: &Sources,
     settings: &SolveSettings,
     progress: &dyn Progress,
 ) -> Solution {
     let start = Instant::now();
     let n = mesh.elements.len();
-    let mut radiosity: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
+    // Point and spot lights have already shot: their irradiance is the start of H.
+    let mut radiosity = sources.initial_radiosity(mesh);
     let mut unshot = radiosity.clone();
-    let mut irradiance = vec![Rgb::ZERO; n];
-    let emitted: f32 = mesh.elements.iter().map(|e| power(e.emission) * e.area).sum();
+    let mut irradiance = sources.light_irradiance.clone();
+    let mut direct_irradiance = irradiance.clone();
+    // Emission not yet shot, per element: what reaches receivers from it is direct light.
+    let mut unshot_emission: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
+    let emitted = sources.initial_power(mesh);
     let mut patch_unshot: Vec<Rgb> = mesh
         .patches
         .iter()
@@ -57,6 +62,12 @@ pub fn solve(
         let Some(p) = brightest(&patch_unshot) else { break };
         let patch = &mesh.patches[p.0 as usize];
         let delta_b = patch_unshot[p.0 as usize] / patch.area;
+        let delta_e: Rgb = patch
+            .elements
+            .clone()
+            .map(|j| unshot_emission[j as usize] * mesh.elements[j as usize].area)
+            .sum::<Rgb>()
+            / patch.area;
 
         let t = Instant::now();
         let column = cache.column(p, engine, &mut stats.rays);
@@ -65,19 +76,22 @@ pub fn solve(
         // The shooter's unshot radiosity is gone; receivers gain ρ ΔB_p F_jp.
         for j in patch.elements.clone() {
             unshot[j as usize] = Rgb::ZERO;
+            unshot_emission[j as usize] = Rgb::ZERO;
         }
         radiosity
             .par_iter_mut()
             .zip(unshot.par_iter_mut())
             .zip(irradiance.par_iter_mut())
+            .zip(direct_irradiance.par_iter_mut())
             .zip(column.par_iter())
             .enumerate()
             .with_min_len(256)
-            .for_each(|(j, (((b, u), h), f))| {
+            .for_each(|(j, ((((b, u), h), hd), f))| {
                 if *f > 0.0 {
                     let dh = delta_b * *f;
                     let dr = mesh.elements[j].reflectance * dh;
                     *h += dh;
+                    *hd += delta_e * *f;
                     *b += dr;
                     *u += dr;
                 }
@@ -106,6 +120,8 @@ pub fn solve(
     Solution {
         radiosity,
         irradiance,
+        direct_irradiance,
+        light_power: sources.light_power,
         unshot,
         ambient,
         stats,

@@ -108,9 +108,10 @@ fn iterative_solvers_agree_with_a_direct_dense_solve() {
         }
     }
 
-    let progressive = progressive::solve(&mesh, &twin, &settings, &Silent);
-    let jacobi = jacobi::solve(&mesh, &f, &settings, &Silent);
-    let gauss_seidel = gauss_seidel::solve(&mesh, &f, &settings, &Silent);
+    let none = Sources::none(n);
+    let progressive = progressive::solve(&mesh, &twin, &none, &settings, &Silent);
+    let jacobi = jacobi::solve(&mesh, &f, &none, &settings, &Silent);
+    let gauss_seidel = gauss_seidel::solve(&mesh, &f, &none, &settings, &Silent);
     let max_b = direct.iter().map(|b| b.max_element()).fold(0.0, f32::max);
     for (name, sol) in [
         ("progressive", &progressive),
@@ -193,4 +194,74 @@ fn progressive_stops_when_cancelled_and_keeps_its_work() {
     // Three shots have lit the room; unshot power has fallen from 100 %.
     assert!(sol.stats.unshot_fraction < 1.0);
     assert!(sol.radiosity.iter().filter(|b| b.max_element() > 0.0).count() > mesh.elements.len() / 2);
+}
+
+/// A 4 m square floor (ρ = 0.5) under a point light 1.5 m up, plus a small dim emitter far off
+/// to the side facing away from the floor (so it adds nothing).
+fn floor_under_point_light() -> crate::scene::SceneDescription {
+    use crate::scene::*;
+    SceneDescription {
+        materials: vec![MaterialDesc::diffuse("floor", [0.5; 3], [0.0; 3])],
+        objects: vec![ObjectDesc {
+            name: Some("floor".into()),
+            material: "floor".into(),
+            shape: Shape::Quad {
+                corner: [-2.0, 0.0, 2.0],
+                edge_u: [4.0, 0.0, 0.0],
+                edge_v: [0.0, 0.0, -4.0],
+            },
+            transform: Transform::default(),
+            two_sided: false,
+        }],
+        lights: vec![LightDesc::Point {
+            name: "bulb".into(),
+            position: [0.3, 1.5, -0.2],
+            power: [40.0, 30.0, 20.0],
+        }],
+        ..Default::default()
+    }
+}
+
+#[test]
+fn point_light_first_shot_gives_i_cos_over_r_squared_with_every_solver() {
+    let scene = testing::prepare(&floor_under_point_light());
+    let mesh = testing::mesh(&scene, 0.25, 0.5);
+    let light = &scene.lights[0];
+    let intensity = light.power / (4.0 * std::f32::consts::PI);
+    for solver in SOLVERS {
+        let s = testing::solve_settings(solver, FormFactorMethod::RayCast, 1e-6);
+        let sol = solve(&scene, &mesh, &s, &Silent).unwrap();
+        for (i, e) in mesh.elements.iter().enumerate() {
+            let d = light.position - e.center;
+            let expected = intensity * (d.y / d.length()) / d.length_squared();
+            // A lone plane does not see itself: all irradiance is direct, exact to f32.
+            assert!((sol.irradiance[i] - expected).abs().max_element() < 1e-5 * expected.max_element());
+            assert!((sol.direct_irradiance[i] - expected).abs().max_element() < 1e-5 * expected.max_element());
+            assert!((sol.radiosity[i] - 0.5 * expected).abs().max_element() < 1e-5 * expected.max_element());
+        }
+        // Light escaping the open floor is accounted for as escaped, not lost.
+        let b = EnergyBalance::of(&mesh, &sol);
+        assert_eq!(b.emitted, light.power);
+        assert!(b.escaped.min_element() > 0.0);
+    }
+}
+
+#[test]
+fn direct_and_indirect_irradiance_split_agrees_between_solvers() {
+    let scene = testing::prepare(&testing::closed_room(0.6));
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let p = solve(&scene, &mesh, &testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-5), &Silent).unwrap();
+    let g = solve(&scene, &mesh, &testing::solve_settings(Solver::GaussSeidel, FormFactorMethod::RayCast, 1e-5), &Silent).unwrap();
+    let lamp = testing::closed_room(0.6).materials[1].emission[0];
+    let mut worst = 0.0f32;
+    for i in 0..mesh.elements.len() {
+        // Direct light never exceeds the total, and indirect is what is left.
+        assert!(p.direct_irradiance[i].x <= p.irradiance[i].x * (1.0 + 1e-5) + 1e-6);
+        // Progressive gathers direct light from the lamp patch columns, Gauss–Seidel from the
+        // element rows F·E: independent estimates of the same quantity. Their difference is
+        // visibility sampling noise near the block's shadow edges; 2 % of the lamp's exitance
+        // bounds it at 16 shadow rays per pair.
+        worst = worst.max((p.direct_irradiance[i].x - g.direct_irradiance[i].x).abs() / lamp);
+    }
+    assert!(worst < 0.02, "direct irradiance differs by up to {worst} of the lamp exitance");
 }
