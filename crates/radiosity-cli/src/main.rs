@@ -11,11 +11,11 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, builder::PossibleValuesParser};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use radiosity::enums::{FormFactorMethod, Shading, Solver};
+use radiosity::enums::{FormFactorMethod, RenderMode, Shading, Solver};
 use radiosity::pipeline;
 use radiosity::prepared::PreparedScene;
 use radiosity::ray::RayBackend;
-use radiosity::render::{DisplayMesh, DisplaySettings, Exposure};
+use radiosity::render::Exposure;
 use radiosity::scene::{self, SceneDescription, builtin::BUILTIN_SCENES};
 use radiosity::solve::Progress;
 
@@ -88,6 +88,18 @@ struct RenderArgs {
     /// Supersampling: N×N primary rays per pixel.
     #[arg(long, default_value_t = 2)]
     supersampling: u32,
+
+    /// How to make the image from the solution (or, for `whitted` and `path`, from the scene alone).
+    #[arg(long, default_value = "radiosity", value_parser = PossibleValuesParser::new(RenderMode::names()))]
+    render: String,
+
+    /// Samples per pixel of the path tracer (`--render path`).
+    #[arg(long, default_value_t = 256)]
+    spp: u32,
+
+    /// Hemisphere rays per shading point for final gather (`--render gather`).
+    #[arg(long, default_value_t = 64)]
+    gather_rays: u32,
 
     /// Exposure for PNG output: `auto`, or EV stops (radiance × 2^EV).
     #[arg(long, default_value = "auto", allow_hyphen_values = true)]
@@ -268,6 +280,63 @@ fn render(args: RenderArgs) -> Result<()> {
         },
     };
 
+    let mode: RenderMode = args.render.parse().map_err(anyhow::Error::msg)?;
+    say!(
+        "scene:         {stem} ({} surfaces, {} lights, prepared in {:.3} s)",
+        scene.surfaces.len(),
+        scene.lights.len(),
+        prepare_time.as_secs_f64()
+    );
+    let solved = if mode.needs_solution() {
+        Some(solve_scene(&scene, &stem, &args)?)
+    } else {
+        None
+    };
+
+    let image_settings = pipeline::ImageSettings {
+        mode,
+        width: args.width,
+        height: args.height,
+        supersampling: args.supersampling.clamp(1, 16),
+        path_samples: args.spp.clamp(1, 1 << 20),
+        shading: scene.settings.shading,
+        ambient: !args.no_ambient,
+        gather_rays: args.gather_rays.clamp(1, 1 << 16),
+        seed: scene.settings.seed,
+    };
+    let base = args
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{stem}.png")));
+    for camera in &chosen {
+        let t = Instant::now();
+        let image = pipeline::render_image(&scene, solved.as_ref().map(|(m, s)| (m, s)), camera, &image_settings)?;
+        let path = if chosen.len() > 1 {
+            with_suffix(&base, &camera.name)
+        } else {
+            base.clone()
+        };
+        image.save(&path, exposure)?;
+        say!(
+            "image:         {} ({}×{}, camera `{}`, {} mode, {} shading, {:.3} s)",
+            path.display(),
+            args.width,
+            args.height,
+            camera.name,
+            mode,
+            image_settings.shading,
+            t.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
+/// Meshes and solves, with a progress bar and Ctrl-C handling, and prints the summary.
+fn solve_scene(
+    scene: &PreparedScene,
+    stem: &str,
+    args: &RenderArgs,
+) -> Result<(radiosity::mesh::Mesh, radiosity::solve::Solution)> {
     let mut solve_settings = pipeline::solve_settings(&scene.settings);
     solve_settings.matrix_memory_limit = (args.matrix_memory_gib * (1u64 << 30) as f64) as u64;
     let stop = Arc::new(AtomicBool::new(false));
@@ -288,52 +357,14 @@ fn render(args: RenderArgs) -> Result<()> {
     bar.set_prefix(format!("{} {}", scene.settings.solver, stem));
     bar.enable_steady_tick(std::time::Duration::from_millis(120));
     let progress = CliProgress { bar, stop };
-    let (mesh, solution, mesh_time) = pipeline::mesh_and_solve(&scene, &solve_settings, &progress)?;
+    let (mesh, solution, mesh_time) = pipeline::mesh_and_solve(scene, &solve_settings, &progress)?;
     progress.bar.finish_and_clear();
-
-    say!(
-        "scene:         {stem} ({} surfaces, prepared in {:.3} s)",
-        scene.surfaces.len(),
-        prepare_time.as_secs_f64()
-    );
     say!("meshing:       uniform, {:.3} s", mesh_time.as_secs_f64());
     say!("{}", pipeline::summary(&mesh, &solution, &solve_settings));
     if solution.stats.cancelled {
         say!("interrupted:   rendering the solution so far (with the ambient term)");
     }
-
-    let display_settings = DisplaySettings {
-        width: args.width,
-        height: args.height,
-        supersampling: args.supersampling.clamp(1, 16),
-        shading: scene.settings.shading,
-        ambient: !args.no_ambient,
-    };
-    let t = Instant::now();
-    let display = DisplayMesh::new(&mesh, &solution, display_settings.ambient);
-    let base = args
-        .output
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("{stem}.png")));
-    for camera in &chosen {
-        let image = display.render(camera, &display_settings);
-        let path = if chosen.len() > 1 {
-            with_suffix(&base, &camera.name)
-        } else {
-            base.clone()
-        };
-        image.save(&path, exposure)?;
-        say!(
-            "image:         {} ({}×{}, camera `{}`, {} shading)",
-            path.display(),
-            args.width,
-            args.height,
-            camera.name,
-            display_settings.shading
-        );
-    }
-    say!("render:        {:.3} s", t.elapsed().as_secs_f64());
-    Ok(())
+    Ok((mesh, solution))
 }
 
 /// `out.png` + `front` → `out-front.png`.

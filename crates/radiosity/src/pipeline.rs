@@ -103,3 +103,86 @@ pub fn summary(mesh: &Mesh, solution: &Solution, settings: &SolveSettings) -> St
         pct(b.escaped),
     )
 }
+
+/// Settings of an image, whatever the mode.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImageSettings {
+    pub mode: crate::enums::RenderMode,
+    pub width: u32,
+    pub height: u32,
+    /// N×N jittered primary rays per pixel.
+    pub supersampling: u32,
+    /// Samples per pixel of the path tracer (rounded up to a square).
+    pub path_samples: u32,
+    pub shading: crate::enums::Shading,
+    /// Ambient term for unconverged solutions.
+    pub ambient: bool,
+    /// Hemisphere rays per shading point for final gather.
+    pub gather_rays: u32,
+    pub seed: u64,
+}
+
+impl crate::enums::RenderMode {
+    /// Whether the mode reads a radiosity solution (the others trace the scene alone).
+    pub fn needs_solution(self) -> bool {
+        use crate::enums::RenderMode::*;
+        matches!(self, Radiosity | Indirect | Gather)
+    }
+}
+
+/// Renders one camera in the chosen mode. `solved` must hold the mesh and solution for the
+/// modes that need one ([`crate::enums::RenderMode::needs_solution`]).
+pub fn render_image(
+    scene: &PreparedScene,
+    solved: Option<(&Mesh, &Solution)>,
+    camera: &Camera,
+    s: &ImageSettings,
+) -> Result<crate::render::LinearImage, RenderError> {
+    use crate::enums::RenderMode;
+    use crate::render::{DisplayMesh, DisplaySettings, gather, indirect, two_pass::TwoPassSettings};
+    let two_pass = TwoPassSettings {
+        samples_per_pixel: s.supersampling.max(1).pow(2),
+        gather_rays: s.gather_rays,
+        shading: s.shading,
+        ambient: s.ambient,
+        seed: s.seed,
+        ..Default::default()
+    };
+    let need = || solved.ok_or(RenderError::NeedsSolution(s.mode));
+    Ok(match s.mode {
+        RenderMode::Radiosity => {
+            let (mesh, solution) = need()?;
+            let display = DisplayMesh::new(mesh, solution, s.ambient);
+            display.render(
+                camera,
+                &DisplaySettings {
+                    width: s.width,
+                    height: s.height,
+                    supersampling: s.supersampling.max(1),
+                    shading: s.shading,
+                    ambient: s.ambient,
+                },
+            )
+        }
+        RenderMode::Indirect => {
+            let (mesh, solution) = need()?;
+            indirect::renderer(scene, mesh, solution, two_pass)
+                .render(camera, s.width, s.height)
+                .image
+        }
+        RenderMode::Gather => {
+            let (mesh, solution) = need()?;
+            gather::renderer(scene, mesh, solution, two_pass)
+                .render(camera, s.width, s.height)
+                .image
+        }
+        RenderMode::Whitted | RenderMode::Path => return Err(RenderError::NeedsSolution(s.mode)),
+    })
+}
+
+/// Errors of [`render_image`].
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("render mode `{0}` needs a radiosity solution")]
+    NeedsSolution(crate::enums::RenderMode),
+}

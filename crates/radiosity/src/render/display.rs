@@ -28,21 +28,38 @@ pub struct DisplaySettings {
     pub ambient: bool,
 }
 
-/// The mesh triangulated for primary rays, with per-element and per-vertex radiosities.
+/// The mesh triangulated for rays, with a value per element (usually the displayed radiosity,
+/// W/m²) and its area-weighted average per vertex for Gouraud interpolation.
 pub struct DisplayMesh<'a> {
     mesh: &'a Mesh,
     caster: Box<dyn RayCaster>,
     /// Element of each display triangle.
     triangle_element: Vec<u32>,
-    /// Displayed radiosity per element, W/m².
-    element_radiosity: Vec<Rgb>,
-    /// Area-weighted average of the adjacent elements' radiosity per vertex, W/m².
-    vertex_radiosity: Vec<Rgb>,
+    element_values: Vec<Rgb>,
+    vertex_values: Vec<Rgb>,
+}
+
+/// A ray's closest element.
+#[derive(Clone, Copy, Debug)]
+pub struct ElementHit {
+    pub element: usize,
+    pub point: Vec3,
+    pub t: f32,
+    /// Whether the ray arrived at the element's front side.
+    pub front: bool,
 }
 
 impl<'a> DisplayMesh<'a> {
-    /// Builds the display structure for a solution on `mesh`.
+    /// Builds the display structure for a solution on `mesh`: displayed radiosity per element.
     pub fn new(mesh: &'a Mesh, solution: &Solution, ambient: bool) -> Self {
+        let values = (0..mesh.elements.len())
+            .map(|e| solution.display_radiosity(mesh, e, ambient))
+            .collect();
+        Self::from_values(mesh, values)
+    }
+
+    /// Builds the structure for any per-element field (one value per element).
+    pub fn from_values(mesh: &'a Mesh, element_values: Vec<Rgb>) -> Self {
         let mut triangles = Vec::with_capacity(mesh.elements.len() * 2);
         let mut triangle_element = Vec::with_capacity(mesh.elements.len() * 2);
         for (i, e) in mesh.elements.iter().enumerate() {
@@ -58,43 +75,82 @@ impl<'a> DisplayMesh<'a> {
             }
         }
         let caster = Box::new(ray::obvhs::ObvhsCaster::new(&triangles));
-        let element_radiosity: Vec<Rgb> = (0..mesh.elements.len())
-            .map(|e| solution.display_radiosity(mesh, e, ambient))
-            .collect();
-        let vertex_radiosity = vertex_average(mesh, &element_radiosity);
+        let vertex_values = vertex_average(mesh, &element_values);
         DisplayMesh {
             mesh,
             caster,
             triangle_element,
-            element_radiosity,
-            vertex_radiosity,
+            element_values,
+            vertex_values,
         }
     }
 
-    /// Per-vertex radiosities (W/m²) used by Gouraud shading.
-    pub fn vertex_radiosity(&self) -> &[Rgb] {
-        &self.vertex_radiosity
+    /// The mesh the field lives on.
+    pub fn mesh(&self) -> &Mesh {
+        self.mesh
     }
 
-    /// The radiosity seen along a ray, W/m², or `None` for a miss or a surface's back.
-    pub fn radiosity_along(&self, origin: Vec3, direction: Vec3, shading: Shading) -> Option<Rgb> {
-        let hit = self.caster.closest_hit(origin, direction, f32::INFINITY)?;
-        let e = self.triangle_element[hit.triangle as usize] as usize;
-        let element = &self.mesh.elements[e];
-        if element.normal.dot(direction) >= 0.0 {
-            return Some(Rgb::ZERO);
-        }
-        Some(match shading {
-            Shading::Flat => self.element_radiosity[e],
-            Shading::Gouraud => self.interpolate(e, origin + direction * hit.t),
+    /// Per-vertex values used by Gouraud shading.
+    pub fn vertex_values(&self) -> &[Rgb] {
+        &self.vertex_values
+    }
+
+    /// The closest element along a ray.
+    pub fn hit(&self, origin: Vec3, direction: Vec3, t_max: f32) -> Option<ElementHit> {
+        let hit = self.caster.closest_hit(origin, direction, t_max)?;
+        let element = self.triangle_element[hit.triangle as usize] as usize;
+        Some(ElementHit {
+            element,
+            point: origin + direction * hit.t,
+            t: hit.t,
+            front: self.mesh.elements[element].normal.dot(direction) < 0.0,
         })
     }
 
-    /// Gouraud interpolation of vertex radiosities at a point of element `e`.
+    /// The field's value at a hit, flat or Gouraud-interpolated.
+    pub fn value(&self, hit: &ElementHit, shading: Shading) -> Rgb {
+        match shading {
+            Shading::Flat => self.element_values[hit.element],
+            Shading::Gouraud => self.interpolate(hit.element, hit.point),
+        }
+    }
+
+    /// The value seen along a ray (zero on a surface's back), or `None` for a miss.
+    pub fn radiosity_along(&self, origin: Vec3, direction: Vec3, shading: Shading) -> Option<Rgb> {
+        let hit = self.hit(origin, direction, f32::INFINITY)?;
+        Some(if hit.front {
+            self.value(&hit, shading)
+        } else {
+            Rgb::ZERO
+        })
+    }
+
+    /// A second per-element field on the same mesh, sharing this structure's BVH.
+    pub fn field(&self, element_values: Vec<Rgb>) -> Field {
+        Field {
+            vertex_values: vertex_average(self.mesh, &element_values),
+            element_values,
+        }
+    }
+
+    /// A field's value at a hit, flat or Gouraud-interpolated.
+    pub fn field_value(&self, field: &Field, hit: &ElementHit, shading: Shading) -> Rgb {
+        match shading {
+            Shading::Flat => field.element_values[hit.element],
+            Shading::Gouraud => self.interpolate_values(&field.vertex_values, hit.element, hit.point),
+        }
+    }
+
+    /// Gouraud interpolation of this structure's vertex values at a point of element `e`.
     pub fn interpolate(&self, e: usize, point: Vec3) -> Rgb {
+        self.interpolate_values(&self.vertex_values, e, point)
+    }
+
+    /// Gouraud interpolation of `vertex_values` at a point of element `e`.
+    pub fn interpolate_values(&self, vertex_values: &[Rgb], e: usize, point: Vec3) -> Rgb {
         let element = &self.mesh.elements[e];
         let ids = element.corner_ids();
-        let value = |k: usize| self.vertex_radiosity[ids[k].0 as usize];
+        let value = |k: usize| vertex_values[ids[k].0 as usize];
         let poly = self.mesh.element_polygon(element);
         let c = poly.as_slice();
         match c.len() {
@@ -131,6 +187,13 @@ impl<'a> DisplayMesh<'a> {
         });
         image
     }
+}
+
+/// A per-element field and its per-vertex averages, for use with a [`DisplayMesh`].
+#[derive(Clone, Debug)]
+pub struct Field {
+    pub element_values: Vec<Rgb>,
+    pub vertex_values: Vec<Rgb>,
 }
 
 /// Area-weighted average of element values around each vertex.
@@ -245,16 +308,12 @@ mod tests {
             for (k, v) in ids.iter().enumerate() {
                 let p = mesh.vertices[v.0 as usize];
                 let got = display.interpolate(ei, p);
-                assert!(
-                    (got - display.vertex_radiosity()[v.0 as usize]).length() < 1e-4,
-                    "vertex"
-                );
+                assert!((got - display.vertex_values()[v.0 as usize]).length() < 1e-4, "vertex");
                 // The midpoint of each edge interpolates the two end values, whichever element
                 // it is evaluated from: so neighbours agree along the whole shared edge.
                 let w = ids[(k + 1) % ids.len()];
                 let m = 0.5 * (p + mesh.vertices[w.0 as usize]);
-                let expected =
-                    0.5 * (display.vertex_radiosity()[v.0 as usize] + display.vertex_radiosity()[w.0 as usize]);
+                let expected = 0.5 * (display.vertex_values()[v.0 as usize] + display.vertex_values()[w.0 as usize]);
                 let got = display.interpolate(ei, m);
                 assert!(
                     (got - expected).length() < 1e-3,

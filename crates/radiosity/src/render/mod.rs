@@ -3,11 +3,14 @@
 
 pub mod camera;
 pub mod display;
+pub mod gather;
 pub mod image;
+pub mod indirect;
 pub mod lights;
 pub mod optics;
 pub mod pixels;
 pub mod trace;
+pub mod two_pass;
 
 pub use camera::CameraRays;
 pub use display::{DisplayMesh, DisplaySettings};

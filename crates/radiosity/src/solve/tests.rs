@@ -250,8 +250,20 @@ fn point_light_first_shot_gives_i_cos_over_r_squared_with_every_solver() {
 fn direct_and_indirect_irradiance_split_agrees_between_solvers() {
     let scene = testing::prepare(&testing::closed_room(0.6));
     let mesh = testing::mesh(&scene, 0.1, 0.1);
-    let p = solve(&scene, &mesh, &testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-5), &Silent).unwrap();
-    let g = solve(&scene, &mesh, &testing::solve_settings(Solver::GaussSeidel, FormFactorMethod::RayCast, 1e-5), &Silent).unwrap();
+    let p = solve(
+        &scene,
+        &mesh,
+        &testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-5),
+        &Silent,
+    )
+    .unwrap();
+    let g = solve(
+        &scene,
+        &mesh,
+        &testing::solve_settings(Solver::GaussSeidel, FormFactorMethod::RayCast, 1e-5),
+        &Silent,
+    )
+    .unwrap();
     let lamp = testing::closed_room(0.6).materials[1].emission[0];
     let mut worst = 0.0f32;
     for i in 0..mesh.elements.len() {
@@ -263,5 +275,8 @@ fn direct_and_indirect_irradiance_split_agrees_between_solvers() {
         // bounds it at 16 shadow rays per pair.
         worst = worst.max((p.direct_irradiance[i].x - g.direct_irradiance[i].x).abs() / lamp);
     }
-    assert!(worst < 0.02, "direct irradiance differs by up to {worst} of the lamp exitance");
+    assert!(
+        worst < 0.02,
+        "direct irradiance differs by up to {worst} of the lamp exitance"
+    );
 }
