@@ -3,12 +3,16 @@
 
 use glam::Vec3;
 
-/// Newell's normal: twice the vector area of a (planar or nearly planar) polygon.
+/// Newell's normal: twice the vector area of a (planar or nearly planar) polygon. Computed
+/// relative to the first vertex, so small polygons far from the origin keep their precision.
 pub fn vector_area2(polygon: &[Vec3]) -> Vec3 {
+    let Some(&origin) = polygon.first() else {
+        return Vec3::ZERO;
+    };
     let mut n = Vec3::ZERO;
     for (i, a) in polygon.iter().enumerate() {
         let b = polygon[(i + 1) % polygon.len()];
-        n += a.cross(b);
+        n += (*a - origin).cross(b - origin);
     }
     n
 }
@@ -24,9 +28,9 @@ pub fn normal(polygon: &[Vec3]) -> Option<Vec3> {
     let len = n.length();
     let scale = polygon
         .iter()
-        .map(|p| p.length_squared())
+        .map(|p| (*p - polygon[0]).length_squared())
         .fold(0.0f32, f32::max)
-        .max(1e-12);
+        .max(1e-30);
     if len <= 1e-10 * scale || !len.is_finite() {
         None
     } else {

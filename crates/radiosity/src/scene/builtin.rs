@@ -12,6 +12,11 @@ pub const BUILTIN_SCENES: &[(&str, &str, &str)] = &[
         "the Cornell box: published geometry, red and green walls, two blocks, a ceiling light",
     ),
     (
+        "cornell-specular",
+        include_str!("../../scenes/cornell-specular.toml"),
+        "the Cornell box with a mirror block and a glass ball, for radiosity vs ray tracing",
+    ),
+    (
         "mug-in-a-box",
         include_str!("../../scenes/mug-in-a-box.toml"),
         "the lecture's POV-Ray scene: a mug in a box with a red, a yellow and four white walls",
