@@ -40,6 +40,27 @@ enum Command {
     Render(Box<RenderArgs>),
     /// List the built-in scenes.
     Scenes,
+    /// Render the lecture's comparison pictures from the built-in scenes into OUT_DIR, with an
+    /// index.html showing them side by side with their settings and timings.
+    Gallery(GalleryArgs),
+}
+
+#[derive(Args)]
+struct GalleryArgs {
+    /// Folder for the images and index.html (created if missing).
+    out_dir: PathBuf,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 320)]
+    width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 320)]
+    height: u32,
+    /// Samples per pixel of the path-traced references.
+    #[arg(long, default_value_t = 256)]
+    spp: u32,
+    /// Hemisphere rays per shading point for final gather.
+    #[arg(long, default_value_t = 64)]
+    gather_rays: u32,
 }
 
 #[derive(Args)]
@@ -169,6 +190,7 @@ fn run() -> Result<()> {
             Ok(())
         }
         Some(Command::Render(args)) => render(*args),
+        Some(Command::Gallery(args)) => gallery(args),
         None => match Cli::parse_from(["radiosity", "render"]).command {
             Some(Command::Render(args)) => render(*args),
             _ => unreachable!("`render` parses as the render command"),
@@ -365,6 +387,27 @@ fn solve_scene(
         say!("interrupted:   rendering the solution so far (with the ambient term)");
     }
     Ok((mesh, solution))
+}
+
+fn gallery(args: GalleryArgs) -> Result<()> {
+    if args.width == 0 || args.height == 0 || args.width > 8192 || args.height > 8192 {
+        bail!("--width and --height must be between 1 and 8192");
+    }
+    let settings = radiosity::gallery::GallerySettings {
+        width: args.width,
+        height: args.height,
+        path_samples: args.spp.clamp(1, 1 << 20),
+        gather_rays: args.gather_rays.clamp(1, 1 << 16),
+    };
+    let t = Instant::now();
+    let entries = radiosity::gallery::build(&args.out_dir, &settings, &mut |line| say!("  {line}"))?;
+    say!(
+        "gallery:       {} images and index.html in {} ({:.1} s)",
+        entries.len(),
+        args.out_dir.display(),
+        t.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 /// `out.png` + `front` → `out-front.png`.

@@ -13,6 +13,7 @@ pub mod color;
 pub mod enums;
 pub mod error;
 pub mod form_factor;
+pub mod gallery;
 pub mod geometry;
 pub mod mesh;
 pub mod pipeline;
