@@ -323,4 +323,41 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn images_of_bounce_contributions_sum_to_the_image_of_their_sum() {
+        // Display is linear in the element values (flat and Gouraud), so bounce images can be
+        // shown separately and still add up to the bounce-limited solution's image.
+        let scene = crate::testing::prepare(&crate::testing::closed_room(0.5));
+        let mesh = crate::testing::mesh(&scene, 0.1, 0.2);
+        let a: Vec<Rgb> = mesh.elements.iter().map(|e| Rgb::splat(e.center.x + 0.1)).collect();
+        let b: Vec<Rgb> = mesh
+            .elements
+            .iter()
+            .map(|e| Rgb::new(e.center.y, 0.3, e.center.z))
+            .collect();
+        let sum: Vec<Rgb> = a.iter().zip(&b).map(|(x, y)| *x + *y).collect();
+        let camera = crate::prepared::Camera {
+            name: "c".into(),
+            position: Vec3::new(0.5, 0.5, 0.05),
+            look_at: Vec3::new(0.5, 0.3, 1.0),
+            up: Vec3::Y,
+            fov_deg: 80.0,
+        };
+        for shading in [Shading::Flat, Shading::Gouraud] {
+            let settings = DisplaySettings {
+                width: 24,
+                height: 24,
+                supersampling: 2,
+                shading,
+                ambient: false,
+            };
+            let ia = DisplayMesh::from_values(&mesh, a.clone()).render(&camera, &settings);
+            let ib = DisplayMesh::from_values(&mesh, b.clone()).render(&camera, &settings);
+            let is = DisplayMesh::from_values(&mesh, sum.clone()).render(&camera, &settings);
+            for ((x, y), s) in ia.pixels.iter().zip(&ib.pixels).zip(&is.pixels) {
+                assert!((*x + *y - *s).abs().max_element() < 1e-5, "{shading:?}");
+            }
+        }
+    }
 }

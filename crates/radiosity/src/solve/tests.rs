@@ -280,3 +280,39 @@ fn direct_and_indirect_irradiance_split_agrees_between_solvers() {
         "direct irradiance differs by up to {worst} of the lamp exitance"
     );
 }
+
+#[test]
+fn bounce_limited_sweeps_add_up_to_the_converged_solution() {
+    let scene = testing::prepare(&testing::closed_room(0.5));
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let settings = testing::solve_settings(Solver::GaussSeidel, FormFactorMethod::RayCast, 1e-7);
+    let engine = crate::form_factor::engine(&scene, &mesh, settings.form_factors);
+    let f = FormFactorMatrix::assemble(&mesh, engine.as_ref(), 1 << 30, &Silent).unwrap();
+    let none = Sources::none(mesh.elements.len());
+    let converged = gauss_seidel::solve(&mesh, &f, &none, &settings, &Silent);
+    // Zero bounces: only emitters.
+    let b0 = jacobi::bounce_limited(&mesh, &f, &none, 0);
+    for (b, e) in b0.iter().zip(&mesh.elements) {
+        assert_eq!(*b, e.emission);
+    }
+    // One bounce: E + ρ·H_direct, where progressive refinement estimated H_direct independently
+    // (from patch columns, not element rows); 2 % of the lamp's exitance covers the visibility noise.
+    let b1 = jacobi::bounce_limited(&mesh, &f, &none, 1);
+    let p = solve(
+        &scene,
+        &mesh,
+        &testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-4),
+        &Silent,
+    )
+    .unwrap();
+    for (i, e) in mesh.elements.iter().enumerate() {
+        let expected = e.emission + e.reflectance * p.direct_irradiance[i];
+        assert!((b1[i] - expected).abs().max_element() < 0.5 * 0.02 * 10.0, "element {i}");
+    }
+    // Each further bounce adds ρ^k-decaying light; with ρ = 0.5, 40 bounces leave < 1e-12 of it.
+    let all = jacobi::bounce_limited(&mesh, &f, &none, 40);
+    let max_b = converged.radiosity.iter().map(|b| b.max_element()).fold(0.0, f32::max);
+    for (a, c) in all.iter().zip(&converged.radiosity) {
+        assert!((*a - *c).abs().max_element() < 1e-4 * max_b);
+    }
+}
