@@ -8,6 +8,7 @@ pub mod lights;
 pub mod optics;
 pub mod pixels;
 pub mod trace;
+pub mod whitted;
 
 pub use camera::CameraRays;
 pub use display::{DisplayMesh, DisplaySettings};
