@@ -176,7 +176,17 @@ pub fn render_image(
                 .render(camera, s.width, s.height)
                 .image
         }
-        RenderMode::Whitted | RenderMode::Path => return Err(RenderError::NeedsSolution(s.mode)),
+        RenderMode::Whitted => {
+            use crate::render::whitted::{WhittedSettings, WhittedTracer};
+            let settings = WhittedSettings {
+                use_ambient: s.ambient,
+                supersampling: s.supersampling.max(1),
+                seed: s.seed,
+                ..WhittedSettings::for_scene(scene)
+            };
+            WhittedTracer::new(scene, settings).render(camera, s.width, s.height)
+        }
+        RenderMode::Path => return Err(RenderError::NeedsSolution(s.mode)),
     })
 }
 

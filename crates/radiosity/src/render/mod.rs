@@ -11,6 +11,7 @@ pub mod optics;
 pub mod pixels;
 pub mod trace;
 pub mod two_pass;
+pub mod whitted;
 
 pub use camera::CameraRays;
 pub use display::{DisplayMesh, DisplaySettings};

@@ -307,7 +307,10 @@ fn bounce_limited_sweeps_add_up_to_the_converged_solution() {
     .unwrap();
     for (i, e) in mesh.elements.iter().enumerate() {
         let expected = e.emission + e.reflectance * p.direct_irradiance[i];
-        assert!((b1[i] - expected).abs().max_element() < 0.5 * 0.02 * 10.0, "element {i}");
+        assert!(
+            (b1[i] - expected).abs().max_element() < 0.5 * 0.02 * 10.0,
+            "element {i}"
+        );
     }
     // Each further bounce adds ρ^k-decaying light; with ρ = 0.5, 40 bounces leave < 1e-12 of it.
     let all = jacobi::bounce_limited(&mesh, &f, &none, 40);
