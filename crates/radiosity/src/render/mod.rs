@@ -6,6 +6,7 @@ pub mod display;
 pub mod image;
 pub mod lights;
 pub mod optics;
+pub mod path;
 pub mod pixels;
 pub mod trace;
 
