@@ -803,5 +803,8 @@ mod tests {
             e.mean_relative_error(),
             e.image.mean()
         );
+        let out = std::env::temp_dir().join("radiosity-path-cornell.png");
+        e.image.save(&out, crate::render::Exposure::Auto).unwrap();
+        eprintln!("wrote {}", out.display());
     }
 }
