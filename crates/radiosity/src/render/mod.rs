@@ -8,6 +8,7 @@ pub mod image;
 pub mod indirect;
 pub mod lights;
 pub mod optics;
+pub mod path;
 pub mod pixels;
 pub mod trace;
 pub mod two_pass;
