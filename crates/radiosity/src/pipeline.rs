@@ -186,7 +186,17 @@ pub fn render_image(
             };
             WhittedTracer::new(scene, settings).render(camera, s.width, s.height)
         }
-        RenderMode::Path => return Err(RenderError::NeedsSolution(s.mode)),
+        RenderMode::Path => {
+            use crate::render::path::{PathSettings, PathTracer};
+            let settings = PathSettings {
+                samples_per_pixel: s.path_samples.max(1),
+                seed: s.seed,
+                ..Default::default()
+            };
+            PathTracer::new(scene)
+                .render(camera, s.width, s.height, &settings)
+                .image
+        }
     })
 }
 

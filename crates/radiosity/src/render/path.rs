@@ -787,24 +787,4 @@ mod tests {
         // Four passes: about half the error of one.
         assert!(errors[3] < 0.7 * errors[0], "{errors:?}");
     }
-
-    /// Timing of the reference render: `cargo test --release -p radiosity render::path -- --ignored --nocapture`.
-    #[test]
-    #[ignore]
-    fn cornell_box_timing() {
-        let scene = crate::testing::prepare(&crate::scene::builtin::builtin("cornell-box").unwrap());
-        let tracer = PathTracer::new(&scene);
-        let start = std::time::Instant::now();
-        let e = tracer.render(&scene.cameras[0], 128, 128, &PathSettings::default());
-        eprintln!(
-            "cornell-box 128×128, {} spp: {:.2} s, mean relative error {:.4}, mean {}",
-            e.samples_per_pixel,
-            start.elapsed().as_secs_f64(),
-            e.mean_relative_error(),
-            e.image.mean()
-        );
-        let out = std::env::temp_dir().join("radiosity-path-cornell.png");
-        e.image.save(&out, crate::render::Exposure::Auto).unwrap();
-        eprintln!("wrote {}", out.display());
-    }
 }
