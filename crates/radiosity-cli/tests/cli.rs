@@ -116,3 +116,75 @@ fn unknown_scene_and_bad_options_are_errors() {
         .unwrap();
     assert!(!out.status.success());
 }
+
+#[test]
+fn every_render_mode_makes_a_plausible_image() {
+    let dir = temp_dir("modes");
+    for mode in ["radiosity", "indirect", "gather", "whitted", "path"] {
+        let out = dir.join(format!("{mode}.png"));
+        let status = radiosity()
+            .args([
+                "render",
+                "cornell-specular",
+                "--render",
+                mode,
+                "--width",
+                "40",
+                "--height",
+                "40",
+            ])
+            .args([
+                "--element-size",
+                "0.08",
+                "--spp",
+                "16",
+                "--gather-rays",
+                "16",
+                "--quiet",
+                "-o",
+            ])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            status.status.success(),
+            "{mode}: {}",
+            String::from_utf8_lossy(&status.stderr)
+        );
+        let mean = mean_brightness(&out, 40, 40);
+        assert!(mean > 20.0 && mean < 235.0, "{mode}: mean {mean}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn gallery_writes_every_picture_and_an_index() {
+    let dir = temp_dir("gallery");
+    let status = radiosity()
+        .arg("gallery")
+        .arg(&dir)
+        .args(["--width", "24", "--height", "24", "--spp", "4", "--gather-rays", "4"])
+        .output()
+        .unwrap();
+    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    let images: Vec<&str> = html
+        .split("<img src=\"")
+        .skip(1)
+        .map(|s| &s[..s.find('"').unwrap()])
+        .collect();
+    // Ambient comparison (3), mug pair (2), bounces (8), flat/Gouraud (2), modes (5), specular (4).
+    assert_eq!(images.len(), 24, "{images:?}");
+    for img in images {
+        assert!(dir.join(img).exists(), "{img}");
+    }
+    for section in [
+        "Bounce by bounce",
+        "Flat vs Gouraud",
+        "Render modes",
+        "Radiosity vs ray tracing",
+    ] {
+        assert!(html.contains(section), "{section}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

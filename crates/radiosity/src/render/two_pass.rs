@@ -219,3 +219,102 @@ impl<'a> TwoPass<'a> {
         l
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3;
+
+    use super::*;
+    use crate::color::luminance;
+    use crate::enums::{FormFactorMethod, Solver};
+    use crate::render::path::{PathSettings, PathTracer};
+    use crate::testing;
+
+    /// Mean over pixels of |a − b| / b (luminance), and of the combined relative standard error.
+    fn compare(a: &Estimate, reference: &Estimate) -> (f32, f32) {
+        let lum = crate::color::luminance;
+        let (mut err, mut sigma, mut n) = (0.0f64, 0.0f64, 0usize);
+        for i in 0..a.image.pixels.len() {
+            let r = lum(reference.image.pixels[i]);
+            if r <= 1e-4 {
+                continue;
+            }
+            err += ((lum(a.image.pixels[i]) - r).abs() / r) as f64;
+            let s = (lum(a.std_error[i]).powi(2) + lum(reference.std_error[i]).powi(2)).sqrt() / r;
+            sigma += s as f64;
+            n += 1;
+        }
+        ((err / n as f64) as f32, (sigma / n as f64) as f32)
+    }
+
+    #[test]
+    fn gather_and_indirect_converge_to_the_path_traced_reference() {
+        let scene = testing::prepare(&testing::closed_room(0.5));
+        let mesh = testing::mesh(&scene, 0.04, 0.12);
+        let solution = crate::solve::solve(
+            &scene,
+            &mesh,
+            &testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-4),
+            &crate::solve::Silent,
+        )
+        .unwrap();
+        let camera = Camera {
+            name: "inside".into(),
+            position: Vec3::new(0.5, 0.55, 0.02),
+            look_at: Vec3::new(0.45, 0.3, 1.0),
+            up: Vec3::Y,
+            fov_deg: 80.0,
+        };
+        let (w, h) = (16, 16);
+        let reference = PathTracer::new(&scene).render(
+            &camera,
+            w,
+            h,
+            &PathSettings {
+                samples_per_pixel: 2048,
+                max_depth: 32,
+                seed: 9,
+            },
+        );
+        for (source, bias) in [(IndirectLight::Gathered, 0.03), (IndirectLight::Interpolated, 0.04)] {
+            let settings = TwoPassSettings {
+                samples_per_pixel: 64,
+                gather_rays: 16,
+                light_strata: 2,
+                ..Default::default()
+            };
+            let r = TwoPass::new(&scene, &mesh, &solution, source, settings).render(&camera, w, h);
+            let (err, sigma) = compare(&r, &reference);
+            eprintln!("{source:?}: mean relative error {err:.4}, combined σ {sigma:.4}");
+            // Both estimates are noisy: the mean absolute difference of two unbiased estimates is
+            // about √(2/π)·σ ≤ σ. What remains is the radiosity solution's own error in the
+            // indirect light (centre-point form factors, constant elements): a few percent of the
+            // pixel, since indirect light is about a third of it here.
+            assert!(
+                err < bias + 3.0 * sigma,
+                "{source:?}: error {err} vs allowance {bias} + 3σ ({sigma})"
+            );
+            // Averaged over the image, the noise falls by √pixels and the bias shows: the mean
+            // brightness must match within 1 % (radiosity error in the indirect third of it) + 4σ.
+            let (mean, mean_ref) = (luminance(r.image.mean()), luminance(reference.image.mean()));
+            let n = r.image.pixels.len() as f32;
+            let sigma_mean = (r
+                .std_error
+                .iter()
+                .chain(&reference.std_error)
+                .map(|e| luminance(*e).powi(2))
+                .sum::<f32>())
+            .sqrt()
+                / n;
+            let rel = (mean - mean_ref).abs() / mean_ref;
+            eprintln!(
+                "{source:?}: image mean {mean:.5} vs {mean_ref:.5} ({rel:.4}, σ {:.4})",
+                sigma_mean / mean_ref
+            );
+            assert!(
+                rel < 0.01 + 4.0 * sigma_mean / mean_ref,
+                "{source:?}: image mean off by {rel}"
+            );
+        }
+    }
+}
