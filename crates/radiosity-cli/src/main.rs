@@ -332,7 +332,8 @@ fn render(args: RenderArgs) -> Result<()> {
         .unwrap_or_else(|| PathBuf::from(format!("{stem}.png")));
     for camera in &chosen {
         let t = Instant::now();
-        let image = pipeline::render_image(&scene, solved.as_ref().map(|(m, s)| (m, s)), camera, &image_settings)?;
+        let (image, error) =
+            pipeline::render_estimate(&scene, solved.as_ref().map(|(m, s)| (m, s)), camera, &image_settings)?;
         let path = if chosen.len() > 1 {
             with_suffix(&base, &camera.name)
         } else {
@@ -349,6 +350,12 @@ fn render(args: RenderArgs) -> Result<()> {
             image_settings.shading,
             t.elapsed().as_secs_f64()
         );
+        if let Some(e) = error {
+            say!(
+                "convergence:   mean relative standard error of the pixels {:.2} %",
+                100.0 * e
+            );
+        }
     }
     Ok(())
 }

@@ -138,6 +138,17 @@ pub fn render_image(
     camera: &Camera,
     s: &ImageSettings,
 ) -> Result<crate::render::LinearImage, RenderError> {
+    render_estimate(scene, solved, camera, s).map(|(image, _)| image)
+}
+
+/// [`render_image`] with the Monte Carlo modes' convergence estimate: the mean relative
+/// standard error of the pixels (`None` for deterministic modes).
+pub fn render_estimate(
+    scene: &PreparedScene,
+    solved: Option<(&Mesh, &Solution)>,
+    camera: &Camera,
+    s: &ImageSettings,
+) -> Result<(crate::render::LinearImage, Option<f32>), RenderError> {
     use crate::enums::RenderMode;
     use crate::render::{DisplayMesh, DisplaySettings, gather, indirect, two_pass::TwoPassSettings};
     let two_pass = TwoPassSettings {
@@ -149,11 +160,15 @@ pub fn render_image(
         ..Default::default()
     };
     let need = || solved.ok_or(RenderError::NeedsSolution(s.mode));
+    let estimate = |e: crate::render::pixels::Estimate| {
+        let error = e.mean_relative_error();
+        (e.image, Some(error))
+    };
     Ok(match s.mode {
         RenderMode::Radiosity => {
             let (mesh, solution) = need()?;
             let display = DisplayMesh::new(mesh, solution, s.ambient);
-            display.render(
+            let image = display.render(
                 camera,
                 &DisplaySettings {
                     width: s.width,
@@ -162,19 +177,16 @@ pub fn render_image(
                     shading: s.shading,
                     ambient: s.ambient,
                 },
-            )
+            );
+            (image, None)
         }
         RenderMode::Indirect => {
             let (mesh, solution) = need()?;
-            indirect::renderer(scene, mesh, solution, two_pass)
-                .render(camera, s.width, s.height)
-                .image
+            estimate(indirect::renderer(scene, mesh, solution, two_pass).render(camera, s.width, s.height))
         }
         RenderMode::Gather => {
             let (mesh, solution) = need()?;
-            gather::renderer(scene, mesh, solution, two_pass)
-                .render(camera, s.width, s.height)
-                .image
+            estimate(gather::renderer(scene, mesh, solution, two_pass).render(camera, s.width, s.height))
         }
         RenderMode::Whitted => {
             use crate::render::whitted::{WhittedSettings, WhittedTracer};
@@ -184,7 +196,10 @@ pub fn render_image(
                 seed: s.seed,
                 ..WhittedSettings::for_scene(scene)
             };
-            WhittedTracer::new(scene, settings).render(camera, s.width, s.height)
+            (
+                WhittedTracer::new(scene, settings).render(camera, s.width, s.height),
+                None,
+            )
         }
         RenderMode::Path => {
             use crate::render::path::{PathSettings, PathTracer};
@@ -193,9 +208,7 @@ pub fn render_image(
                 seed: s.seed,
                 ..Default::default()
             };
-            PathTracer::new(scene)
-                .render(camera, s.width, s.height, &settings)
-                .image
+            estimate(PathTracer::new(scene).render(camera, s.width, s.height, &settings))
         }
     })
 }
