@@ -182,28 +182,10 @@ mod tests {
                 falloff_deg: Some(20.0),
             }
         } else {
-            LightDesc::Point {
-                name: "bulb".into(),
-                position: [0.0, 2.0, 0.0],
-                power: [10.0, 20.0, 30.0],
-            }
+            crate::testing::point_light([0.0, 2.0, 0.0], [10.0, 20.0, 30.0])
         };
-        SceneDescription {
-            materials: vec![MaterialDesc::diffuse("floor", [0.5; 3], [0.0; 3])],
-            objects: vec![ObjectDesc {
-                name: Some("floor".into()),
-                material: "floor".into(),
-                shape: Shape::Quad {
-                    corner: [-3.0, 0.0, 3.0],
-                    edge_u: [6.0, 0.0, 0.0],
-                    edge_v: [0.0, 0.0, -6.0],
-                },
-                transform: Transform::default(),
-                two_sided: false,
-            }],
-            lights: vec![light],
-            ..Default::default()
-        }
+        let floor = MaterialDesc::diffuse("floor", [0.5; 3], [0.0; 3]);
+        crate::testing::floor_scene(floor, 3.0, vec![], vec![], vec![light])
     }
 
     #[test]

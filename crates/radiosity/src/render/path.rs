@@ -585,26 +585,13 @@ mod tests {
         let mut floor = MaterialDesc::diffuse("floor", [0.5; 3], [0.0; 3]);
         floor.specular = specular;
         floor.specular_exponent = 8.0;
-        SceneDescription {
-            materials: vec![floor],
-            objects: vec![ObjectDesc {
-                name: Some("floor".into()),
-                material: "floor".into(),
-                shape: Shape::Quad {
-                    corner: [-3.0, 0.0, 3.0],
-                    edge_u: [6.0, 0.0, 0.0],
-                    edge_v: [0.0, 0.0, -6.0],
-                },
-                transform: Transform::default(),
-                two_sided: false,
-            }],
-            lights: vec![LightDesc::Point {
-                name: "bulb".into(),
-                position: [0.0, 2.0, 0.0],
-                power: [10.0, 20.0, 30.0],
-            }],
-            ..Default::default()
-        }
+        crate::testing::floor_scene(
+            floor,
+            3.0,
+            vec![],
+            vec![],
+            vec![crate::testing::point_light([0.0, 2.0, 0.0], [10.0, 20.0, 30.0])],
+        )
     }
 
     /// Direct light from a point light: L = f · I cos θ / r² with I = Φ/(4π), f = ρ/π (plus the
@@ -644,37 +631,22 @@ mod tests {
 
     /// A 0.5 m square emitter (E = 10 W/m², ρ = 0) 1 m above a ρ = 0.5 floor, facing down.
     fn area_light_floor() -> SceneDescription {
-        SceneDescription {
-            materials: vec![
-                MaterialDesc::diffuse("floor", [0.5; 3], [0.0; 3]),
-                MaterialDesc::diffuse("lamp", [0.0; 3], [10.0; 3]),
-            ],
-            objects: vec![
-                ObjectDesc {
-                    name: Some("floor".into()),
-                    material: "floor".into(),
-                    shape: Shape::Quad {
-                        corner: [-3.0, 0.0, 3.0],
-                        edge_u: [6.0, 0.0, 0.0],
-                        edge_v: [0.0, 0.0, -6.0],
-                    },
-                    transform: Transform::default(),
-                    two_sided: false,
-                },
-                ObjectDesc {
-                    name: Some("lamp".into()),
-                    material: "lamp".into(),
-                    shape: Shape::Quad {
-                        corner: [-0.25, 1.0, -0.25],
-                        edge_u: [0.5, 0.0, 0.0],
-                        edge_v: [0.0, 0.0, 0.5],
-                    },
-                    transform: Transform::default(),
-                    two_sided: false,
-                },
-            ],
-            ..Default::default()
-        }
+        let lamp = crate::testing::object(
+            "lamp",
+            "lamp",
+            Shape::Quad {
+                corner: [-0.25, 1.0, -0.25],
+                edge_u: [0.5, 0.0, 0.0],
+                edge_v: [0.0, 0.0, 0.5],
+            },
+        );
+        crate::testing::floor_scene(
+            MaterialDesc::diffuse("floor", [0.5; 3], [0.0; 3]),
+            3.0,
+            vec![MaterialDesc::diffuse("lamp", [0.0; 3], [10.0; 3])],
+            vec![lamp],
+            vec![],
+        )
     }
 
     /// Direct light from an area emitter: the floor's radiance is ρ/π · E · F(point → square),

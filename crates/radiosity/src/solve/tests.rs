@@ -199,27 +199,14 @@ fn progressive_stops_when_cancelled_and_keeps_its_work() {
 /// A 4 m square floor (ρ = 0.5) under a point light 1.5 m up, plus a small dim emitter far off
 /// to the side facing away from the floor (so it adds nothing).
 fn floor_under_point_light() -> crate::scene::SceneDescription {
-    use crate::scene::*;
-    SceneDescription {
-        materials: vec![MaterialDesc::diffuse("floor", [0.5; 3], [0.0; 3])],
-        objects: vec![ObjectDesc {
-            name: Some("floor".into()),
-            material: "floor".into(),
-            shape: Shape::Quad {
-                corner: [-2.0, 0.0, 2.0],
-                edge_u: [4.0, 0.0, 0.0],
-                edge_v: [0.0, 0.0, -4.0],
-            },
-            transform: Transform::default(),
-            two_sided: false,
-        }],
-        lights: vec![LightDesc::Point {
-            name: "bulb".into(),
-            position: [0.3, 1.5, -0.2],
-            power: [40.0, 30.0, 20.0],
-        }],
-        ..Default::default()
-    }
+    let floor = crate::scene::MaterialDesc::diffuse("floor", [0.5; 3], [0.0; 3]);
+    testing::floor_scene(
+        floor,
+        2.0,
+        vec![],
+        vec![],
+        vec![testing::point_light([0.3, 1.5, -0.2], [40.0, 30.0, 20.0])],
+    )
 }
 
 #[test]

@@ -15,7 +15,47 @@ fn material(name: &str, reflectance: f32, emission: f32) -> MaterialDesc {
     MaterialDesc::diffuse(name, [reflectance; 3], [emission; 3])
 }
 
-fn object(name: &str, material: &str, shape: Shape) -> ObjectDesc {
+/// A `2·half_size` m square floor at y = 0 facing up, of material `floor`, lit only by `lights`
+/// and the `extra` objects (whose materials must be in `materials`).
+pub fn floor_scene(
+    floor: MaterialDesc,
+    half_size: f32,
+    materials: Vec<MaterialDesc>,
+    extra: Vec<ObjectDesc>,
+    lights: Vec<LightDesc>,
+) -> SceneDescription {
+    let name = floor.name.clone();
+    let mut objects = vec![object(
+        "floor",
+        &name,
+        Shape::Quad {
+            corner: [-half_size, 0.0, half_size],
+            edge_u: [2.0 * half_size, 0.0, 0.0],
+            edge_v: [0.0, 0.0, -2.0 * half_size],
+        },
+    )];
+    objects.extend(extra);
+    let mut all = vec![floor];
+    all.extend(materials);
+    SceneDescription {
+        materials: all,
+        objects,
+        lights,
+        ..Default::default()
+    }
+}
+
+/// A point light.
+pub fn point_light(position: [f32; 3], power: [f32; 3]) -> LightDesc {
+    LightDesc::Point {
+        name: "bulb".into(),
+        position,
+        power,
+    }
+}
+
+/// A named object with the identity transform.
+pub fn object(name: &str, material: &str, shape: Shape) -> ObjectDesc {
     ObjectDesc {
         name: Some(name.into()),
         material: material.into(),
