@@ -338,7 +338,6 @@ fn bounces(g: &mut Gallery, solved: &Solved) -> Result<(), GalleryError> {
         height: g.settings.height,
         supersampling: 2,
         shading: Shading::Gouraud,
-        ambient: false,
     };
     let converged = DisplayMesh::new(&solved.mesh, &solved.solution, false).render(camera, &display);
     let ev = Exposure::Ev(converged.exposure_scale(Exposure::Auto).log2());

@@ -175,7 +175,6 @@ pub fn render_estimate(
                     height: s.height,
                     supersampling: s.supersampling.max(1),
                     shading: s.shading,
-                    ambient: s.ambient,
                 },
             );
             (image, None)

@@ -24,8 +24,6 @@ pub struct DisplaySettings {
     /// Samples per pixel along each axis (n² stratified samples per pixel).
     pub supersampling: u32,
     pub shading: Shading,
-    /// Add the progressive-refinement ambient term (Cohen et al. 1988) to unconverged solutions.
-    pub ambient: bool,
 }
 
 /// The mesh triangulated for rays, with a value per element (usually the displayed radiosity,
@@ -350,7 +348,6 @@ mod tests {
                 height: 24,
                 supersampling: 2,
                 shading,
-                ambient: false,
             };
             let ia = DisplayMesh::from_values(&mesh, a.clone()).render(&camera, &settings);
             let ib = DisplayMesh::from_values(&mesh, b.clone()).render(&camera, &settings);
