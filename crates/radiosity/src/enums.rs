@@ -78,6 +78,16 @@ named_enum! {
 }
 
 named_enum! {
+    /// How surfaces are cut into elements.
+    pub enum Meshing {
+        /// Elements no larger than the element size everywhere.
+        Uniform => ("uniform", "elements no larger than the element size everywhere"),
+        /// Uniform start, then split where radiosity changes fast (Cohen et al. 1986).
+        Adaptive => ("adaptive", "uniform start mesh, then split where radiosity changes fast, re-solving (Cohen et al. 1986)"),
+    }
+}
+
+named_enum! {
     /// How element radiosities are shown on screen.
     pub enum Shading {
         /// One colour per element.

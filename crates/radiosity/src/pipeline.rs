@@ -3,9 +3,11 @@
 
 use std::time::{Duration, Instant};
 
+use crate::enums::Meshing;
 use crate::error::SolveError;
 use crate::form_factor::FormFactorSettings;
 use crate::mesh::Mesh;
+use crate::mesh::adaptive::{AdaptiveMesh, AdaptiveSettings};
 use crate::mesh::uniform::{self, UniformSettings};
 use crate::prepared::{Camera, PreparedScene};
 use crate::scene::Settings;
@@ -41,7 +43,20 @@ pub fn solve_settings(s: &Settings) -> SolveSettings {
     }
 }
 
-/// Meshes and solves a prepared scene.
+/// The adaptive meshing settings of a scene's settings.
+pub fn adaptive_settings(s: &Settings) -> AdaptiveSettings {
+    AdaptiveSettings {
+        relative_threshold: s.adaptive_threshold,
+        absolute_threshold: s.adaptive_absolute,
+        min_element_size: s.min_element_size,
+        max_level: s.max_subdivisions,
+        max_rounds: s.max_subdivisions as usize,
+    }
+}
+
+/// Meshes and solves a prepared scene: uniform, or adaptive (solve, split where radiosity
+/// changes fast, re-solve, until nothing needs splitting or the limits are reached). Returns the
+/// mesh, its solution and the time spent meshing (solves excluded).
 pub fn mesh_and_solve(
     scene: &PreparedScene,
     solve: &SolveSettings,
@@ -49,9 +64,30 @@ pub fn mesh_and_solve(
 ) -> Result<(Mesh, Solution, Duration), SolveError> {
     let t = Instant::now();
     let mesh = uniform::mesh(scene, mesh_settings(&scene.settings));
-    let mesh_time = t.elapsed();
-    let solution = solve::solve(scene, &mesh, solve, progress)?;
-    Ok((mesh, solution, mesh_time))
+    let mut mesh_time = t.elapsed();
+    let mut solution = solve::solve(scene, &mesh, solve, progress)?;
+    if scene.settings.meshing == Meshing::Uniform {
+        return Ok((mesh, solution, mesh_time));
+    }
+    let adaptive = adaptive_settings(&scene.settings);
+    let mut refining = AdaptiveMesh::new(mesh);
+    for _ in 0..adaptive.max_rounds {
+        if solution.stats.cancelled {
+            break;
+        }
+        let t = Instant::now();
+        let values: Vec<_> = (0..refining.mesh.elements.len())
+            .map(|e| solution.display_radiosity(&refining.mesh, e, true))
+            .collect();
+        let marked = refining.elements_to_refine(&values, &adaptive);
+        let split = refining.refine(&marked);
+        mesh_time += t.elapsed();
+        if split == 0 {
+            break;
+        }
+        solution = solve::solve(scene, &refining.mesh, solve, progress)?;
+    }
+    Ok((refining.mesh, solution, mesh_time))
 }
 
 /// A camera that frames the whole scene from its −z side, for scenes without cameras.
@@ -77,8 +113,23 @@ pub fn summary(mesh: &Mesh, solution: &Solution, settings: &SolveSettings) -> St
     let pct = |x: glam::Vec3| 100.0 * solve::power_of(x) / solve::power_of(b.emitted).max(f32::MIN_POSITIVE);
     let ff = s.form_factor_time.as_secs_f64();
     let rays_per_s = if ff > 0.0 { s.rays as f64 / ff } else { 0.0 };
+    let mut levels = Vec::new();
+    for e in &mesh.elements {
+        if levels.len() <= e.level as usize {
+            levels.resize(e.level as usize + 1, 0usize);
+        }
+        levels[e.level as usize] += 1;
+    }
+    let per_level = if levels.len() > 1 {
+        format!(
+            " (per level: {})",
+            levels.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(", ")
+        )
+    } else {
+        String::new()
+    };
     format!(
-        "mesh:          {} elements in {} patches, {} vertices\n\
+        "mesh:          {} elements in {} patches, {} vertices{per_level}\n\
          form factors:  {} ({} shadow rays, {:.2} M rays/s), {:.3} s, {:.1} MiB held\n\
          solve:         {} with {} iterations, {:.3} s{}\n\
          unshot:        {:.3} % of emitted power (threshold {:.3} %)\n\

@@ -2,6 +2,7 @@
 //! patch split into elements (the receivers), two levels as in Cohen et al. 1986 ("substructuring").
 //! Elements of one surface share vertices so radiosity can be interpolated across them.
 
+pub mod adaptive;
 pub mod uniform;
 
 use std::ops::Range;
@@ -38,6 +39,8 @@ pub struct Element {
     pub reflectance: Rgb,
     /// Radiant exitance, W/m².
     pub emission: Rgb,
+    /// Subdivision level: 0 for the start mesh, +1 per adaptive split.
+    pub level: u8,
 }
 
 impl Element {
@@ -71,6 +74,10 @@ pub struct Mesh {
     /// Elements around each vertex: `vertex_elements[vertex_element_start[v]..vertex_element_start[v + 1]]`.
     pub vertex_element_start: Vec<u32>,
     pub vertex_elements: Vec<ElementId>,
+    /// Per element, the vertex in the middle of each edge (corner k to k + 1) where a finer
+    /// neighbour has one: the display includes it, so the displayed mesh has no T-vertices.
+    /// Empty when no element has any (uniform meshes).
+    pub hanging: Vec<[Option<VertexId>; 4]>,
 }
 
 impl Mesh {
@@ -93,12 +100,52 @@ impl Mesh {
         &self.vertex_elements[s..e]
     }
 
-    /// Builds the vertex → element adjacency from the elements.
+    /// The element's display outline: its corners with any hanging edge midpoints between them.
+    pub fn outline(&self, e: usize) -> Vec<VertexId> {
+        let element = &self.elements[e];
+        let ids = element.corner_ids();
+        let mut out = Vec::with_capacity(8);
+        for (k, v) in ids.iter().enumerate() {
+            out.push(*v);
+            if let Some(m) = self.hanging.get(e).and_then(|h| h[k]) {
+                out.push(m);
+            }
+        }
+        out
+    }
+
+    /// Average of per-element values around each vertex, weighted by the inverse square
+    /// distance from the vertex to each element's centre (the Gouraud vertex values). On a
+    /// uniform lattice every neighbour weighs the same; next to a coarser element, the finer
+    /// neighbours (whose centres are closer) count more.
+    pub fn vertex_average(&self, element_values: &[Rgb]) -> Vec<Rgb> {
+        (0..self.vertices.len())
+            .map(|v| {
+                let p = self.vertices[v];
+                let (mut sum, mut weight) = (Rgb::ZERO, 0.0f32);
+                for e in self.elements_around(VertexId(v as u32)) {
+                    let element = &self.elements[e.0 as usize];
+                    let w = 1.0 / (element.center - p).length_squared().max(1e-20);
+                    sum += element_values[e.0 as usize] * w;
+                    weight += w;
+                }
+                if weight > 0.0 { sum / weight } else { Rgb::ZERO }
+            })
+            .collect()
+    }
+
+    /// Whether element `e` has hanging vertices on its edges.
+    pub fn has_hanging(&self, e: usize) -> bool {
+        self.hanging.get(e).is_some_and(|h| h.iter().any(Option::is_some))
+    }
+
+    /// Builds the vertex → element adjacency from the elements' outlines.
     pub(crate) fn build_adjacency(&mut self) {
         let n = self.vertices.len();
         let mut counts = vec![0u32; n + 1];
-        for e in &self.elements {
-            for v in e.corner_ids() {
+        let outlines: Vec<Vec<VertexId>> = (0..self.elements.len()).map(|e| self.outline(e)).collect();
+        for outline in &outlines {
+            for v in outline {
                 counts[v.0 as usize + 1] += 1;
             }
         }
@@ -107,8 +154,8 @@ impl Mesh {
         }
         let mut fill = counts.clone();
         let mut adj = vec![ElementId(0); counts[n] as usize];
-        for (i, e) in self.elements.iter().enumerate() {
-            for v in e.corner_ids() {
+        for (i, outline) in outlines.iter().enumerate() {
+            for v in outline {
                 let slot = &mut fill[v.0 as usize];
                 adj[*slot as usize] = ElementId(i as u32);
                 *slot += 1;
@@ -200,8 +247,45 @@ impl Mesh {
         }
         for v in 0..self.vertices.len() {
             for e in self.elements_around(VertexId(v as u32)) {
-                if !self.elements[e.0 as usize].corner_ids().contains(&VertexId(v as u32)) {
+                if !self.outline(e.0 as usize).contains(&VertexId(v as u32)) {
                     return Err(format!("adjacency lists element {} at vertex {v} it lacks", e.0));
+                }
+            }
+        }
+        self.validate_no_t_vertices()
+    }
+
+    /// Brute force: no vertex used by a surface's elements lies inside an element edge of that
+    /// surface unless the element's outline includes it (no T-vertices in the display).
+    pub fn validate_no_t_vertices(&self) -> Result<(), String> {
+        let mut by_surface: std::collections::HashMap<SurfaceId, Vec<u32>> = std::collections::HashMap::new();
+        for e in &self.elements {
+            let list = by_surface.entry(e.surface).or_default();
+            list.extend(e.corner_ids().iter().map(|v| v.0));
+        }
+        for list in by_surface.values_mut() {
+            list.sort_unstable();
+            list.dedup();
+        }
+        for (i, e) in self.elements.iter().enumerate() {
+            let outline = self.outline(i);
+            let ids = e.corner_ids();
+            for k in 0..ids.len() {
+                let (a, b) = (
+                    self.vertices[ids[k].0 as usize],
+                    self.vertices[ids[(k + 1) % ids.len()].0 as usize],
+                );
+                let len = (b - a).length();
+                for &v in &by_surface[&e.surface] {
+                    let p = self.vertices[v as usize];
+                    let t = (p - a).dot(b - a) / (len * len);
+                    if t <= 1e-4 || t >= 1.0 - 1e-4 {
+                        continue;
+                    }
+                    let off = (a + (b - a) * t - p).length();
+                    if off < 1e-5 * len && !outline.contains(&VertexId(v)) {
+                        return Err(format!("element {i}: T-vertex {v} on edge {k} not in its outline"));
+                    }
                 }
             }
         }

@@ -106,6 +106,7 @@ impl Builder {
             surface: p.surface,
             reflectance: material.reflectance,
             emission: material.emission,
+            level: 0,
         });
         p.elements.end = self.mesh.elements.len() as u32;
     }

@@ -146,6 +146,9 @@ impl<'a> DisplayMesh<'a> {
 
     /// Gouraud interpolation of `vertex_values` at a point of element `e`.
     pub fn interpolate_values(&self, vertex_values: &[Rgb], e: usize, point: Vec3) -> Rgb {
+        if self.mesh.has_hanging(e) {
+            return self.interpolate_outline(vertex_values, e, point);
+        }
         let element = &self.mesh.elements[e];
         let ids = element.corner_ids();
         let value = |k: usize| vertex_values[ids[k].0 as usize];
@@ -161,6 +164,34 @@ impl<'a> DisplayMesh<'a> {
                 (value(0) * (1.0 - u) + value(1) * u) * (1.0 - v) + (value(3) * (1.0 - u) + value(2) * u) * v
             }
         }
+    }
+
+    /// Interpolation over an element whose outline has hanging edge midpoints: a fan of
+    /// triangles from the centre (valued at the corners' mean), so each edge interpolates
+    /// piecewise linearly through its midpoint exactly as the finer neighbours do.
+    fn interpolate_outline(&self, vertex_values: &[Rgb], e: usize, point: Vec3) -> Rgb {
+        let outline = self.mesh.outline(e);
+        let element = &self.mesh.elements[e];
+        let corners = element.corner_ids();
+        let centre_value = corners.iter().map(|v| vertex_values[v.0 as usize]).sum::<Rgb>() / corners.len() as f32;
+        let centre = element.center;
+        let mut best = (f32::MAX, Rgb::ZERO);
+        for k in 0..outline.len() {
+            let (a, b) = (outline[k], outline[(k + 1) % outline.len()]);
+            let (pa, pb) = (self.mesh.vertices[a.0 as usize], self.mesh.vertices[b.0 as usize]);
+            let (u, v) = barycentric(centre, pa, pb, point);
+            let w = 1.0 - u - v;
+            // The containing triangle has all weights ≥ 0; otherwise keep the least outside.
+            let outside = (-u).max(-v).max(-w).max(0.0);
+            if outside < best.0 {
+                let value = centre_value * w + vertex_values[a.0 as usize] * u + vertex_values[b.0 as usize] * v;
+                best = (outside, value);
+                if outside == 0.0 {
+                    break;
+                }
+            }
+        }
+        best.1
     }
 
     /// Renders one camera's image of radiance, W/(m²·sr).
@@ -196,18 +227,7 @@ pub struct Field {
 
 /// Area-weighted average of element values around each vertex.
 pub fn vertex_average(mesh: &Mesh, element_values: &[Rgb]) -> Vec<Rgb> {
-    (0..mesh.vertices.len())
-        .map(|v| {
-            let around = mesh.elements_around(crate::mesh::VertexId(v as u32));
-            let (mut sum, mut area) = (Rgb::ZERO, 0.0f32);
-            for e in around {
-                let a = mesh.elements[e.0 as usize].area;
-                sum += element_values[e.0 as usize] * a;
-                area += a;
-            }
-            if area > 0.0 { sum / area } else { Rgb::ZERO }
-        })
-        .collect()
+    mesh.vertex_average(element_values)
 }
 
 /// Barycentric (u, v) of `p` in triangle (a, b, c): p ≈ (1 − u − v) a + u b + v c.

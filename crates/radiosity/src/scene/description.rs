@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::enums::{FormFactorMethod, Shading, Solver};
+use crate::enums::{FormFactorMethod, Meshing, Shading, Solver};
 
 /// A whole scene: materials, objects, cameras and settings.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -30,6 +30,16 @@ pub struct Settings {
     pub element_size: f32,
     /// Largest patch edge, m (shooters of progressive refinement); at least `element_size`.
     pub patch_size: f32,
+    pub meshing: Meshing,
+    /// Adaptive meshing: split elements across which displayed radiosity varies by more than
+    /// this fraction of its largest value…
+    pub adaptive_threshold: f32,
+    /// …and by more than this, W/m².
+    pub adaptive_absolute: f32,
+    /// Adaptive meshing: smallest element edge, m.
+    pub min_element_size: f32,
+    /// Adaptive meshing: most splits of a start element (each split quarters it).
+    pub max_subdivisions: u8,
     pub solver: Solver,
     pub form_factors: FormFactorMethod,
     /// Progressive refinement stops when unshot power falls below this fraction of the emitted
@@ -51,6 +61,11 @@ impl Default for Settings {
         Settings {
             element_size: 0.05,
             patch_size: 0.25,
+            meshing: Meshing::Uniform,
+            adaptive_threshold: 0.2,
+            adaptive_absolute: 0.2,
+            min_element_size: 0.004,
+            max_subdivisions: 3,
             solver: Solver::Progressive,
             form_factors: FormFactorMethod::RayCast,
             threshold: 0.01,

@@ -480,6 +480,28 @@ fn check_settings(c: &Checker, s: &Settings, path: ValuePath) -> Result<()> {
     c.positive(path.key("element_size"), "element_size", s.element_size)?;
     c.positive(path.key("patch_size"), "patch_size", s.patch_size)?;
     c.in_range(
+        path.key("adaptive_threshold"),
+        "adaptive_threshold",
+        "in (0, 1]",
+        s.adaptive_threshold as f64,
+        s.adaptive_threshold > 0.0 && s.adaptive_threshold <= 1.0,
+    )?;
+    c.in_range(
+        path.key("adaptive_absolute"),
+        "adaptive_absolute",
+        "≥ 0 W/m²",
+        s.adaptive_absolute as f64,
+        s.adaptive_absolute >= 0.0,
+    )?;
+    c.positive(path.key("min_element_size"), "min_element_size", s.min_element_size)?;
+    c.in_range(
+        path.key("max_subdivisions"),
+        "max_subdivisions",
+        "at most 8",
+        s.max_subdivisions as f64,
+        s.max_subdivisions <= 8,
+    )?;
+    c.in_range(
         path.key("threshold"),
         "threshold",
         "in (0, 1)",
