@@ -11,7 +11,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, builder::PossibleValuesParser};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use radiosity::enums::{FormFactorMethod, RenderMode, Shading, Solver};
+use radiosity::enums::{FormFactorMethod, Meshing, RenderMode, Shading, Solver};
 use radiosity::pipeline;
 use radiosity::prepared::PreparedScene;
 use radiosity::ray::RayBackend;
@@ -146,6 +146,30 @@ struct RenderArgs {
     #[arg(long)]
     seed: Option<u64>,
 
+    /// Draw the element edges over the image.
+    #[arg(long)]
+    show_mesh: bool,
+
+    /// Meshing: uniform, or adaptive (split where radiosity changes fast, re-solve).
+    #[arg(long, value_parser = PossibleValuesParser::new(Meshing::names()))]
+    meshing: Option<String>,
+
+    /// Adaptive meshing: relative threshold on the interpolation error of an element.
+    #[arg(long)]
+    adaptive_threshold: Option<f32>,
+
+    /// Adaptive meshing: absolute threshold, W/m².
+    #[arg(long)]
+    adaptive_absolute: Option<f32>,
+
+    /// Adaptive meshing: smallest element edge, metres.
+    #[arg(long)]
+    min_element_size: Option<f32>,
+
+    /// Adaptive meshing: most splits of a start element.
+    #[arg(long)]
+    max_subdivisions: Option<u8>,
+
     /// Do not add the ambient term to an unconverged progressive solution.
     #[arg(long)]
     no_ambient: bool,
@@ -244,6 +268,21 @@ fn apply_overrides(desc: &mut SceneDescription, args: &RenderArgs) -> Result<()>
     if let Some(v) = args.seed {
         s.seed = v;
     }
+    if let Some(v) = &args.meshing {
+        s.meshing = v.parse().map_err(anyhow::Error::msg)?;
+    }
+    if let Some(v) = args.adaptive_threshold {
+        s.adaptive_threshold = v;
+    }
+    if let Some(v) = args.adaptive_absolute {
+        s.adaptive_absolute = v;
+    }
+    if let Some(v) = args.min_element_size {
+        s.min_element_size = v;
+    }
+    if let Some(v) = args.max_subdivisions {
+        s.max_subdivisions = v;
+    }
     // The overridden settings go through the same checks as a scene file's.
     scene::load::check_description(desc).context("invalid option")?;
     Ok(())
@@ -309,7 +348,7 @@ fn render(args: RenderArgs) -> Result<()> {
         scene.lights.len(),
         prepare_time.as_secs_f64()
     );
-    let solved = if mode.needs_solution() {
+    let solved = if mode.needs_solution() || args.show_mesh {
         Some(solve_scene(&scene, &stem, &args)?)
     } else {
         None
@@ -325,6 +364,7 @@ fn render(args: RenderArgs) -> Result<()> {
         ambient: !args.no_ambient,
         gather_rays: args.gather_rays.clamp(1, 1 << 16),
         seed: scene.settings.seed,
+        show_mesh: args.show_mesh,
     };
     let base = args
         .output
@@ -388,7 +428,11 @@ fn solve_scene(
     let progress = CliProgress { bar, stop };
     let (mesh, solution, mesh_time) = pipeline::mesh_and_solve(scene, &solve_settings, &progress)?;
     progress.bar.finish_and_clear();
-    say!("meshing:       uniform, {:.3} s", mesh_time.as_secs_f64());
+    say!(
+        "meshing:       {}, {:.3} s",
+        scene.settings.meshing,
+        mesh_time.as_secs_f64()
+    );
     say!("{}", pipeline::summary(&mesh, &solution, &solve_settings));
     if solution.stats.cancelled {
         say!("interrupted:   rendering the solution so far (with the ambient term)");

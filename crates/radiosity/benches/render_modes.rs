@@ -51,6 +51,7 @@ fn main() {
         ambient: true,
         gather_rays: 64,
         seed: 1,
+        show_mesh: false,
     };
     let time = |s: &ImageSettings| {
         let t = Instant::now();

@@ -127,6 +127,7 @@ impl Gallery<'_> {
             ambient: true,
             gather_rays: self.settings.gather_rays,
             seed: 1,
+            show_mesh: false,
         }
     }
 

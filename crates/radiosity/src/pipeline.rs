@@ -171,6 +171,8 @@ pub struct ImageSettings {
     /// Hemisphere rays per shading point for final gather.
     pub gather_rays: u32,
     pub seed: u64,
+    /// Draw the element edges over the image (when a mesh is given).
+    pub show_mesh: bool,
 }
 
 impl crate::enums::RenderMode {
@@ -192,9 +194,33 @@ pub fn render_image(
     render_estimate(scene, solved, camera, s).map(|(image, _)| image)
 }
 
+/// [`render_estimate`] and, with `show_mesh`, the element edges drawn over the image.
+fn with_mesh_overlay(
+    solved: Option<(&Mesh, &Solution)>,
+    camera: &Camera,
+    s: &ImageSettings,
+    (mut image, error): (crate::render::LinearImage, Option<f32>),
+) -> (crate::render::LinearImage, Option<f32>) {
+    if let (true, Some((mesh, _))) = (s.show_mesh, solved) {
+        let display = crate::render::DisplayMesh::from_values(mesh, vec![crate::Rgb::ZERO; mesh.elements.len()]);
+        crate::render::overlay::draw_mesh(&mut image, &display, camera, 0.6);
+    }
+    (image, error)
+}
+
 /// [`render_image`] with the Monte Carlo modes' convergence estimate: the mean relative
 /// standard error of the pixels (`None` for deterministic modes).
 pub fn render_estimate(
+    scene: &PreparedScene,
+    solved: Option<(&Mesh, &Solution)>,
+    camera: &Camera,
+    s: &ImageSettings,
+) -> Result<(crate::render::LinearImage, Option<f32>), RenderError> {
+    let rendered = render_modes(scene, solved, camera, s)?;
+    Ok(with_mesh_overlay(solved, camera, s, rendered))
+}
+
+fn render_modes(
     scene: &PreparedScene,
     solved: Option<(&Mesh, &Solution)>,
     camera: &Camera,

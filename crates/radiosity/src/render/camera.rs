@@ -32,6 +32,28 @@ impl CameraRays {
         }
     }
 
+    /// The image position (pixels) a world point projects to, if it is in front of the camera:
+    /// the inverse of [`CameraRays::ray`].
+    pub fn project(&self, p: Vec3) -> Option<(f32, f32)> {
+        let d = p - self.origin;
+        let z = d.dot(self.forward);
+        if z <= 1e-9 {
+            return None;
+        }
+        let aspect = self.width as f32 / self.height as f32;
+        let sx = d.dot(self.right) / z / (aspect * self.tan_half);
+        let sy = d.dot(self.up) / z / self.tan_half;
+        Some((
+            0.5 * (sx + 1.0) * self.width as f32,
+            0.5 * (1.0 - sy) * self.height as f32,
+        ))
+    }
+
+    /// The camera's position.
+    pub fn origin(&self) -> Vec3 {
+        self.origin
+    }
+
     /// The ray through image position (x, y) in pixels, (0, 0) the top-left corner.
     pub fn ray(&self, x: f32, y: f32) -> (Vec3, Vec3) {
         let aspect = self.width as f32 / self.height as f32;
@@ -63,5 +85,10 @@ mod tests {
         // Right-handed: looking down +z with +y up, +x is on the left of the image.
         let (_, left) = rays.ray(0.0, 50.0);
         assert!(left.x > 0.0);
+        // Projection inverts the ray through a pixel.
+        let (o, d) = rays.ray(37.5, 81.25);
+        let (x, y) = rays.project(o + d * 3.7).unwrap();
+        assert!((x - 37.5).abs() < 1e-3 && (y - 81.25).abs() < 1e-3, "{x} {y}");
+        assert!(rays.project(Vec3::new(0.0, 0.0, -1.0)).is_none());
     }
 }

@@ -8,6 +8,7 @@ pub mod image;
 pub mod indirect;
 pub mod lights;
 pub mod optics;
+pub mod overlay;
 pub mod path;
 pub mod pixels;
 pub mod trace;
