@@ -188,3 +188,37 @@ fn gallery_writes_every_picture_and_an_index() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn adaptive_meshing_reports_elements_per_level_and_draws_the_mesh() {
+    let dir = temp_dir("adaptive");
+    let (plain, meshed) = (dir.join("plain.png"), dir.join("meshed.png"));
+    for (out, extra) in [(&plain, None), (&meshed, Some("--show-mesh"))] {
+        let mut cmd = radiosity();
+        cmd.args([
+            "render",
+            "cornell-box",
+            "--meshing",
+            "adaptive",
+            "--element-size",
+            "0.1",
+        ])
+        .args(["--width", "64", "--height", "64", "--quiet", "-o"])
+        .arg(out);
+        if let Some(flag) = extra {
+            cmd.arg(flag);
+        }
+        let status = cmd.output().unwrap();
+        assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+        assert!(String::from_utf8_lossy(&status.stdout).contains("per level"));
+    }
+    // Mesh lines darken some pixels and brighten none.
+    let (a, b) = (
+        image::open(&plain).unwrap().to_rgb8(),
+        image::open(&meshed).unwrap().to_rgb8(),
+    );
+    let sum = |p: &image::Rgb<u8>| p.0.iter().map(|&c| c as u32).sum::<u32>();
+    let darker = a.pixels().zip(b.pixels()).filter(|(p, q)| sum(q) < sum(p)).count();
+    assert!(darker > 100, "{darker} pixels darkened");
+    std::fs::remove_dir_all(&dir).ok();
+}
