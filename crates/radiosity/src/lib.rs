@@ -12,6 +12,7 @@
 pub mod color;
 pub mod enums;
 pub mod error;
+pub mod export;
 pub mod form_factor;
 pub mod gallery;
 pub mod geometry;

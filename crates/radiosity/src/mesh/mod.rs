@@ -24,7 +24,7 @@ pub struct PatchId(pub u32);
 pub struct VertexId(pub u32);
 
 /// A receiver: a planar triangle or convex quad with one radiosity value.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Element {
     /// Corner vertices, anticlockwise about `normal`; `corners[3]` is unused for triangles.
     pub corners: [VertexId; 4],
@@ -48,7 +48,7 @@ impl Element {
 }
 
 /// A shooter: a planar triangle or convex quad covering a contiguous run of elements.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Patch {
     /// Corner positions, anticlockwise about `normal`.
     pub polygon: Vec<Vec3>,
@@ -63,7 +63,7 @@ pub struct Patch {
 }
 
 /// Patches and elements of a whole scene.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Mesh {
     pub vertices: Vec<Vec3>,
     pub elements: Vec<Element>,

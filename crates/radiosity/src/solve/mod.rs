@@ -38,7 +38,7 @@ pub struct SolveSettings {
 }
 
 /// The result of a solve: one radiosity per element and what it took.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Solution {
     /// B per element, W/m² (includes emission).
     pub radiosity: Vec<Rgb>,
@@ -69,7 +69,7 @@ impl Solution {
 }
 
 /// Figures of a solve.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct SolveStats {
     /// Shots or sweeps done.
     pub iterations: usize,

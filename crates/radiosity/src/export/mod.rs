@@ -1,0 +1,205 @@
+//! Saving a solve and baking it for other programs.
+//!
+//! - [`solution`]: the `.radsol` saved solution (mesh, per-element fields, stats and the scene),
+//!   which `radiosity render --solution` shows again without solving;
+//! - [`gltf`]: a binary glTF 2.0 (`.glb`) of the mesh with the solution baked into vertex colours;
+//! - [`ply`]: a binary little-endian PLY with the same vertices, float radiosity and 8-bit sRGB.
+//!
+//! Both baked formats come from one [`BakedMesh`]: what is baked is the *displayed* radiosity
+//! B (W/m², with the ambient term if asked) of each vertex, as the Gouraud display computes it
+//! ([`vertex_average`]: the area-weighted average of the elements around the vertex), and the
+//! displayed colour is the radiance B/π (W/(m²·sr)) times an exposure scale — the same mapping as
+//! a PNG image's before its sRGB curve.
+
+pub mod gltf;
+pub mod ply;
+pub mod solution;
+
+use std::path::{Path, PathBuf};
+
+use crate::color::Rgb;
+use crate::enums::Shading;
+use crate::mesh::Mesh;
+use crate::render::display::vertex_average;
+use crate::render::{Exposure, LinearImage};
+use crate::solve::Solution;
+
+pub use solution::{SavedSolution, SolutionFileError};
+
+/// How a solution is baked into vertices.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BakeSettings {
+    /// Gouraud: one vertex per mesh vertex (mesh vertices are per surface already, so colour is
+    /// continuous within a surface and splits at surface boundaries), carrying the vertex's
+    /// area-weighted average radiosity. Flat: every element gets its own corner vertices carrying
+    /// the element's radiosity.
+    pub shading: Shading,
+    /// Add the ambient term ρ·ambient of an unconverged progressive solution (as the display does).
+    pub ambient: bool,
+    /// Exposure of the displayed colour; `Auto` maps the 97th percentile of the vertices'
+    /// radiance luminance to 0.9, as [`LinearImage::exposure_scale`] does for images.
+    pub exposure: Exposure,
+}
+
+impl Default for BakeSettings {
+    fn default() -> Self {
+        BakeSettings {
+            shading: Shading::Gouraud,
+            ambient: true,
+            exposure: Exposure::Auto,
+        }
+    }
+}
+
+/// A solution baked onto triangles, ready to write.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BakedMesh {
+    pub positions: Vec<[f32; 3]>,
+    /// Unit normals (each vertex lies on one planar surface).
+    pub normals: Vec<[f32; 3]>,
+    /// Displayed radiosity B at each vertex, W/m².
+    pub radiosity: Vec<Rgb>,
+    /// Polygons: the corners of each element, anticlockwise about its normal (3 or 4).
+    pub faces: Vec<Vec<u32>>,
+    /// Multiplies radiance B/π into the displayed linear colour.
+    pub exposure_scale: f32,
+    pub shading: Shading,
+    pub ambient: bool,
+}
+
+impl BakedMesh {
+    /// Bakes a solution on its mesh.
+    pub fn new(mesh: &Mesh, solution: &Solution, settings: &BakeSettings) -> Self {
+        let element_values: Vec<Rgb> = (0..mesh.elements.len())
+            .map(|e| solution.display_radiosity(mesh, e, settings.ambient))
+            .collect();
+        let (mut positions, mut normals, mut radiosity, mut faces) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        match settings.shading {
+            Shading::Gouraud => {
+                let vertex_values = vertex_average(mesh, &element_values);
+                // Keep the vertices some element uses, in mesh order.
+                let mut new_index = vec![u32::MAX; mesh.vertices.len()];
+                for e in &mesh.elements {
+                    for v in e.corner_ids() {
+                        let slot = &mut new_index[v.0 as usize];
+                        if *slot == u32::MAX {
+                            *slot = 0;
+                        }
+                    }
+                }
+                for (v, slot) in new_index.iter_mut().enumerate() {
+                    if *slot == 0 {
+                        *slot = positions.len() as u32;
+                        positions.push(mesh.vertices[v].to_array());
+                        let around = mesh.elements_around(crate::mesh::VertexId(v as u32));
+                        let n = around
+                            .first()
+                            .map(|e| mesh.elements[e.0 as usize].normal)
+                            .unwrap_or(glam::Vec3::Y);
+                        normals.push(n.normalize_or_zero().to_array());
+                        radiosity.push(vertex_values[v]);
+                    }
+                }
+                for e in &mesh.elements {
+                    faces.push(e.corner_ids().iter().map(|v| new_index[v.0 as usize]).collect());
+                }
+            }
+            Shading::Flat => {
+                for (i, e) in mesh.elements.iter().enumerate() {
+                    let mut face = Vec::with_capacity(4);
+                    for v in e.corner_ids() {
+                        face.push(positions.len() as u32);
+                        positions.push(mesh.vertices[v.0 as usize].to_array());
+                        normals.push(e.normal.normalize_or_zero().to_array());
+                        radiosity.push(element_values[i]);
+                    }
+                    faces.push(face);
+                }
+            }
+        }
+        let radiance = LinearImage {
+            width: radiosity.len() as u32,
+            height: 1,
+            pixels: radiosity.iter().map(|b| *b / std::f32::consts::PI).collect(),
+        };
+        let exposure_scale = radiance.exposure_scale(settings.exposure);
+        BakedMesh {
+            positions,
+            normals,
+            radiosity,
+            faces,
+            exposure_scale,
+            shading: settings.shading,
+            ambient: settings.ambient,
+        }
+    }
+
+    /// The displayed linear colour of vertex `v`: radiance B/π times the exposure scale.
+    pub fn color(&self, v: usize) -> Rgb {
+        self.radiosity[v] / std::f32::consts::PI * self.exposure_scale
+    }
+
+    /// Triangle corner indices: each polygon fanned from its first corner (0,1,2), (0,2,3) — the
+    /// same split as the ray-traced display.
+    pub fn triangles(&self) -> Vec<u32> {
+        let mut out = Vec::with_capacity(self.faces.len() * 6);
+        for f in &self.faces {
+            for k in 1..f.len().saturating_sub(1) {
+                out.extend_from_slice(&[f[0], f[k], f[k + 1]]);
+            }
+        }
+        out
+    }
+
+    /// One line stating what the colours are, for the files' metadata.
+    pub fn description(&self) -> String {
+        format!(
+            "vertex colour = linear radiance B/pi in W/(m^2 sr) x exposure scale {}, where B is the {} displayed \
+             radiosity in W/m^2{}",
+            self.exposure_scale,
+            match self.shading {
+                Shading::Gouraud => "Gouraud vertex (area-weighted average of the adjacent elements')",
+                Shading::Flat => "flat (per-element)",
+            },
+            if self.ambient {
+                " including the ambient term"
+            } else {
+                ""
+            }
+        )
+    }
+}
+
+/// Errors writing an export.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    #[error("{file}: {source}", file = .file.display())]
+    Io {
+        file: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}: unsupported export extension (use .glb or .ply)", file = .file.display())]
+    UnsupportedFormat { file: PathBuf },
+    #[error("the export is too large for its format: {0}")]
+    TooLarge(String),
+}
+
+/// Writes a baked mesh; the format follows the extension (`.glb` or `.ply`). The file is written
+/// atomically.
+pub fn write(path: &Path, baked: &BakedMesh) -> Result<(), ExportError> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let bytes = match ext.as_deref() {
+        Some("glb") => gltf::to_glb(baked)?,
+        Some("ply") => ply::to_ply(baked),
+        _ => {
+            return Err(ExportError::UnsupportedFormat {
+                file: path.to_path_buf(),
+            });
+        }
+    };
+    solution::write_atomically(path, &bytes).map_err(|source| ExportError::Io {
+        file: path.to_path_buf(),
+        source,
+    })
+}
