@@ -12,6 +12,7 @@ use clap::{Args, Parser, Subcommand, builder::PossibleValuesParser};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use radiosity::enums::{FormFactorMethod, RenderMode, Shading, Solver};
+use radiosity::export;
 use radiosity::pipeline;
 use radiosity::prepared::PreparedScene;
 use radiosity::ray::RayBackend;
@@ -36,8 +37,13 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Solve a scene and render it to an image (PNG, EXR or HDR by extension).
+    /// Solve a scene (or load a saved solution) and render it to an image (PNG, EXR or HDR by
+    /// extension).
     Render(Box<RenderArgs>),
+    /// Solve a scene and save the solution (.radsol) for `render --solution` and `export`.
+    Solve(Box<SolveArgs>),
+    /// Bake a solution (a .radsol, or a scene solved now) into a .glb or .ply with vertex colours.
+    Export(Box<ExportArgs>),
     /// List the built-in scenes.
     Scenes,
     /// Render the lecture's comparison pictures from the built-in scenes into OUT_DIR, with an
@@ -63,20 +69,13 @@ struct GalleryArgs {
     gather_rays: u32,
 }
 
+/// Where the scene comes from and how it is meshed and solved: shared by `render`, `solve` and
+/// `export`.
 #[derive(Args)]
-struct RenderArgs {
-    /// A scene file (.toml or .json) or the name of a built-in scene (see `radiosity scenes`).
-    #[arg(default_value = "cornell-box")]
-    scene: String,
-
-    /// Output image; `.png` is sRGB with exposure, `.exr`/`.hdr` linear radiance in W/(m²·sr).
-    /// Defaults to SCENE.png. With several cameras, `-CAMERA` is added before the extension.
-    #[arg(short, long)]
-    output: Option<PathBuf>,
-
-    /// Camera to render: a camera name from the scene, or `all`. Defaults to the first camera.
-    #[arg(long)]
-    camera: Option<String>,
+struct SceneArgs {
+    /// A scene file (.toml or .json) or the name of a built-in scene (see `radiosity scenes`);
+    /// `export` also takes a saved solution (.radsol). Defaults to `cornell-box`.
+    scene: Option<String>,
 
     /// How to solve B = E + ρFB.
     #[arg(long, value_parser = PossibleValuesParser::new(Solver::names()))]
@@ -93,6 +92,87 @@ struct RenderArgs {
     /// Largest patch edge in metres (shooters of progressive refinement).
     #[arg(long)]
     patch_size: Option<f32>,
+
+    /// Stop when unshot (or residual) power falls below this fraction of the emitted power.
+    #[arg(long)]
+    threshold: Option<f32>,
+
+    /// Most shots (progressive) or sweeps (matrix solvers).
+    #[arg(long)]
+    max_iterations: Option<usize>,
+
+    /// Shadow rays per element–patch pair (ray-cast form factors).
+    #[arg(long)]
+    shadow_rays: Option<u32>,
+
+    /// Hemicube top-face resolution in pixels.
+    #[arg(long)]
+    hemicube_resolution: Option<u32>,
+
+    /// Seed for every random choice.
+    #[arg(long)]
+    seed: Option<u64>,
+
+    /// Largest full form-factor matrix to allocate, in GiB (matrix solvers) [default: 8].
+    #[arg(long)]
+    matrix_memory_gib: Option<f64>,
+
+    /// Ray-casting backend.
+    #[arg(long, default_value = "obvhs", value_parser = PossibleValuesParser::new(RayBackend::names()))]
+    ray_backend: String,
+
+    /// No progress bar.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+impl SceneArgs {
+    /// The options that change the solve, by flag, where given: they make no sense for a
+    /// solution that is already solved.
+    fn solve_options_given(&self) -> Vec<&'static str> {
+        [
+            ("--solver", self.solver.is_some()),
+            ("--form-factors", self.form_factors.is_some()),
+            ("--element-size", self.element_size.is_some()),
+            ("--patch-size", self.patch_size.is_some()),
+            ("--threshold", self.threshold.is_some()),
+            ("--max-iterations", self.max_iterations.is_some()),
+            ("--shadow-rays", self.shadow_rays.is_some()),
+            ("--hemicube-resolution", self.hemicube_resolution.is_some()),
+            ("--seed", self.seed.is_some()),
+            ("--matrix-memory-gib", self.matrix_memory_gib.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(flag, given)| given.then_some(flag))
+        .collect()
+    }
+
+    fn scene_spec(&self) -> &str {
+        self.scene.as_deref().unwrap_or("cornell-box")
+    }
+
+    fn backend(&self) -> Result<RayBackend> {
+        self.ray_backend.parse().map_err(anyhow::Error::msg)
+    }
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+
+    /// Render a saved solution (from `radiosity solve`) instead of solving a scene.
+    #[arg(long, value_name = "FILE.radsol", conflicts_with = "scene")]
+    solution: Option<PathBuf>,
+
+    /// Output image; `.png` is sRGB with exposure, `.exr`/`.hdr` linear radiance in W/(m²·sr).
+    /// Defaults to SCENE.png. With several cameras, `-CAMERA` is added before the extension.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+
+    /// Camera to render: a camera name from the scene, or `all`. Defaults to the first camera.
+    #[arg(long)]
+    camera: Option<String>,
 
     /// Display shading.
     #[arg(long, value_parser = PossibleValuesParser::new(Shading::names()))]
@@ -126,41 +206,43 @@ struct RenderArgs {
     #[arg(long, default_value = "auto", allow_hyphen_values = true)]
     exposure: String,
 
-    /// Stop when unshot (or residual) power falls below this fraction of the emitted power.
+    /// Do not add the ambient term to an unconverged progressive solution.
     #[arg(long)]
-    threshold: Option<f32>,
+    no_ambient: bool,
+}
 
-    /// Most shots (progressive) or sweeps (matrix solvers).
-    #[arg(long)]
-    max_iterations: Option<usize>,
+#[derive(Args)]
+struct SolveArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
 
-    /// Shadow rays per element–patch pair (ray-cast form factors).
-    #[arg(long)]
-    shadow_rays: Option<u32>,
+    /// The saved solution (.radsol); defaults to SCENE.radsol.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+}
 
-    /// Hemicube top-face resolution in pixels.
-    #[arg(long)]
-    hemicube_resolution: Option<u32>,
+#[derive(Args)]
+struct ExportArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
 
-    /// Seed for every random choice.
-    #[arg(long)]
-    seed: Option<u64>,
+    /// Output: `.glb` (binary glTF 2.0) or `.ply` (binary PLY), with the solution baked into
+    /// vertex colours.
+    #[arg(short, long)]
+    output: PathBuf,
+
+    /// `gouraud`: vertex radiosities averaged over the elements around each vertex; `flat`: every
+    /// element its own vertices and colour. Defaults to the scene's shading.
+    #[arg(long, value_parser = PossibleValuesParser::new(Shading::names()))]
+    shading: Option<String>,
+
+    /// Exposure of the baked colours: `auto`, or EV stops (radiance × 2^EV).
+    #[arg(long, default_value = "auto", allow_hyphen_values = true)]
+    exposure: String,
 
     /// Do not add the ambient term to an unconverged progressive solution.
     #[arg(long)]
     no_ambient: bool,
-
-    /// Ray-casting backend.
-    #[arg(long, default_value = "obvhs", value_parser = PossibleValuesParser::new(RayBackend::names()))]
-    ray_backend: String,
-
-    /// Largest full form-factor matrix to allocate, in GiB (matrix solvers).
-    #[arg(long, default_value_t = 8.0)]
-    matrix_memory_gib: f64,
-
-    /// No progress bar.
-    #[arg(short, long)]
-    quiet: bool,
 }
 
 /// `println!` that ends the process quietly when stdout is closed (`radiosity … | head`).
@@ -190,6 +272,8 @@ fn run() -> Result<()> {
             Ok(())
         }
         Some(Command::Render(args)) => render(*args),
+        Some(Command::Solve(args)) => solve(*args),
+        Some(Command::Export(args)) => export(*args),
         Some(Command::Gallery(args)) => gallery(args),
         None => match Cli::parse_from(["radiosity", "render"]).command {
             Some(Command::Render(args)) => render(*args),
@@ -209,16 +293,13 @@ fn load_scene(spec: &str) -> Result<(SceneDescription, String)> {
     Ok((scene::builtin::builtin(spec)?, spec.to_string()))
 }
 
-fn apply_overrides(desc: &mut SceneDescription, args: &RenderArgs) -> Result<()> {
+fn apply_overrides(desc: &mut SceneDescription, args: &SceneArgs) -> Result<()> {
     let s = &mut desc.settings;
     if let Some(v) = &args.solver {
         s.solver = v.parse().map_err(anyhow::Error::msg)?;
     }
     if let Some(v) = &args.form_factors {
         s.form_factors = v.parse().map_err(anyhow::Error::msg)?;
-    }
-    if let Some(v) = &args.shading {
-        s.shading = v.parse().map_err(anyhow::Error::msg)?;
     }
     if let Some(v) = args.element_size {
         s.element_size = v;
@@ -265,27 +346,94 @@ impl Progress for CliProgress {
     }
 }
 
-fn render(args: RenderArgs) -> Result<()> {
-    let (mut desc, stem) = load_scene(&args.scene)?;
-    apply_overrides(&mut desc, &args)?;
-    let exposure = match args.exposure.as_str() {
+fn parse_exposure(text: &str) -> Result<Exposure> {
+    Ok(match text {
         "auto" => Exposure::Auto,
         ev => Exposure::Ev(
             ev.parse()
                 .with_context(|| format!("--exposure: `{ev}` is neither `auto` nor a number"))?,
         ),
-    };
+    })
+}
+
+/// A mesh and its solution, solved now or loaded from a file.
+type Solved = (radiosity::mesh::Mesh, radiosity::solve::Solution);
+
+/// Reads a saved solution and prepares its scene, printing what it holds.
+fn load_solution(path: &Path, backend: RayBackend) -> Result<(PreparedScene, Solved)> {
+    let t = Instant::now();
+    let saved = export::solution::read(path)?;
+    let scene = saved.prepare(backend).with_context(|| path.display().to_string())?;
+    say!(
+        "solution:      {} ({} surfaces, {} lights, read and prepared in {:.3} s)",
+        path.display(),
+        scene.surfaces.len(),
+        scene.lights.len(),
+        t.elapsed().as_secs_f64()
+    );
+    say!(
+        "{}",
+        pipeline::summary(&saved.mesh, &saved.solution, &pipeline::solve_settings(&scene.settings))
+    );
+    Ok((scene, (saved.mesh, saved.solution)))
+}
+
+/// Loads the scene of SceneArgs with its overrides and prepares it, printing a line.
+fn prepare_scene(args: &SceneArgs) -> Result<(SceneDescription, PreparedScene, String)> {
+    let (mut desc, stem) = load_scene(args.scene_spec())?;
+    apply_overrides(&mut desc, args)?;
+    if args.matrix_memory_gib.is_some_and(|g| g.is_nan() || g <= 0.0) {
+        bail!("--matrix-memory-gib must be positive");
+    }
+    let t = Instant::now();
+    let scene = PreparedScene::with_backend(&desc, args.backend()?)?;
+    say!(
+        "scene:         {stem} ({} surfaces, {} lights, prepared in {:.3} s)",
+        scene.surfaces.len(),
+        scene.lights.len(),
+        t.elapsed().as_secs_f64()
+    );
+    Ok((desc, scene, stem))
+}
+
+fn refuse_solve_options(args: &SceneArgs, what: &str) -> Result<()> {
+    let given = args.solve_options_given();
+    if !given.is_empty() {
+        bail!(
+            "{} would change the solve, but {what} is solved already: solve the scene again instead",
+            given.join(", ")
+        );
+    }
+    Ok(())
+}
+
+fn render(args: RenderArgs) -> Result<()> {
+    let exposure = parse_exposure(&args.exposure)?;
     if args.width == 0 || args.height == 0 || args.width > 16384 || args.height > 16384 {
         bail!("--width and --height must be between 1 and 16384");
     }
-    if args.matrix_memory_gib.is_nan() || args.matrix_memory_gib <= 0.0 {
-        bail!("--matrix-memory-gib must be positive");
-    }
-    let backend: RayBackend = args.ray_backend.parse().map_err(anyhow::Error::msg)?;
-
-    let t = Instant::now();
-    let scene = PreparedScene::with_backend(&desc, backend)?;
-    let prepare_time = t.elapsed();
+    let mode: RenderMode = args.render.parse().map_err(anyhow::Error::msg)?;
+    let (scene, solved, stem) = match &args.solution {
+        Some(path) => {
+            refuse_solve_options(&args.scene, "a saved solution")?;
+            let (scene, solved) = load_solution(path, args.scene.backend()?)?;
+            let stem = path
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("solution")
+                .to_string();
+            (scene, Some(solved), stem)
+        }
+        None => {
+            let (_, scene, stem) = prepare_scene(&args.scene)?;
+            let solved = if mode.needs_solution() {
+                Some(solve_scene(&scene, &stem, &args.scene)?)
+            } else {
+                None
+            };
+            (scene, solved, stem)
+        }
+    };
     let mut cameras = scene.cameras.clone();
     if cameras.is_empty() {
         cameras.push(pipeline::default_camera(&scene));
@@ -301,18 +449,9 @@ fn render(args: RenderArgs) -> Result<()> {
             ),
         },
     };
-
-    let mode: RenderMode = args.render.parse().map_err(anyhow::Error::msg)?;
-    say!(
-        "scene:         {stem} ({} surfaces, {} lights, prepared in {:.3} s)",
-        scene.surfaces.len(),
-        scene.lights.len(),
-        prepare_time.as_secs_f64()
-    );
-    let solved = if mode.needs_solution() {
-        Some(solve_scene(&scene, &stem, &args)?)
-    } else {
-        None
+    let shading = match &args.shading {
+        Some(v) => v.parse().map_err(anyhow::Error::msg)?,
+        None => scene.settings.shading,
     };
 
     let image_settings = pipeline::ImageSettings {
@@ -321,7 +460,7 @@ fn render(args: RenderArgs) -> Result<()> {
         height: args.height,
         supersampling: args.supersampling.clamp(1, 16),
         path_samples: args.spp.clamp(1, 1 << 20),
-        shading: scene.settings.shading,
+        shading,
         ambient: !args.no_ambient,
         gather_rays: args.gather_rays.clamp(1, 1 << 16),
         seed: scene.settings.seed,
@@ -360,14 +499,66 @@ fn render(args: RenderArgs) -> Result<()> {
     Ok(())
 }
 
+fn solve(args: SolveArgs) -> Result<()> {
+    let (desc, scene, stem) = prepare_scene(&args.scene)?;
+    let (mesh, solution) = solve_scene(&scene, &stem, &args.scene)?;
+    let path = args.output.unwrap_or_else(|| PathBuf::from(format!("{stem}.radsol")));
+    let t = Instant::now();
+    export::solution::write(&path, &desc, &scene, &mesh, &solution)?;
+    let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    say!(
+        "solution:      {} ({:.2} MiB, written in {:.3} s)",
+        path.display(),
+        bytes as f64 / (1u64 << 20) as f64,
+        t.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn export(args: ExportArgs) -> Result<()> {
+    let exposure = parse_exposure(&args.exposure)?;
+    let spec = args.scene.scene_spec();
+    let (scene, (mesh, solution)) = if Path::new(spec).extension().is_some_and(|e| e == "radsol") {
+        refuse_solve_options(&args.scene, "a saved solution")?;
+        load_solution(Path::new(spec), args.scene.backend()?)?
+    } else {
+        let (_, scene, stem) = prepare_scene(&args.scene)?;
+        let solved = solve_scene(&scene, &stem, &args.scene)?;
+        (scene, solved)
+    };
+    let shading = match &args.shading {
+        Some(v) => v.parse().map_err(anyhow::Error::msg)?,
+        None => scene.settings.shading,
+    };
+    let t = Instant::now();
+    let baked = export::BakedMesh::new(
+        &mesh,
+        &solution,
+        &export::BakeSettings {
+            shading,
+            ambient: !args.no_ambient,
+            exposure,
+        },
+    );
+    export::write(&args.output, &baked)?;
+    say!(
+        "export:        {} ({} vertices, {} faces, {} shading, exposure scale {:.4}, {:.3} s)",
+        args.output.display(),
+        baked.positions.len(),
+        baked.faces.len(),
+        shading,
+        baked.exposure_scale,
+        t.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
 /// Meshes and solves, with a progress bar and Ctrl-C handling, and prints the summary.
-fn solve_scene(
-    scene: &PreparedScene,
-    stem: &str,
-    args: &RenderArgs,
-) -> Result<(radiosity::mesh::Mesh, radiosity::solve::Solution)> {
+fn solve_scene(scene: &PreparedScene, stem: &str, args: &SceneArgs) -> Result<Solved> {
     let mut solve_settings = pipeline::solve_settings(&scene.settings);
-    solve_settings.matrix_memory_limit = (args.matrix_memory_gib * (1u64 << 30) as f64) as u64;
+    if let Some(gib) = args.matrix_memory_gib {
+        solve_settings.matrix_memory_limit = (gib * (1u64 << 30) as f64) as u64;
+    }
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
@@ -391,7 +582,7 @@ fn solve_scene(
     say!("meshing:       uniform, {:.3} s", mesh_time.as_secs_f64());
     say!("{}", pipeline::summary(&mesh, &solution, &solve_settings));
     if solution.stats.cancelled {
-        say!("interrupted:   rendering the solution so far (with the ambient term)");
+        say!("interrupted:   using the solution so far (with the ambient term)");
     }
     Ok((mesh, solution))
 }

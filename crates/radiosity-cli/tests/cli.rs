@@ -188,3 +188,100 @@ fn gallery_writes_every_picture_and_an_index() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn solve_then_render_solution_matches_a_direct_render_and_exports() {
+    let dir = temp_dir("radsol");
+    let sol = dir.join("box.radsol");
+    let common = [
+        "--element-size",
+        "0.12",
+        "--patch-size",
+        "0.25",
+        "--threshold",
+        "0.05",
+        "--quiet",
+    ];
+    let image = ["--width", "40", "--height", "32", "--supersampling", "1"];
+    let out = radiosity()
+        .args(["solve", "cornell-box"])
+        .args(common)
+        .arg("-o")
+        .arg(&sol)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("box.radsol"));
+
+    let (from_file, direct) = (dir.join("file.exr"), dir.join("direct.exr"));
+    let out = radiosity()
+        .args(["render", "--solution"])
+        .arg(&sol)
+        .args(image)
+        .arg("-o")
+        .arg(&from_file)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = radiosity()
+        .args(["render", "cornell-box"])
+        .args(common)
+        .args(image)
+        .arg("-o")
+        .arg(&direct)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Linear EXR pixels, bit for bit.
+    let a = image::open(&from_file).unwrap().to_rgb32f();
+    let b = image::open(&direct).unwrap().to_rgb32f();
+    assert_eq!(a.dimensions(), (40, 32));
+    assert!(a.as_raw().iter().any(|x| *x > 0.0));
+    assert_eq!(a.as_raw(), b.as_raw());
+
+    // Exports, from the solution and from a scene solved on the spot.
+    let glb = dir.join("box.glb");
+    let out = radiosity()
+        .arg("export")
+        .arg(&sol)
+        .arg("-o")
+        .arg(&glb)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(&std::fs::read(&glb).unwrap()[..4], b"glTF");
+    let ply = dir.join("box.ply");
+    let out = radiosity()
+        .args(["export", "cornell-box"])
+        .args(common)
+        .arg("-o")
+        .arg(&ply)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        std::fs::read(&ply)
+            .unwrap()
+            .starts_with(b"ply\nformat binary_little_endian 1.0\n")
+    );
+
+    // Solve options with a saved solution, and a truncated file, are errors.
+    let out = radiosity()
+        .args(["render", "--solver", "jacobi", "--solution"])
+        .arg(&sol)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--solver"));
+    let cut = dir.join("cut.radsol");
+    let bytes = std::fs::read(&sol).unwrap();
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let out = radiosity().args(["render", "--solution"]).arg(&cut).output().unwrap();
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("truncated"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
