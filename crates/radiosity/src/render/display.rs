@@ -27,7 +27,7 @@ pub struct DisplaySettings {
 }
 
 /// The mesh triangulated for rays, with a value per element (usually the displayed radiosity,
-/// W/m²) and its area-weighted average per vertex for Gouraud interpolation.
+/// W/m²) and its weighted average per vertex ([`Mesh::vertex_average`]) for Gouraud interpolation.
 pub struct DisplayMesh<'a> {
     mesh: &'a Mesh,
     caster: Box<dyn RayCaster>,
@@ -225,7 +225,7 @@ pub struct Field {
     pub vertex_values: Vec<Rgb>,
 }
 
-/// Area-weighted average of element values around each vertex.
+/// Per-vertex average of element values ([`Mesh::vertex_average`]).
 pub fn vertex_average(mesh: &Mesh, element_values: &[Rgb]) -> Vec<Rgb> {
     mesh.vertex_average(element_values)
 }
