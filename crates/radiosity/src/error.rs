@@ -75,6 +75,20 @@ pub enum Invalid {
         "reflectance + specular + mirror + transmission = {total} in channel {channel}: a surface cannot scatter more light than it receives"
     )]
     NotEnergyConserving { channel: usize, total: f32 },
+    #[error("give only one of {allowed}; `{first}` and `{second}` are both given")]
+    ConflictingKeys {
+        allowed: &'static str,
+        first: &'static str,
+        second: &'static str,
+    },
+    #[error("give one of {allowed}")]
+    MissingKey { allowed: &'static str },
+    #[error("`{key}` applies only with {needs}")]
+    KeyWithout { key: &'static str, needs: &'static str },
+    #[error(
+        "colour {value:?} must have non-negative channels and a positive luminance (0.2126 r + 0.7152 g + 0.0722 b) to carry lumens"
+    )]
+    ColorWithoutLuminance { value: [f32; 3] },
     #[error("light is invalid: {reason}")]
     BadLight { reason: String },
     #[error("the scene has no surfaces")]

@@ -8,7 +8,7 @@ use crate::color::Rgb;
 use crate::error::SceneError;
 use crate::geometry;
 use crate::ray::{self, RayBackend, RayCaster, Triangle};
-use crate::scene::{LightDesc, SceneDescription, Settings, load::check_description};
+use crate::scene::{LightDesc, LightOutput, SceneDescription, Settings, load::check_description};
 
 /// Index of a material in [`PreparedScene::materials`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -135,6 +135,8 @@ pub struct PreparedScene {
     pub caster: Box<dyn RayCaster>,
     /// Axis-aligned bounds `(min, max)`, m.
     pub bounds: (Vec3, Vec3),
+    /// Whether the description gave any output in lm, cd or lm/m² (results are then in lux).
+    pub photometric: bool,
 }
 
 impl PreparedScene {
@@ -152,7 +154,7 @@ impl PreparedScene {
             .map(|m| Material {
                 name: m.name.clone(),
                 reflectance: m.reflectance.into(),
-                emission: m.emission.into(),
+                emission: m.radiant_emission().into(),
                 specular: m.specular,
                 specular_exponent: m.specular_exponent,
                 mirror: m.mirror.into(),
@@ -217,6 +219,7 @@ impl PreparedScene {
             triangle_surface,
             caster,
             bounds: (lo, hi),
+            photometric: desc.is_photometric(),
         })
     }
 
@@ -241,35 +244,36 @@ impl PreparedScene {
 }
 
 fn prepare_light(desc: &LightDesc) -> PointLight {
-    match desc {
-        LightDesc::Point { name, position, power } => PointLight {
-            name: name.clone(),
-            position: (*position).into(),
-            power: (*power).into(),
-            intensity: Rgb::from(*power) / (4.0 * std::f32::consts::PI),
-            spot: None,
-        },
+    // Power and on-axis intensity are related by the solid angle the light fills (weighted by
+    // its profile): 4π sr for a point light.
+    let (position, spot) = match desc {
+        LightDesc::Point { position, .. } => (position, None),
         LightDesc::Spot {
-            name,
             position,
             look_at,
-            power,
             cone_deg,
             falloff_deg,
-        } => {
-            let cone = SpotCone {
+            ..
+        } => (
+            position,
+            Some(SpotCone {
                 axis: (Vec3::from(*look_at) - Vec3::from(*position)).normalize(),
                 cos_cone: cone_deg.to_radians().cos(),
                 cos_falloff: falloff_deg.unwrap_or(*cone_deg).to_radians().cos(),
-            };
-            PointLight {
-                name: name.clone(),
-                position: (*position).into(),
-                power: (*power).into(),
-                intensity: Rgb::from(*power) / cone.solid_angle(),
-                spot: Some(cone),
-            }
-        }
+            }),
+        ),
+    };
+    let solid_angle = spot.map_or(4.0 * std::f32::consts::PI, |c| c.solid_angle());
+    let (power, intensity) = match desc.output() {
+        LightOutput::Power(p) => (Rgb::from(p), Rgb::from(p) / solid_angle),
+        LightOutput::Intensity(i) => (Rgb::from(i) * solid_angle, Rgb::from(i)),
+    };
+    PointLight {
+        name: desc.name().to_string(),
+        position: (*position).into(),
+        power,
+        intensity,
+        spot,
     }
 }
 

@@ -177,7 +177,10 @@ mod tests {
                 name: "spot".into(),
                 position: [0.0, 2.0, 0.0],
                 look_at: [0.0, 0.0, 0.0],
-                power: [10.0, 20.0, 30.0],
+                power: Some([10.0, 20.0, 30.0]),
+                lumens: None,
+                candela: None,
+                color: None,
                 cone_deg: 40.0,
                 falloff_deg: Some(20.0),
             }

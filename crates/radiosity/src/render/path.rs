@@ -542,11 +542,7 @@ mod tests {
                 two_sided: false,
             }],
             // Outside the box: the scene is valid, but no light can get in.
-            lights: vec![LightDesc::Point {
-                name: "outside".into(),
-                position: [2.0, 0.5, 0.5],
-                power: [100.0; 3],
-            }],
+            lights: vec![LightDesc::point("outside", [2.0, 0.5, 0.5], [100.0; 3])],
             ..Default::default()
         }
     }

@@ -84,12 +84,7 @@ impl<'a> TwoPass<'a> {
         let indirect = (0..mesh.elements.len())
             .map(|i| (solution.irradiance[i] - solution.direct_irradiance[i]).max(Rgb::ZERO) + ambient)
             .collect();
-        let reflected: Vec<Rgb> = mesh
-            .elements
-            .iter()
-            .enumerate()
-            .map(|(i, e)| (solution.radiosity[i] - e.emission).max(Rgb::ZERO) + e.reflectance * ambient)
-            .collect();
+        let reflected = reflected_radiosity(mesh, solution, ambient);
         let display = DisplayMesh::from_values(mesh, reflected.clone());
         TwoPass {
             scene,
@@ -144,25 +139,18 @@ impl<'a> TwoPass<'a> {
         l
     }
 
-    /// Indirect irradiance at `x` by final gathering: cosine-distributed rays, each seeing the
-    /// reflected radiosity B − E of the element it hits, so H ≈ mean(B − E) (W/m²).
+    /// Indirect irradiance at `x` by final gathering (see [`gather_irradiance`]), W/m².
     fn gather(&self, x: Vec3, n: Vec3, rng: &mut Pcg32) -> Rgb {
-        let k = (self.settings.gather_rays.max(1) as f32).sqrt().ceil() as u32;
-        let origin = x + n * self.epsilon;
-        let mut sum = Rgb::ZERO;
-        for j in 0..k {
-            for i in 0..k {
-                let u1 = (i as f32 + rng.random::<f32>()) / k as f32;
-                let u2 = (j as f32 + rng.random::<f32>()) / k as f32;
-                let d = optics::cosine_hemisphere(n, u1, u2);
-                if let Some(h) = self.mesh.hit(origin, d, f32::INFINITY)
-                    && h.front
-                {
-                    sum += self.mesh.field_value(&self.reflected, &h, self.settings.shading);
-                }
-            }
-        }
-        sum / (k * k) as f32
+        gather_irradiance(
+            &self.mesh,
+            &self.reflected,
+            x,
+            n,
+            self.settings.gather_rays,
+            self.epsilon,
+            self.settings.shading,
+            rng,
+        )
     }
 
     /// Phong highlight of point lights (exact) and area lights (sampled), W/(m²·sr).
@@ -218,6 +206,48 @@ impl<'a> TwoPass<'a> {
         }
         l
     }
+}
+
+/// Reflected radiosity B − E per element (plus ρ·`ambient`), W/m²: what a gather ray sees, the
+/// emitters' own emission left to direct light.
+pub(crate) fn reflected_radiosity(mesh: &Mesh, solution: &Solution, ambient: Rgb) -> Vec<Rgb> {
+    mesh.elements
+        .iter()
+        .enumerate()
+        .map(|(i, e)| (solution.radiosity[i] - e.emission).max(Rgb::ZERO) + e.reflectance * ambient)
+        .collect()
+}
+
+/// Indirect irradiance at `x` (unit normal `n`) by final gathering: `rays` (rounded up to a
+/// square) stratified cosine-distributed rays, each seeing the `reflected` field (B − E) of the
+/// element it hits on its front, so H ≈ mean(B − E), W/m².
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn gather_irradiance(
+    mesh: &DisplayMesh,
+    reflected: &Field,
+    x: Vec3,
+    n: Vec3,
+    rays: u32,
+    epsilon: f32,
+    shading: Shading,
+    rng: &mut impl Rng,
+) -> Rgb {
+    let k = (rays.max(1) as f32).sqrt().ceil() as u32;
+    let origin = x + n * epsilon;
+    let mut sum = Rgb::ZERO;
+    for j in 0..k {
+        for i in 0..k {
+            let u1 = (i as f32 + rng.random::<f32>()) / k as f32;
+            let u2 = (j as f32 + rng.random::<f32>()) / k as f32;
+            let d = optics::cosine_hemisphere(n, u1, u2);
+            if let Some(h) = mesh.hit(origin, d, f32::INFINITY)
+                && h.front
+            {
+                sum += mesh.field_value(reflected, &h, shading);
+            }
+        }
+    }
+    sum / (k * k) as f32
 }
 
 #[cfg(test)]

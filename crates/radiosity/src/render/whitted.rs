@@ -300,11 +300,7 @@ mod tests {
                 quad("occluder", "grey", [0.4, 1.0, 0.1], [0.2, 0.0, 0.0], [0.0, 0.0, -0.2]),
                 quad("wall", "floor", [2.5, 0.0, -1.0], [0.0, 1.0, 0.0], [0.0, 0.0, 2.0]),
             ],
-            lights: vec![LightDesc::Point {
-                name: "bulb".into(),
-                position: [0.0, 2.0, 0.0],
-                power: [10.0, 20.0, 30.0],
-            }],
+            lights: vec![LightDesc::point("bulb", [0.0, 2.0, 0.0], [10.0, 20.0, 30.0])],
             ..Default::default()
         }
     }
@@ -410,11 +406,7 @@ mod tests {
                 quad("mirror", "mirror", [0.0, -2.0, -2.0], [0.0, 4.0, 0.0], [0.0, 0.0, 4.0]),
                 quad("wall", "wall", [2.0, -2.0, -2.0], [0.0, 0.0, 4.0], [0.0, 4.0, 0.0]),
             ],
-            lights: vec![LightDesc::Point {
-                name: "bulb".into(),
-                position: [1.0, 1.0, 0.5],
-                power: [50.0; 3],
-            }],
+            lights: vec![LightDesc::point("bulb", [1.0, 1.0, 0.5], [50.0; 3])],
             ..Default::default()
         };
         let scene = crate::testing::prepare(&desc);

@@ -1,4 +1,5 @@
-//! The serde model of a scene file. Lengths are metres, angles degrees, emission W/m².
+//! The serde model of a scene file. Lengths are metres, angles degrees, emission W/m² (or lm/m²,
+//! and light output lm or cd, converted by [`crate::photometry`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -20,6 +21,14 @@ pub struct SceneDescription {
     /// Point and spot lights (besides emitting surfaces).
     #[serde(default, rename = "light")]
     pub lights: Vec<LightDesc>,
+}
+
+impl SceneDescription {
+    /// Whether any light or material gives its output in photometric units (lm, cd, lm/m²): then
+    /// results are reported in lux.
+    pub fn is_photometric(&self) -> bool {
+        self.lights.iter().any(LightDesc::is_photometric) || self.materials.iter().any(|m| m.emission_lm_m2.is_some())
+    }
 }
 
 /// Settings of the pipeline, with the defaults a first render should use.
@@ -73,6 +82,13 @@ pub struct MaterialDesc {
     /// Emitted radiant exitance E per RGB channel, W/m², each ≥ 0.
     #[serde(default)]
     pub emission: [f32; 3],
+    /// Emitted luminous exitance, lm/m², instead of a non-zero `emission`; converted to W/m² by
+    /// [`crate::photometry::radiometric`] with `emission_color`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub emission_lm_m2: Option<f32>,
+    /// Colour of `emission_lm_m2` (only the channels' ratios matter); white by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub emission_color: Option<[f32; 3]>,
     /// Strength of a Phong highlight (like POV-Ray's `finish { specular }`), in [0, 1); used by
     /// the ray-traced passes, not by the radiosity solve.
     #[serde(default)]
@@ -110,6 +126,8 @@ impl MaterialDesc {
             name: name.to_string(),
             reflectance,
             emission,
+            emission_lm_m2: None,
+            emission_color: None,
             specular: 0.0,
             specular_exponent: default_specular_exponent(),
             mirror: [0.0; 3],
@@ -118,25 +136,52 @@ impl MaterialDesc {
             ambient: 0.0,
         }
     }
+
+    /// The radiant exitance, W/m² per channel: `emission`, or `emission_lm_m2` converted.
+    pub fn radiant_emission(&self) -> [f32; 3] {
+        match self.emission_lm_m2 {
+            Some(lm) => crate::photometry::radiometric(lm, self.emission_color.unwrap_or(crate::photometry::WHITE))
+                .to_array(),
+            None => self.emission,
+        }
+    }
 }
 
-/// A light that is not a surface: a point light, or a spot light with a cone.
+/// A light that is not a surface: a point light, or a spot light with a cone. Its output is
+/// exactly one of `power` (W per channel), `lumens` (luminous flux) or `candela` (luminous
+/// intensity, on the axis for a spot), the photometric ones in the colour `color`
+/// (see [`crate::photometry`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum LightDesc {
-    /// Emits `power` W (per channel) uniformly in all directions.
+    /// Emits uniformly in all directions.
     Point {
         name: String,
         position: [f32; 3],
-        power: [f32; 3],
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        power: Option<[f32; 3]>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        lumens: Option<f32>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        candela: Option<f32>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        color: Option<[f32; 3]>,
     },
-    /// Emits `power` W into a cone around `look_at`: full intensity within `falloff_deg` of the
-    /// axis, fading smoothly to zero at `cone_deg`.
+    /// Emits into a cone around `look_at`: full intensity within `falloff_deg` of the axis,
+    /// fading smoothly to zero at `cone_deg`. `power` and `lumens` count only what leaves
+    /// through the cone.
     Spot {
         name: String,
         position: [f32; 3],
         look_at: [f32; 3],
-        power: [f32; 3],
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        power: Option<[f32; 3]>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        lumens: Option<f32>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        candela: Option<f32>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        color: Option<[f32; 3]>,
         /// Half-angle of the cone's edge, degrees, in (0, 90].
         cone_deg: f32,
         /// Half-angle where the fall-off begins, degrees, in [0, cone_deg]; defaults to `cone_deg`.
@@ -145,11 +190,71 @@ pub enum LightDesc {
     },
 }
 
+/// What a light's output is given as, converted to radiometric units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LightOutput {
+    /// Emitted power, W per channel (from `power` or `lumens`).
+    Power([f32; 3]),
+    /// Radiant intensity (on the axis for a spot), W/sr per channel (from `candela`).
+    Intensity([f32; 3]),
+}
+
 impl LightDesc {
+    /// A point light of `power` W per channel.
+    pub fn point(name: &str, position: [f32; 3], power: [f32; 3]) -> Self {
+        LightDesc::Point {
+            name: name.into(),
+            position,
+            power: Some(power),
+            lumens: None,
+            candela: None,
+            color: None,
+        }
+    }
+
     pub fn name(&self) -> &str {
         match self {
             LightDesc::Point { name, .. } | LightDesc::Spot { name, .. } => name,
         }
+    }
+
+    /// The output keys as given: `power`, `lumens`, `candela` and `color`.
+    pub fn output_keys(&self) -> (Option<[f32; 3]>, Option<f32>, Option<f32>, Option<[f32; 3]>) {
+        match self {
+            LightDesc::Point {
+                power,
+                lumens,
+                candela,
+                color,
+                ..
+            }
+            | LightDesc::Spot {
+                power,
+                lumens,
+                candela,
+                color,
+                ..
+            } => (*power, *lumens, *candela, *color),
+        }
+    }
+
+    /// The light's output in radiometric units (zero power if none is given: validation
+    /// rejects that).
+    pub fn output(&self) -> LightOutput {
+        let (power, lumens, candela, color) = self.output_keys();
+        let color = color.unwrap_or(crate::photometry::WHITE);
+        match (power, lumens, candela) {
+            (Some(p), _, _) => LightOutput::Power(p),
+            (None, Some(lm), _) => LightOutput::Power(crate::photometry::radiometric(lm, color).to_array()),
+            (None, None, Some(cd)) => LightOutput::Intensity(crate::photometry::radiometric(cd, color).to_array()),
+            (None, None, None) => LightOutput::Power([0.0; 3]),
+        }
+    }
+
+    /// Whether the output is given in photometric units (`lumens` or `candela`).
+    pub fn is_photometric(&self) -> bool {
+        let (_, lumens, candela, _) = self.output_keys();
+        lumens.is_some() || candela.is_some()
     }
 }
 

@@ -187,6 +187,7 @@ pub fn check(desc: &SceneDescription) -> Result<Checked> {
                 return Err(c.err(path.key("emission").index(k), Invalid::NegativeEmission { value: e }));
             }
         }
+        check_photometric_emission(&c, m, &path)?;
         check_optics(&c, m, &path)?;
     }
     let known = || {
@@ -373,7 +374,7 @@ pub fn check(desc: &SceneDescription) -> Result<Checked> {
     if polygons.is_empty() {
         return Err(c.err(root.key("object"), Invalid::NoSurfaces));
     }
-    let emits = |m: usize| desc.materials[m].emission.iter().any(|&e| e > 0.0);
+    let emits = |m: usize| desc.materials[m].radiant_emission().iter().any(|&e| e > 0.0);
     if desc.lights.is_empty() && !polygons.iter().any(|p| emits(p.material)) {
         return Err(c.err(root, Invalid::NoEmitter));
     }
@@ -432,18 +433,108 @@ fn check_optics(c: &Checker, m: &MaterialDesc, path: &ValuePath) -> Result<()> {
     Ok(())
 }
 
+/// `emission_lm_m2` instead of a non-zero `emission`, with an optional `emission_color`.
+fn check_photometric_emission(c: &Checker, m: &MaterialDesc, path: &ValuePath) -> Result<()> {
+    match m.emission_lm_m2 {
+        Some(lm) => {
+            if m.emission.iter().any(|&e| e != 0.0) {
+                return Err(c.err(
+                    path.key("emission_lm_m2"),
+                    Invalid::ConflictingKeys {
+                        allowed: "emission (W/m²) or emission_lm_m2 (lm/m²)",
+                        first: "emission",
+                        second: "emission_lm_m2",
+                    },
+                ));
+            }
+            c.finite(&path.key("emission_lm_m2"), "emission_lm_m2", &[lm])?;
+            if lm < 0.0 {
+                return Err(c.err(path.key("emission_lm_m2"), Invalid::NegativeEmission { value: lm }));
+            }
+            if let Some(color) = m.emission_color {
+                check_color(c, path.key("emission_color"), color)?;
+            }
+        }
+        None if m.emission_color.is_some() => {
+            return Err(c.err(
+                path.key("emission_color"),
+                Invalid::KeyWithout {
+                    key: "emission_color",
+                    needs: "emission_lm_m2 (emission is already RGB)",
+                },
+            ));
+        }
+        None => {}
+    }
+    Ok(())
+}
+
+/// The colour of a photometric quantity: finite, non-negative, of positive luminance.
+fn check_color(c: &Checker, path: ValuePath, color: [f32; 3]) -> Result<()> {
+    c.finite(&path, "colour", &color)?;
+    if color.iter().any(|&v| v < 0.0) || crate::color::luminance(color.into()) <= 0.0 {
+        return Err(c.err(path, Invalid::ColorWithoutLuminance { value: color }));
+    }
+    Ok(())
+}
+
 fn check_light(c: &Checker, light: &LightDesc, path: &ValuePath) -> Result<()> {
     let bad = |key: &'static str, reason: String| Err(c.err(path.key(key), Invalid::BadLight { reason }));
-    let (position, power) = match light {
-        LightDesc::Point { position, power, .. } | LightDesc::Spot { position, power, .. } => (position, power),
+    let position = match light {
+        LightDesc::Point { position, .. } | LightDesc::Spot { position, .. } => position,
     };
     c.finite(&path.key("position"), "light position", position)?;
-    c.finite(&path.key("power"), "light power", power)?;
-    if power.iter().any(|&p| p < 0.0) {
-        return bad("power", format!("power {power:?} W has a negative channel"));
+    // Exactly one of power, lumens, candela; `color` only with the photometric two.
+    const ALLOWED: &str = "power (W), lumens (lm) or candela (cd)";
+    let (power, lumens, candela, color) = light.output_keys();
+    let given: Vec<&'static str> = [
+        ("power", power.is_some()),
+        ("lumens", lumens.is_some()),
+        ("candela", candela.is_some()),
+    ]
+    .into_iter()
+    .filter_map(|(k, g)| g.then_some(k))
+    .collect();
+    match given.as_slice() {
+        [] => return Err(c.err(path.clone(), Invalid::MissingKey { allowed: ALLOWED })),
+        [_] => {}
+        [first, second, ..] => {
+            return Err(c.err(
+                path.key(second),
+                Invalid::ConflictingKeys {
+                    allowed: ALLOWED,
+                    first,
+                    second,
+                },
+            ));
+        }
     }
-    if power.iter().all(|&p| p == 0.0) {
-        return bad("power", "power is zero: the light emits nothing".into());
+    if let Some(power) = power {
+        c.finite(&path.key("power"), "light power", &power)?;
+        if power.iter().any(|&p| p < 0.0) {
+            return bad("power", format!("power {power:?} W has a negative channel"));
+        }
+        if power.iter().all(|&p| p == 0.0) {
+            return bad("power", "power is zero: the light emits nothing".into());
+        }
+        if color.is_some() {
+            return Err(c.err(
+                path.key("color"),
+                Invalid::KeyWithout {
+                    key: "color",
+                    needs: "lumens or candela (power is already RGB)",
+                },
+            ));
+        }
+    }
+    if let Some(lm) = lumens {
+        c.positive(path.key("lumens"), "lumens", lm)?;
+    }
+    if let Some(cd) = candela {
+        c.positive(path.key("candela"), "candela", cd)?;
+    }
+    if let Some(color) = color {
+        check_color(c, path.key("color"), color)?;
     }
     if let LightDesc::Spot {
         look_at,

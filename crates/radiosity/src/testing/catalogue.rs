@@ -31,3 +31,19 @@ pub fn perpendicular_rectangles(width: f64, height: f64, common: f64) -> f64 {
         + h2 * ((h2 * (1.0 + h2 + w2)) / ((1.0 + h2) * (h2 + w2))).ln();
     (w * (1.0 / w).atan() + h * (1.0 / h).atan() - s * (1.0 / s).atan() + 0.25 * log_term) / (PI * w)
 }
+
+/// Differential area to a parallel rectangle `a × b` at distance `c`, the area's normal passing
+/// through a corner of the rectangle (Howell B-3).
+pub fn point_to_parallel_rectangle_corner(a: f64, b: f64, c: f64) -> f64 {
+    let (x, y) = (a / c, b / c);
+    let (sx, sy) = ((1.0 + x * x).sqrt(), (1.0 + y * y).sqrt());
+    (x / sx * (y / sx).atan() + y / sy * (x / sy).atan()) / (2.0 * PI)
+}
+
+/// Differential area at the origin, facing a parallel plane at distance `c`, to the rectangle
+/// [x0, x1] × [z0, z1] of that plane (coordinates relative to the foot of the normal), by signed
+/// superposition of four corner rectangles of [`point_to_parallel_rectangle_corner`].
+pub fn point_to_parallel_rectangle(x0: f64, x1: f64, z0: f64, z1: f64, c: f64) -> f64 {
+    let g = |x: f64, z: f64| x.signum() * z.signum() * point_to_parallel_rectangle_corner(x.abs(), z.abs(), c);
+    g(x1, z1) - g(x0, z1) - g(x1, z0) + g(x0, z0)
+}

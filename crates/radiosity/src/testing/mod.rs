@@ -47,11 +47,7 @@ pub fn floor_scene(
 
 /// A point light.
 pub fn point_light(position: [f32; 3], power: [f32; 3]) -> LightDesc {
-    LightDesc::Point {
-        name: "bulb".into(),
-        position,
-        power,
-    }
+    LightDesc::point("bulb", position, power)
 }
 
 /// A named object with the identity transform.

@@ -1,0 +1,99 @@
+//! Photometric units: lumens, candela, lux and lm/m² from and to the renderer's radiometric
+//! watts, by one convention.
+//!
+//! The renderer works in RGB watts. A photometric quantity (luminous flux in lm, intensity in cd,
+//! exitance in lm/m², illuminance in lx) is the matching radiometric RGB quantity weighed by the
+//! Rec. 709 luminance of its colour and scaled by the luminous efficacy K = 683 lm/W:
+//!
+//! ```text
+//! luminous = 683 lm/W × (0.2126 r + 0.7152 g + 0.0722 b)        (radiometric r, g, b)
+//! ```
+//!
+//! So a light of `lumens` Φ_v and colour c gets the radiometric power c · Φ_v / (683 · Y(c)) W:
+//! the RGB split follows the colour and the luminance gives back Φ_v. The same holds for candela
+//! (W/sr), lm/m² (W/m² of exitance) and lux (W/m² of irradiance).
+//!
+//! This is a convention, not a measurement: 683 lm/W is exact only for monochromatic light at
+//! 555 nm (540 THz); real white sources have 250–350 lm per radiant watt. RGB channels are not
+//! spectra, so the convention only makes the numbers a lighting designer types in (and reads
+//! back) consistent with each other: lumens in, lux out, whatever K is.
+
+use crate::color::{Rgb, luminance};
+
+/// Luminous efficacy of the convention, lm/W (exact at 555 nm only).
+pub const LUMINOUS_EFFICACY: f32 = 683.0;
+
+/// The default colour of a photometric light or emitter: white, Y = 1.
+pub const WHITE: [f32; 3] = [1.0, 1.0, 1.0];
+
+/// The radiometric RGB quantity (W, W/sr, W/m²) of a luminous quantity (lm, cd, lm/m²) of colour
+/// `color`: `color · luminous / (683 · Y(color))`. The colour must have positive luminance.
+pub fn radiometric(luminous: f32, color: [f32; 3]) -> Rgb {
+    let c = Rgb::from(color);
+    c * (luminous / (LUMINOUS_EFFICACY * luminance(c)))
+}
+
+/// The luminous quantity (lm, cd, lx, lm/m²) of a radiometric RGB one: 683 · Y(value).
+pub fn luminous(radiometric: Rgb) -> f32 {
+    LUMINOUS_EFFICACY * luminance(radiometric)
+}
+
+/// The units results are reported in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Units {
+    /// W/m² (irradiance).
+    Radiometric,
+    /// lx = lm/m² (illuminance), by [`luminous`].
+    Photometric,
+}
+
+impl Units {
+    /// The units of a scene: photometric when it gives any light or emitter in lumens, candela or
+    /// lm/m², radiometric otherwise.
+    pub fn of(desc: &crate::scene::SceneDescription) -> Units {
+        if desc.is_photometric() {
+            Units::Photometric
+        } else {
+            Units::Radiometric
+        }
+    }
+
+    /// The symbol of an illuminance (or irradiance) in these units, in ASCII: `lx` or `W/m^2`.
+    pub fn symbol(self) -> &'static str {
+        match self {
+            Units::Radiometric => "W/m^2",
+            Units::Photometric => "lx",
+        }
+    }
+
+    /// An irradiance E (W/m², RGB) in these units, per channel: E itself, or 683·E per channel
+    /// (so that the luminance of the result is the illuminance in lux).
+    pub fn convert(self, irradiance: Rgb) -> Rgb {
+        match self {
+            Units::Radiometric => irradiance,
+            Units::Photometric => irradiance * LUMINOUS_EFFICACY,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lumens_to_watts_and_back() {
+        // White: Y(1, 1, 1) = 1, so 683 lm is 1 W per channel.
+        let w = radiometric(683.0, WHITE);
+        assert!((w - Rgb::ONE).abs().max_element() < 1e-6, "{w}");
+        // A coloured light keeps its colour's ratios and gives back its lumens.
+        let c = [1.0, 0.5, 0.25];
+        let w = radiometric(1600.0, c);
+        assert!((w.y / w.x - 0.5).abs() < 1e-6 && (w.z / w.x - 0.25).abs() < 1e-6);
+        assert!((luminous(w) - 1600.0).abs() < 1600.0 * 1e-6, "{}", luminous(w));
+        // The scale of the colour does not matter.
+        assert!((radiometric(1600.0, [2.0, 1.0, 0.5]) - w).abs().max_element() < 1e-6);
+        // Pure green: Y = 0.7152, so 683 lm of green is 1/0.7152 W in g only.
+        let g = radiometric(683.0, [0.0, 1.0, 0.0]);
+        assert!((g.y - 1.0 / 0.7152).abs() < 1e-5 && g.x == 0.0 && g.z == 0.0);
+    }
+}
