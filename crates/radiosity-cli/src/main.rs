@@ -38,6 +38,10 @@ struct Cli {
 enum Command {
     /// Solve a scene and render it to an image (PNG, EXR or HDR by extension).
     Render(Box<RenderArgs>),
+    /// Solve a scene and compute the illuminance on a work plane: a CSV of the grid points and a
+    /// false-colour PNG, with min, max, mean and uniformity U0 = min/mean. In lux when the scene
+    /// gives a light in lumens or candela (or an emitter in lm/m²), else in W/m².
+    Grid(Box<GridArgs>),
     /// List the built-in scenes.
     Scenes,
     /// Render the lecture's comparison pictures from the built-in scenes into OUT_DIR, with an
@@ -78,25 +82,8 @@ struct RenderArgs {
     #[arg(long)]
     camera: Option<String>,
 
-    /// How to solve B = E + ρFB.
-    #[arg(long, value_parser = PossibleValuesParser::new(Solver::names()))]
-    solver: Option<String>,
-
-    /// How to compute form factors.
-    #[arg(long = "form-factors", value_parser = PossibleValuesParser::new(FormFactorMethod::names()))]
-    form_factors: Option<String>,
-
-    /// Largest element edge in metres (uniform meshing of receivers).
-    #[arg(long)]
-    element_size: Option<f32>,
-
-    /// Largest patch edge in metres (shooters of progressive refinement).
-    #[arg(long)]
-    patch_size: Option<f32>,
-
-    /// Display shading.
-    #[arg(long, value_parser = PossibleValuesParser::new(Shading::names()))]
-    shading: Option<String>,
+    #[command(flatten)]
+    solve: SolveArgs,
 
     /// Image width in pixels.
     #[arg(long, default_value_t = 512)]
@@ -125,6 +112,68 @@ struct RenderArgs {
     /// Exposure for PNG output: `auto`, or EV stops (radiance × 2^EV).
     #[arg(long, default_value = "auto", allow_hyphen_values = true)]
     exposure: String,
+}
+
+#[derive(Args)]
+struct GridArgs {
+    /// A scene file (.toml or .json) or the name of a built-in scene (see `radiosity scenes`).
+    scene: String,
+
+    /// The work plane: `y=H` (horizontal at height H m, facing up), or `x=…`/`z=…` (facing +x/+z).
+    #[arg(long, allow_hyphen_values = true)]
+    plane: String,
+
+    /// Distance between grid points, m.
+    #[arg(long, default_value_t = 0.25)]
+    spacing: f32,
+
+    /// The rectangle to cover, `u0,v0,u1,v1` in the plane's axes (x,z for `y=…`; z,y for `x=…`;
+    /// x,y for `z=…`). Defaults to the scene's bounds.
+    #[arg(long, allow_hyphen_values = true)]
+    region: Option<String>,
+
+    /// CSV output (x, y, z, illuminance r, g, b and luminance). Defaults to SCENE-grid.csv.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+
+    /// False-colour PNG output. Defaults to the CSV's name with `.png`.
+    #[arg(long)]
+    png: Option<PathBuf>,
+
+    /// Shadow rays per area light per grid point (rounded to a square).
+    #[arg(long, default_value_t = 16)]
+    light_rays: u32,
+
+    /// Hemisphere rays per grid point for indirect light (rounded up to a square).
+    #[arg(long, default_value_t = 256)]
+    gather_rays: u32,
+
+    #[command(flatten)]
+    solve: SolveArgs,
+}
+
+/// Meshing and solving options, shared by `render` and `grid`.
+#[derive(Args)]
+struct SolveArgs {
+    /// How to solve B = E + ρFB.
+    #[arg(long, value_parser = PossibleValuesParser::new(Solver::names()))]
+    solver: Option<String>,
+
+    /// How to compute form factors.
+    #[arg(long = "form-factors", value_parser = PossibleValuesParser::new(FormFactorMethod::names()))]
+    form_factors: Option<String>,
+
+    /// Largest element edge in metres (uniform meshing of receivers).
+    #[arg(long)]
+    element_size: Option<f32>,
+
+    /// Largest patch edge in metres (shooters of progressive refinement).
+    #[arg(long)]
+    patch_size: Option<f32>,
+
+    /// Display shading (for `grid`: how gather rays read the solution).
+    #[arg(long, value_parser = PossibleValuesParser::new(Shading::names()))]
+    shading: Option<String>,
 
     /// Stop when unshot (or residual) power falls below this fraction of the emitted power.
     #[arg(long)]
@@ -190,6 +239,7 @@ fn run() -> Result<()> {
             Ok(())
         }
         Some(Command::Render(args)) => render(*args),
+        Some(Command::Grid(args)) => grid(*args),
         Some(Command::Gallery(args)) => gallery(args),
         None => match Cli::parse_from(["radiosity", "render"]).command {
             Some(Command::Render(args)) => render(*args),
@@ -209,7 +259,7 @@ fn load_scene(spec: &str) -> Result<(SceneDescription, String)> {
     Ok((scene::builtin::builtin(spec)?, spec.to_string()))
 }
 
-fn apply_overrides(desc: &mut SceneDescription, args: &RenderArgs) -> Result<()> {
+fn apply_overrides(desc: &mut SceneDescription, args: &SolveArgs) -> Result<()> {
     let s = &mut desc.settings;
     if let Some(v) = &args.solver {
         s.solver = v.parse().map_err(anyhow::Error::msg)?;
@@ -249,6 +299,16 @@ fn apply_overrides(desc: &mut SceneDescription, args: &RenderArgs) -> Result<()>
     Ok(())
 }
 
+impl SolveArgs {
+    /// The ray backend, after checking the numeric options that are not scene settings.
+    fn backend(&self) -> Result<RayBackend> {
+        if self.matrix_memory_gib.is_nan() || self.matrix_memory_gib <= 0.0 {
+            bail!("--matrix-memory-gib must be positive");
+        }
+        self.ray_backend.parse().map_err(anyhow::Error::msg)
+    }
+}
+
 /// Progress bar plus Ctrl-C: the solver stops at the next iteration and keeps its work.
 struct CliProgress {
     bar: ProgressBar,
@@ -267,7 +327,7 @@ impl Progress for CliProgress {
 
 fn render(args: RenderArgs) -> Result<()> {
     let (mut desc, stem) = load_scene(&args.scene)?;
-    apply_overrides(&mut desc, &args)?;
+    apply_overrides(&mut desc, &args.solve)?;
     let exposure = match args.exposure.as_str() {
         "auto" => Exposure::Auto,
         ev => Exposure::Ev(
@@ -278,10 +338,7 @@ fn render(args: RenderArgs) -> Result<()> {
     if args.width == 0 || args.height == 0 || args.width > 16384 || args.height > 16384 {
         bail!("--width and --height must be between 1 and 16384");
     }
-    if args.matrix_memory_gib.is_nan() || args.matrix_memory_gib <= 0.0 {
-        bail!("--matrix-memory-gib must be positive");
-    }
-    let backend: RayBackend = args.ray_backend.parse().map_err(anyhow::Error::msg)?;
+    let backend = args.solve.backend()?;
 
     let t = Instant::now();
     let scene = PreparedScene::with_backend(&desc, backend)?;
@@ -310,7 +367,7 @@ fn render(args: RenderArgs) -> Result<()> {
         prepare_time.as_secs_f64()
     );
     let solved = if mode.needs_solution() {
-        Some(solve_scene(&scene, &stem, &args)?)
+        Some(solve_scene(&scene, &stem, &args.solve)?)
     } else {
         None
     };
@@ -322,7 +379,7 @@ fn render(args: RenderArgs) -> Result<()> {
         supersampling: args.supersampling.clamp(1, 16),
         path_samples: args.spp.clamp(1, 1 << 20),
         shading: scene.settings.shading,
-        ambient: !args.no_ambient,
+        ambient: !args.solve.no_ambient,
         gather_rays: args.gather_rays.clamp(1, 1 << 16),
         seed: scene.settings.seed,
     };
@@ -364,7 +421,7 @@ fn render(args: RenderArgs) -> Result<()> {
 fn solve_scene(
     scene: &PreparedScene,
     stem: &str,
-    args: &RenderArgs,
+    args: &SolveArgs,
 ) -> Result<(radiosity::mesh::Mesh, radiosity::solve::Solution)> {
     let mut solve_settings = pipeline::solve_settings(&scene.settings);
     solve_settings.matrix_memory_limit = (args.matrix_memory_gib * (1u64 << 30) as f64) as u64;
@@ -394,6 +451,70 @@ fn solve_scene(
         say!("interrupted:   rendering the solution so far (with the ambient term)");
     }
     Ok((mesh, solution))
+}
+
+fn grid(args: GridArgs) -> Result<()> {
+    use radiosity::grid::{GridSettings, Region, WorkPlane, illuminance_grid};
+    // Check the grid's own options before the (long) solve.
+    let plane: WorkPlane = args.plane.parse().context("--plane")?;
+    let region: Option<Region> = args.region.as_deref().map(str::parse).transpose().context("--region")?;
+    if !(args.spacing.is_finite() && args.spacing > 0.0) {
+        bail!("--spacing must be a positive number of metres, got {}", args.spacing);
+    }
+    let (mut desc, stem) = load_scene(&args.scene)?;
+    apply_overrides(&mut desc, &args.solve)?;
+    let backend = args.solve.backend()?;
+    let t = Instant::now();
+    let scene = PreparedScene::with_backend(&desc, backend)?;
+    say!(
+        "scene:         {stem} ({} surfaces, {} lights, prepared in {:.3} s)",
+        scene.surfaces.len(),
+        scene.lights.len(),
+        t.elapsed().as_secs_f64()
+    );
+    let (mesh, solution) = solve_scene(&scene, &stem, &args.solve)?;
+    let settings = GridSettings {
+        region,
+        light_rays: args.light_rays.clamp(1, 1 << 12),
+        gather_rays: args.gather_rays.clamp(1, 1 << 16),
+        shading: scene.settings.shading,
+        ambient: !args.solve.no_ambient,
+        seed: scene.settings.seed,
+        ..GridSettings::new(plane, args.spacing)
+    };
+    let t = Instant::now();
+    let grid = illuminance_grid(&scene, &mesh, &solution, &settings)?;
+    let csv = args.output.unwrap_or_else(|| PathBuf::from(format!("{stem}-grid.csv")));
+    let png = args.png.unwrap_or_else(|| csv.with_extension("png"));
+    grid.save_csv(&csv)?;
+    grid.save_png(&png)?;
+    let (u, v) = plane.in_plane_names();
+    say!(
+        "grid:          {} × {} points on {plane} ({u} {:.3}…{:.3} m, {v} {:.3}…{:.3} m, spacing {} m), {:.3} s",
+        grid.columns(),
+        grid.rows(),
+        grid.u[0],
+        grid.u[grid.u.len() - 1],
+        grid.v[0],
+        grid.v[grid.v.len() - 1],
+        args.spacing,
+        t.elapsed().as_secs_f64()
+    );
+    let s = grid.summary;
+    let unit = s.units.symbol();
+    let what = match s.units {
+        radiosity::photometry::Units::Photometric => "illuminance:",
+        radiosity::photometry::Units::Radiometric => "irradiance:",
+    };
+    say!(
+        "{what:<15}min {} {unit}, max {} {unit}, mean {} {unit}",
+        radiosity::grid::short(s.min),
+        radiosity::grid::short(s.max),
+        radiosity::grid::short(s.mean)
+    );
+    say!("uniformity:    U0 = min/mean = {:.3}", s.uniformity);
+    say!("output:        {} and {}", csv.display(), png.display());
+    Ok(())
 }
 
 fn gallery(args: GalleryArgs) -> Result<()> {

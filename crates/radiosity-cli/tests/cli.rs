@@ -188,3 +188,101 @@ fn gallery_writes_every_picture_and_an_index() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A 4 m × 3 m room lit by a 1000 cd point light: a photometric scene.
+const OFFICE: &str = r#"
+[settings]
+element_size = 0.5
+patch_size = 1.0
+
+[[material]]
+name = "wall"
+reflectance = [0.6, 0.6, 0.6]
+
+[[object]]
+name = "room"
+material = "wall"
+shape = { type = "box", min = [0, 0, 0], max = [4, 2.8, 3], inside = true }
+
+[[light]]
+type = "point"
+name = "bulb"
+position = [2, 2.5, 1.5]
+candela = 1000
+"#;
+
+#[test]
+fn grid_writes_a_csv_in_lux_a_png_and_prints_the_summary() {
+    let dir = temp_dir("grid");
+    let scene = dir.join("office.toml");
+    std::fs::write(&scene, OFFICE).unwrap();
+    let csv = dir.join("office.csv");
+    let png = dir.join("office.png");
+    let out = radiosity()
+        .arg("grid")
+        .arg(&scene)
+        .args([
+            "--plane",
+            "y=0.8",
+            "--spacing",
+            "0.5",
+            "--gather-rays",
+            "64",
+            "--quiet",
+            "-o",
+        ])
+        .arg(&csv)
+        .arg("--png")
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("illuminance:") && stdout.contains(" lx") && stdout.contains("U0 = min/mean"),
+        "{stdout}"
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert!(lines.next().unwrap().ends_with(",illuminance [lx]"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    // 8 × 6 points over the room's 4 m × 3 m floor plan.
+    assert_eq!(rows.len(), 48);
+    for r in &rows {
+        assert_eq!(r.len(), 7);
+        assert_eq!(r[1], 0.8);
+        // Direct light alone: I cos θ / r² = 1000 · 1.7 / r³. The closed room (ρ = 0.6) adds
+        // interreflected light, most in the corners where direct light is weakest.
+        let d2 = (r[0] - 2.0).powi(2) + 1.7f64.powi(2) + (r[2] - 1.5).powi(2);
+        let direct = 1000.0 * 1.7 / d2.powf(1.5);
+        assert!(
+            r[6] > direct * (1.0 - 1e-5) && r[6] < 10.0 * direct,
+            "{r:?}: direct {direct}"
+        );
+    }
+    let img = image::open(&png).unwrap();
+    assert!(img.width() > 300 && img.height() > 200);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn grid_refuses_bad_planes_and_regions_before_solving() {
+    for (args, message) in [
+        (vec!["--plane", "w=1"], "the axis must be x, y or z"),
+        (vec!["--plane", "y"], "expected AXIS=OFFSET"),
+        (vec!["--plane", "y=high"], "the offset is not a number"),
+        (vec!["--plane", "y=0.8", "--region", "0,0,1"], "expected four numbers"),
+        (
+            vec!["--plane", "y=0.8", "--spacing", "0"],
+            "--spacing must be a positive",
+        ),
+    ] {
+        let out = radiosity().args(["grid", "cornell-box"]).args(&args).output().unwrap();
+        assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(message), "{args:?}: {err}");
+        assert!(out.stdout.is_empty(), "{args:?} should fail before the solve");
+    }
+}

@@ -75,12 +75,8 @@ pub enum Invalid {
         "reflectance + specular + mirror + transmission = {total} in channel {channel}: a surface cannot scatter more light than it receives"
     )]
     NotEnergyConserving { channel: usize, total: f32 },
-    #[error("give only one of {allowed}; `{first}` and `{second}` are both given")]
-    ConflictingKeys {
-        allowed: &'static str,
-        first: &'static str,
-        second: &'static str,
-    },
+    #[error("`{first}` and `{second}` are both given; they are alternatives, give only one")]
+    ConflictingKeys { first: &'static str, second: &'static str },
     #[error("give one of {allowed}")]
     MissingKey { allowed: &'static str },
     #[error("`{key}` applies only with {needs}")]

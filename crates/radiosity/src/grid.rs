@@ -15,6 +15,9 @@
 //! [`crate::photometry`]) when the scene gives any light in photometric units. The summary is
 //! over the scalar value (the luminance of the RGB irradiance, in the same units): minimum,
 //! maximum, mean and the uniformity U₀ = min / mean of lighting standards (EN 12464-1).
+//!
+//! Grid points inside a solid object (rays along most axis directions meet back faces) are
+//! still computed (they get no light from outside) but left out of the summary and drawn grey.
 
 use std::fmt;
 use std::io::Write;
@@ -104,17 +107,16 @@ impl FromStr for WorkPlane {
             text: s.to_string(),
             reason: reason.to_string(),
         };
-        let (axis, value) = s.split_once('=').ok_or_else(|| bad("expected AXIS=OFFSET, e.g. y=0.8"))?;
+        let (axis, value) = s
+            .split_once('=')
+            .ok_or_else(|| bad("expected AXIS=OFFSET, e.g. y=0.8"))?;
         let axis = match axis.trim().to_ascii_lowercase().as_str() {
             "x" => 0,
             "y" => 1,
             "z" => 2,
             _ => return Err(bad("the axis must be x, y or z")),
         };
-        let offset: f32 = value
-            .trim()
-            .parse()
-            .map_err(|_| bad("the offset is not a number"))?;
+        let offset: f32 = value.trim().parse().map_err(|_| bad("the offset is not a number"))?;
         if !offset.is_finite() {
             return Err(bad("the offset is not finite"));
         }
@@ -259,6 +261,9 @@ pub struct IlluminanceGrid {
     pub values: Vec<Rgb>,
     /// The direct part of `values`.
     pub direct: Vec<Rgb>,
+    /// Whether each point lies inside a solid object (left out of the summary).
+    pub inside: Vec<bool>,
+    /// Over the points outside objects (all points if every one is inside).
     pub summary: GridSummary,
 }
 
@@ -360,7 +365,10 @@ pub fn illuminance_grid(
             limit: MAX_POINTS,
         });
     }
-    let points: Vec<Vec3> = v.iter().flat_map(|&b| u.iter().map(move |&a| plane.point(a, b))).collect();
+    let points: Vec<Vec3> = v
+        .iter()
+        .flat_map(|&b| u.iter().map(move |&a| plane.point(a, b)))
+        .collect();
 
     let lights = Lights::new(scene);
     let ambient = if settings.ambient { solution.ambient } else { Rgb::ZERO };
@@ -370,6 +378,7 @@ pub fn illuminance_grid(
     let epsilon = crate::render::trace::epsilon(scene);
     let n = plane.normal();
     let strata = (settings.light_rays.max(1) as f32).sqrt().round().max(1.0) as u32;
+    let inside: Vec<bool> = points.par_iter().map(|&p| inside_solid(&display, p)).collect();
     let (direct, total): (Vec<Rgb>, Vec<Rgb>) = points
         .par_iter()
         .enumerate()
@@ -396,7 +405,15 @@ pub fn illuminance_grid(
     };
     let values: Vec<Rgb> = total.into_iter().map(|e| units.convert(e)).collect();
     let direct = direct.into_iter().map(|e| units.convert(e)).collect();
-    let scalars: Vec<f32> = values.iter().map(|e| luminance(*e)).collect();
+    let mut scalars: Vec<f32> = values
+        .iter()
+        .zip(&inside)
+        .filter(|(_, inside)| !**inside)
+        .map(|(e, _)| luminance(*e))
+        .collect();
+    if scalars.is_empty() {
+        scalars = values.iter().map(|e| luminance(*e)).collect();
+    }
     Ok(IlluminanceGrid {
         plane,
         units,
@@ -406,7 +423,18 @@ pub fn illuminance_grid(
         points,
         values,
         direct,
+        inside,
     })
+}
+
+/// Whether `p` is enclosed: rays along at least four of ±x, ±y, ±z meet the back of a surface
+/// first (four, not six, so that a block standing on the floor without a bottom face counts).
+fn inside_solid(display: &DisplayMesh, p: Vec3) -> bool {
+    [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z]
+        .iter()
+        .filter(|&&d| display.hit(p, d, f32::INFINITY).is_some_and(|h| !h.front))
+        .count()
+        >= 4
 }
 
 /// Points `spacing` apart across [a, b], centred: the centres of `spacing`-wide cells, as many
@@ -493,8 +521,8 @@ impl HeatMapLayout {
     /// Gap, bar, gap and labels (10 characters of 8 px) to the right of the map.
     pub const LEGEND_WIDTH: u32 = 16 + 20 + 6 + 80;
     pub const MIN_BAR: u32 = 160;
-    /// Five lines of 2× text (16 px + 4 px) under a 12 px gap.
-    pub const TEXT_HEIGHT: u32 = 12 + 5 * 20;
+    /// Six lines of 2× text (16 px + 4 px) under a 12 px gap.
+    pub const TEXT_HEIGHT: u32 = 12 + 6 * 20;
     /// The text lines are at most 24 characters of 16 px.
     pub const TEXT_WIDTH: u32 = 24 * 16;
 
@@ -517,7 +545,8 @@ impl HeatMapLayout {
 }
 
 /// The grid as a false-colour picture: one square per point on a colour scale from 0 to the
-/// maximum (viridis), a legend bar, and the minimum, maximum, mean and U₀ written below. A
+/// maximum (viridis; points inside objects grey), a legend bar, and the minimum, maximum, mean and
+/// U₀ written below. A
 /// y-plane is drawn as a plan (+x right, +z down); vertical planes with +y up.
 pub fn heat_map(grid: &IlluminanceGrid) -> image::RgbImage {
     let (columns, rows) = (grid.columns(), grid.rows());
@@ -531,7 +560,12 @@ pub fn heat_map(grid: &IlluminanceGrid) -> image::RgbImage {
         // Image row `r` shows grid row `r` on a plan, the reversed order (v up) otherwise.
         let row = if plan { r } else { rows - 1 - r };
         for c in 0..columns {
-            let colour = colour_map(grid.scalar(row * columns + c) / scale);
+            let i = row * columns + c;
+            let colour = if grid.inside[i] {
+                [160, 160, 160]
+            } else {
+                colour_map(grid.scalar(i) / scale)
+            };
             fill(
                 &mut img,
                 m + c as u32 * layout.cell,
@@ -568,6 +602,10 @@ pub fn heat_map(grid: &IlluminanceGrid) -> image::RgbImage {
         format!("max  {} {unit}", short(s.max)),
         format!("mean {} {unit}", short(s.mean)),
         format!("U0   {:.3} (min/mean)", s.uniformity),
+        match grid.inside.iter().filter(|i| **i).count() {
+            0 => String::new(),
+            k => format!("{k} inside objects (grey)"),
+        },
     ];
     let y0 = m + bar_h + 12;
     for (i, line) in lines.iter().enumerate() {
@@ -647,7 +685,10 @@ mod tests {
             }
         );
         for bad in ["", "1,2,3", "1,2,3,4,5", "a,b,c,d", "4,0,0,3", "0,3,4,0", "0,0,nan,1"] {
-            assert!(matches!(bad.parse::<Region>(), Err(GridError::BadRegion { .. })), "{bad}");
+            assert!(
+                matches!(bad.parse::<Region>(), Err(GridError::BadRegion { .. })),
+                "{bad}"
+            );
         }
     }
 
@@ -738,17 +779,25 @@ mod tests {
             // No indirect light at all: ρ = 0 and the emitter's reflected radiosity is zero.
             assert_eq!(got, grid.direct[i]);
             for c in 0..3 {
-                // f32 geometry and atan2 in the contour integral: ~1e-6 relative; the visibility
+                // f32 geometry and atan2 in the contour integral: a few ulps (measured 2e-7); the visibility
                 // ratio is exactly 1 (every shadow ray arrives). Relative to the peak so that the
                 // dim corners, where F is small, are not held to more digits than f32 has.
                 let err = (got[c] as f64 - expected).abs() / peak;
                 worst = worst.max(err);
-                assert!(err < 2e-5, "{p}: {} vs {expected} (error {err:.2e} of the peak)", got[c]);
+                assert!(
+                    err < 2e-6,
+                    "{p}: {} vs {expected} (error {err:.2e} of the peak)",
+                    got[c]
+                );
             }
         }
         eprintln!("lone emitter: worst error {worst:.2e} of the peak {peak:.4} W/m²");
         let s = grid.summary;
-        assert!((s.max as f64 - peak).abs() / peak < 0.05, "max {} vs centre {peak}", s.max);
+        assert!(
+            (s.max as f64 - peak).abs() / peak < 0.05,
+            "max {} vs centre {peak}",
+            s.max
+        );
         assert!(s.min > 0.0 && s.min < s.mean && s.mean < s.max);
         assert!((s.uniformity - s.min / s.mean).abs() < 1e-6);
     }
@@ -782,9 +831,9 @@ mod tests {
             let got = grid.scalar(i) as f64;
             let err = (got - expected).abs() / expected;
             worst = worst.max(err);
-            // f32 arithmetic throughout: a few 1e-7; 683 and the luminance weights cancel exactly
+            // f32 arithmetic throughout (measured 2.5e-7, a few ulps); 683 and the luminance weights cancel
             // up to rounding.
-            assert!(err < 1e-5, "{p}: {got} lx vs {expected} lx");
+            assert!(err < 2e-6, "{p}: {got} lx vs {expected} lx");
         }
         eprintln!("candela point light: worst relative error {worst:.2e}");
     }
@@ -812,7 +861,9 @@ mod tests {
             lines.next().unwrap(),
             "x [m],y [m],z [m],illuminance_r [W/m^2],illuminance_g [W/m^2],illuminance_b [W/m^2],illuminance [W/m^2]"
         );
-        let rows: Vec<Vec<f32>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+        let rows: Vec<Vec<f32>> = lines
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect();
         assert_eq!(rows.len(), 128);
         for (row, (p, e)) in rows.iter().zip(grid.points.iter().zip(&grid.values)) {
             assert_eq!(row.len(), 7);
@@ -862,5 +913,26 @@ mod tests {
             illuminance_grid(&scene, &mesh, &solution, &settings),
             Err(GridError::TooManyPoints { .. })
         ));
+    }
+
+    #[test]
+    fn points_inside_a_block_are_marked_and_left_out_of_the_summary() {
+        // The closed room's block spans x 0.2–0.5, z 0.3–0.6 up to y = 0.4, without a bottom.
+        let (scene, mesh, solution) = solved(&testing::closed_room(0.5));
+        let settings = GridSettings {
+            gather_rays: 16,
+            ..GridSettings::new(WorkPlane::horizontal(0.2), 0.1)
+        };
+        let grid = illuminance_grid(&scene, &mesh, &solution, &settings).unwrap();
+        for (i, p) in grid.points.iter().enumerate() {
+            let in_block = (0.2..0.5).contains(&p.x) && (0.3..0.6).contains(&p.z);
+            assert_eq!(grid.inside[i], in_block, "{p}");
+        }
+        let outside: Vec<f32> = (0..grid.points.len())
+            .filter(|&i| !grid.inside[i])
+            .map(|i| grid.scalar(i))
+            .collect();
+        assert_eq!(grid.summary, GridSummary::of(&outside, Units::Radiometric));
+        assert!(grid.summary.min > 0.0);
     }
 }

@@ -96,4 +96,95 @@ mod tests {
         let g = radiometric(683.0, [0.0, 1.0, 0.0]);
         assert!((g.y - 1.0 / 0.7152).abs() < 1e-5 && g.x == 0.0 && g.z == 0.0);
     }
+
+    /// A floor lit by one light: prepared, so the conversions are the ones the renderer uses.
+    fn prepared_light(light: crate::scene::LightDesc) -> crate::prepared::PointLight {
+        let floor = crate::scene::MaterialDesc::diffuse("floor", [0.5; 3], [0.0; 3]);
+        let desc = crate::testing::floor_scene(floor, 1.0, vec![], vec![], vec![light]);
+        assert!(desc.is_photometric());
+        let scene = crate::testing::prepare(&desc);
+        assert!(scene.photometric);
+        scene.lights[0].clone()
+    }
+
+    fn point(lumens: Option<f32>, candela: Option<f32>, color: Option<[f32; 3]>) -> crate::scene::LightDesc {
+        crate::scene::LightDesc::Point {
+            name: "bulb".into(),
+            position: [0.0, 1.0, 0.0],
+            power: None,
+            lumens,
+            candela,
+            color,
+        }
+    }
+
+    fn close(a: Rgb, b: Rgb) -> bool {
+        (a - b).abs().max_element() <= 1e-6 * b.abs().max_element()
+    }
+
+    #[test]
+    fn point_light_lumens_are_watts_times_683() {
+        // 1000 lm of white: 1000/683 W per channel, and I = Φ/(4π).
+        let l = prepared_light(point(Some(1000.0), None, None));
+        assert!(close(l.power, Rgb::splat(1000.0 / 683.0)), "{}", l.power);
+        assert!(close(l.intensity, l.power / (4.0 * std::f32::consts::PI)));
+        assert!((luminous(l.power) - 1000.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn point_light_candela_is_lumens_over_four_pi() {
+        // I = 100 cd of a warm colour: Φ = 4π·I lm, I = 100/(683·Y(c)) · c W/sr.
+        let c = [1.0, 0.8, 0.6];
+        let l = prepared_light(point(None, Some(100.0), Some(c)));
+        let y = 0.2126 + 0.7152 * 0.8 + 0.0722 * 0.6;
+        assert!(
+            close(l.intensity, Rgb::from(c) * (100.0 / (683.0 * y))),
+            "{}",
+            l.intensity
+        );
+        assert!((luminous(l.intensity) - 100.0).abs() < 1e-4);
+        let flux = luminous(l.power);
+        assert!((flux - 4.0 * std::f32::consts::PI * 100.0).abs() < 1e-3, "{flux}");
+        // And the same light given in lumens: the same watts.
+        let same = prepared_light(point(Some(4.0 * std::f32::consts::PI * 100.0), None, Some(c)));
+        assert!(close(same.power, l.power) && close(same.intensity, l.intensity));
+    }
+
+    #[test]
+    fn spot_light_candela_is_its_axis_intensity_and_lumens_fill_its_cone() {
+        let spot = |lumens, candela| crate::scene::LightDesc::Spot {
+            name: "spot".into(),
+            position: [0.0, 2.0, 0.0],
+            look_at: [0.0, 0.0, 0.0],
+            power: None,
+            lumens,
+            candela,
+            color: None,
+            cone_deg: 30.0,
+            falloff_deg: Some(20.0),
+        };
+        let l = prepared_light(spot(None, Some(500.0)));
+        let omega = l.spot.unwrap().solid_angle();
+        assert!((luminous(l.intensity) - 500.0).abs() < 1e-3);
+        assert!((luminous(l.power) - 500.0 * omega).abs() < 1e-3 * omega);
+        let l = prepared_light(spot(Some(800.0), None));
+        assert!((luminous(l.power) - 800.0).abs() < 1e-3);
+        assert!((luminous(l.intensity) - 800.0 / omega).abs() < 1e-3);
+    }
+
+    #[test]
+    fn emitter_lumens_per_square_metre_are_watts_per_square_metre_times_683() {
+        let mut m = crate::scene::MaterialDesc::diffuse("panel", [0.5; 3], [0.0; 3]);
+        m.emission_lm_m2 = Some(2000.0);
+        let w = Rgb::from(m.radiant_emission());
+        assert!(close(w, Rgb::splat(2000.0 / 683.0)), "{w}");
+        m.emission_color = Some([0.2, 0.4, 1.0]);
+        let w = Rgb::from(m.radiant_emission());
+        assert!((luminous(w) - 2000.0).abs() < 1e-2 && (w.x / w.z - 0.2).abs() < 1e-6);
+        // Prepared: the material's exitance is in W/m², and the scene reports in lux.
+        let desc = crate::testing::floor_scene(m, 1.0, vec![], vec![], vec![]);
+        let scene = crate::testing::prepare(&desc);
+        assert!(scene.photometric && close(scene.materials[0].emission, w));
+        assert_eq!(Units::of(&desc), Units::Photometric);
+    }
 }

@@ -689,6 +689,119 @@ fn nan_patch_size() {
     assert!(matches!(kind, Invalid::NonFinite { what: "patch_size", .. }));
 }
 
+// --- Photometric units ----------------------------------------------------------------------
+
+fn light(lines: &str) -> String {
+    format!("[[light]]\ntype = \"point\"\nname = \"bulb\"\nposition = [0.0, 1.0, 0.0]\n{lines}")
+}
+
+#[test]
+fn light_with_both_power_and_lumens() {
+    let (kind, m) = invalid(
+        &light("power = [10.0, 10.0, 10.0]\nlumens = 800.0\n"),
+        6,
+        10,
+        "light[0].lumens (light \"bulb\")",
+    );
+    assert!(
+        matches!(
+            kind,
+            Invalid::ConflictingKeys {
+                first: "power",
+                second: "lumens",
+                ..
+            }
+        ),
+        "{kind:?}"
+    );
+    assert!(
+        m.contains("`power` and `lumens` are both given; they are alternatives, give only one"),
+        "{m}"
+    );
+}
+
+#[test]
+fn light_with_both_lumens_and_candela() {
+    let (kind, _) = invalid(
+        &light("lumens = 800.0\ncandela = 60.0\n"),
+        6,
+        11,
+        "light[0].candela (light \"bulb\")",
+    );
+    assert!(
+        matches!(kind, Invalid::ConflictingKeys { second: "candela", .. }),
+        "{kind:?}"
+    );
+}
+
+#[test]
+fn light_without_output() {
+    let (kind, m) = invalid(&light(""), 1, 1, "light[0] (light \"bulb\")");
+    assert!(matches!(kind, Invalid::MissingKey { .. }), "{kind:?}");
+    assert!(m.contains("give one of power (W), lumens (lm) or candela (cd)"), "{m}");
+}
+
+#[test]
+fn light_colour_with_power_or_without_luminance() {
+    let (kind, m) = invalid(
+        &light("power = [10.0, 10.0, 10.0]\ncolor = [1.0, 0.5, 0.5]\n"),
+        6,
+        9,
+        "light[0].color (light \"bulb\")",
+    );
+    assert!(matches!(kind, Invalid::KeyWithout { key: "color", .. }), "{kind:?}");
+    assert!(m.contains("`color` applies only with lumens or candela"), "{m}");
+    let (kind, _) = invalid(
+        &light("lumens = 800.0\ncolor = [0.0, 0.0, 0.0]\n"),
+        6,
+        9,
+        "light[0].color (light \"bulb\")",
+    );
+    assert_eq!(kind, Invalid::ColorWithoutLuminance { value: [0.0; 3] });
+    let (kind, _) = invalid(&light("candela = -5.0\n"), 5, 11, "light[0].candela (light \"bulb\")");
+    assert!(matches!(kind, Invalid::OutOfRange { what: "candela", .. }), "{kind:?}");
+}
+
+#[test]
+fn material_with_both_emission_and_lumens_per_square_metre() {
+    let src = "[[material]]\nname = \"panel\"\nreflectance = [0.5, 0.5, 0.5]\nemission = [1.0, 1.0, 1.0]\nemission_lm_m2 = 500.0\n";
+    let (kind, m) = invalid(src, 5, 18, "material[0].emission_lm_m2 (material \"panel\")");
+    assert!(
+        matches!(
+            kind,
+            Invalid::ConflictingKeys {
+                first: "emission",
+                second: "emission_lm_m2",
+                ..
+            }
+        ),
+        "{kind:?}"
+    );
+    assert!(m.contains("`emission` and `emission_lm_m2` are both given"), "{m}");
+    let src = "[[material]]\nname = \"panel\"\nreflectance = [0.5, 0.5, 0.5]\nemission_color = [1.0, 0.9, 0.8]\n";
+    let (kind, _) = invalid(src, 4, 18, "material[0].emission_color (material \"panel\")");
+    assert!(
+        matches!(
+            kind,
+            Invalid::KeyWithout {
+                key: "emission_color",
+                ..
+            }
+        ),
+        "{kind:?}"
+    );
+}
+
+#[test]
+fn photometric_scene_loads_with_its_conversions() {
+    let src = "[[material]]\nname = \"panel\"\nreflectance = [0.0, 0.0, 0.0]\nemission_lm_m2 = 683.0\n\
+               [[object]]\nmaterial = \"panel\"\nshape = { type = \"quad\", corner = [0, 1, 0], edge_u = [0, 0, 1], edge_v = [1, 0, 0] }\n\
+               [[light]]\ntype = \"spot\"\nname = \"s\"\nposition = [0, 2, 0]\nlook_at = [0, 0, 0]\ncone_deg = 30\ncandela = 100\n";
+    let desc = parse_toml(src, None).unwrap();
+    assert!(desc.is_photometric());
+    assert_eq!(desc.materials[0].radiant_emission(), [1.0, 1.0, 1.0]);
+}
+
 // --- JSON -----------------------------------------------------------------------------------
 
 #[test]

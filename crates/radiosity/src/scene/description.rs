@@ -140,8 +140,9 @@ impl MaterialDesc {
     /// The radiant exitance, W/m² per channel: `emission`, or `emission_lm_m2` converted.
     pub fn radiant_emission(&self) -> [f32; 3] {
         match self.emission_lm_m2 {
-            Some(lm) => crate::photometry::radiometric(lm, self.emission_color.unwrap_or(crate::photometry::WHITE))
-                .to_array(),
+            Some(lm) => {
+                crate::photometry::radiometric(lm, self.emission_color.unwrap_or(crate::photometry::WHITE)).to_array()
+            }
             None => self.emission,
         }
     }
@@ -190,6 +191,15 @@ pub enum LightDesc {
     },
 }
 
+/// A light's output keys as written: `power` (W), `lumens`, `candela` and `color`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OutputKeys {
+    pub power: Option<[f32; 3]>,
+    pub lumens: Option<f32>,
+    pub candela: Option<f32>,
+    pub color: Option<[f32; 3]>,
+}
+
 /// What a light's output is given as, converted to radiometric units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum LightOutput {
@@ -218,8 +228,8 @@ impl LightDesc {
         }
     }
 
-    /// The output keys as given: `power`, `lumens`, `candela` and `color`.
-    pub fn output_keys(&self) -> (Option<[f32; 3]>, Option<f32>, Option<f32>, Option<[f32; 3]>) {
+    /// The output keys as given.
+    pub fn output_keys(&self) -> OutputKeys {
         match self {
             LightDesc::Point {
                 power,
@@ -234,16 +244,21 @@ impl LightDesc {
                 candela,
                 color,
                 ..
-            } => (*power, *lumens, *candela, *color),
+            } => OutputKeys {
+                power: *power,
+                lumens: *lumens,
+                candela: *candela,
+                color: *color,
+            },
         }
     }
 
     /// The light's output in radiometric units (zero power if none is given: validation
     /// rejects that).
     pub fn output(&self) -> LightOutput {
-        let (power, lumens, candela, color) = self.output_keys();
-        let color = color.unwrap_or(crate::photometry::WHITE);
-        match (power, lumens, candela) {
+        let k = self.output_keys();
+        let color = k.color.unwrap_or(crate::photometry::WHITE);
+        match (k.power, k.lumens, k.candela) {
             (Some(p), _, _) => LightOutput::Power(p),
             (None, Some(lm), _) => LightOutput::Power(crate::photometry::radiometric(lm, color).to_array()),
             (None, None, Some(cd)) => LightOutput::Intensity(crate::photometry::radiometric(cd, color).to_array()),
@@ -253,8 +268,8 @@ impl LightDesc {
 
     /// Whether the output is given in photometric units (`lumens` or `candela`).
     pub fn is_photometric(&self) -> bool {
-        let (_, lumens, candela, _) = self.output_keys();
-        lumens.is_some() || candela.is_some()
+        let k = self.output_keys();
+        k.lumens.is_some() || k.candela.is_some()
     }
 }
 

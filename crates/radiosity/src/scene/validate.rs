@@ -441,7 +441,6 @@ fn check_photometric_emission(c: &Checker, m: &MaterialDesc, path: &ValuePath) -
                 return Err(c.err(
                     path.key("emission_lm_m2"),
                     Invalid::ConflictingKeys {
-                        allowed: "emission (W/m²) or emission_lm_m2 (lm/m²)",
                         first: "emission",
                         second: "emission_lm_m2",
                     },
@@ -486,7 +485,12 @@ fn check_light(c: &Checker, light: &LightDesc, path: &ValuePath) -> Result<()> {
     c.finite(&path.key("position"), "light position", position)?;
     // Exactly one of power, lumens, candela; `color` only with the photometric two.
     const ALLOWED: &str = "power (W), lumens (lm) or candela (cd)";
-    let (power, lumens, candela, color) = light.output_keys();
+    let OutputKeys {
+        power,
+        lumens,
+        candela,
+        color,
+    } = light.output_keys();
     let given: Vec<&'static str> = [
         ("power", power.is_some()),
         ("lumens", lumens.is_some()),
@@ -499,14 +503,7 @@ fn check_light(c: &Checker, light: &LightDesc, path: &ValuePath) -> Result<()> {
         [] => return Err(c.err(path.clone(), Invalid::MissingKey { allowed: ALLOWED })),
         [_] => {}
         [first, second, ..] => {
-            return Err(c.err(
-                path.key(second),
-                Invalid::ConflictingKeys {
-                    allowed: ALLOWED,
-                    first,
-                    second,
-                },
-            ));
+            return Err(c.err(path.key(second), Invalid::ConflictingKeys { first, second }));
         }
     }
     if let Some(power) = power {
