@@ -44,11 +44,52 @@ enum Command {
     Solve(Box<SolveArgs>),
     /// Bake a solution (a .radsol, or a scene solved now) into a .glb or .ply with vertex colours.
     Export(Box<ExportArgs>),
+    /// Illuminance on a work plane: a CSV of grid points and a false-colour PNG with a legend.
+    Grid(Box<GridArgs>),
     /// List the built-in scenes.
     Scenes,
     /// Render the lecture's comparison pictures from the built-in scenes into OUT_DIR, with an
     /// index.html showing them side by side with their settings and timings.
     Gallery(GalleryArgs),
+}
+
+#[derive(Args)]
+struct GridArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+
+    /// The work plane: `y=H` (horizontal at height H m, facing up), or `x=…`/`z=…` (facing +x/+z).
+    #[arg(long, allow_hyphen_values = true)]
+    plane: String,
+
+    /// Distance between grid points, m.
+    #[arg(long, default_value_t = 0.25)]
+    spacing: f32,
+
+    /// The rectangle to cover, `u0,v0,u1,v1` in the plane's axes (x,z for `y=…`; z,y for `x=…`;
+    /// x,y for `z=…`). Defaults to the scene's bounds.
+    #[arg(long, allow_hyphen_values = true)]
+    region: Option<String>,
+
+    /// CSV output (x, y, z, illuminance r, g, b and luminance). Defaults to SCENE-grid.csv.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+
+    /// False-colour PNG output. Defaults to the CSV's name with `.png`.
+    #[arg(long)]
+    png: Option<PathBuf>,
+
+    /// Shadow rays per area light per grid point (rounded to a square).
+    #[arg(long, default_value_t = 16)]
+    light_rays: u32,
+
+    /// Hemisphere rays per grid point for indirect light (rounded up to a square).
+    #[arg(long, default_value_t = 256)]
+    gather_rays: u32,
+
+    /// Do not add the ambient term to an unconverged progressive solution.
+    #[arg(long)]
+    no_ambient: bool,
 }
 
 #[derive(Args)]
@@ -304,6 +345,7 @@ fn run() -> Result<()> {
         Some(Command::Solve(args)) => solve(*args),
         Some(Command::Export(args)) => export(*args),
         Some(Command::Gallery(args)) => gallery(args),
+        Some(Command::Grid(args)) => grid(*args),
         None => match Cli::parse_from(["radiosity", "render"]).command {
             Some(Command::Render(args)) => render(*args),
             _ => unreachable!("`render` parses as the render command"),
@@ -634,6 +676,60 @@ fn solve_scene(scene: &PreparedScene, stem: &str, args: &SceneArgs) -> Result<So
         say!("interrupted:   using the solution so far (with the ambient term)");
     }
     Ok((mesh, solution))
+}
+
+fn grid(args: GridArgs) -> Result<()> {
+    use radiosity::grid::{GridSettings, Region, WorkPlane, illuminance_grid};
+    // Check the grid's own options before the (long) solve.
+    let plane: WorkPlane = args.plane.parse().context("--plane")?;
+    let region: Option<Region> = args.region.as_deref().map(str::parse).transpose().context("--region")?;
+    if !(args.spacing.is_finite() && args.spacing > 0.0) {
+        bail!("--spacing must be a positive number of metres, got {}", args.spacing);
+    }
+    let (_, scene, stem) = prepare_scene(&args.scene)?;
+    let (mesh, solution) = solve_scene(&scene, &stem, &args.scene)?;
+    let settings = GridSettings {
+        region,
+        light_rays: args.light_rays.clamp(1, 1 << 12),
+        gather_rays: args.gather_rays.clamp(1, 1 << 16),
+        shading: scene.settings.shading,
+        ambient: !args.no_ambient,
+        seed: scene.settings.seed,
+        ..GridSettings::new(plane, args.spacing)
+    };
+    let t = Instant::now();
+    let grid = illuminance_grid(&scene, &mesh, &solution, &settings)?;
+    let csv = args.output.unwrap_or_else(|| PathBuf::from(format!("{stem}-grid.csv")));
+    let png = args.png.unwrap_or_else(|| csv.with_extension("png"));
+    grid.save_csv(&csv)?;
+    grid.save_png(&png)?;
+    let (u, v) = plane.in_plane_names();
+    say!(
+        "grid:          {} × {} points on {plane} ({u} {:.3}…{:.3} m, {v} {:.3}…{:.3} m, spacing {} m), {:.3} s",
+        grid.columns(),
+        grid.rows(),
+        grid.u[0],
+        grid.u[grid.u.len() - 1],
+        grid.v[0],
+        grid.v[grid.v.len() - 1],
+        args.spacing,
+        t.elapsed().as_secs_f64()
+    );
+    let s = grid.summary;
+    let unit = s.units.symbol();
+    let what = match s.units {
+        radiosity::photometry::Units::Photometric => "illuminance:",
+        radiosity::photometry::Units::Radiometric => "irradiance:",
+    };
+    say!(
+        "{what:<15}min {} {unit}, max {} {unit}, mean {} {unit}",
+        radiosity::grid::short(s.min),
+        radiosity::grid::short(s.max),
+        radiosity::grid::short(s.mean)
+    );
+    say!("uniformity:    U0 = min/mean = {:.3}", s.uniformity);
+    say!("output:        {} and {}", csv.display(), png.display());
+    Ok(())
 }
 
 fn gallery(args: GalleryArgs) -> Result<()> {
