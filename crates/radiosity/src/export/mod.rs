@@ -12,6 +12,7 @@
 //! a PNG image's before its sRGB curve.
 
 pub mod gltf;
+pub mod lightmap;
 pub mod ply;
 pub mod solution;
 
@@ -100,8 +101,25 @@ impl BakedMesh {
                         radiosity.push(vertex_values[v]);
                     }
                 }
-                for e in &mesh.elements {
-                    faces.push(e.corner_ids().iter().map(|v| new_index[v.0 as usize]).collect());
+                for (i, e) in mesh.elements.iter().enumerate() {
+                    if !mesh.has_hanging(i) {
+                        faces.push(e.corner_ids().iter().map(|v| new_index[v.0 as usize]).collect());
+                        continue;
+                    }
+                    // An element with hanging edge midpoints (adaptive meshes): a fan from a
+                    // centre vertex valued at its corners' mean, as the display interpolates, so
+                    // the baked mesh has no T-vertices either.
+                    let corners = e.corner_ids();
+                    let centre = positions.len() as u32;
+                    positions.push(e.center.to_array());
+                    normals.push(e.normal.normalize_or_zero().to_array());
+                    radiosity
+                        .push(corners.iter().map(|v| vertex_values[v.0 as usize]).sum::<Rgb>() / corners.len() as f32);
+                    let outline = mesh.outline(i);
+                    for k in 0..outline.len() {
+                        let (a, b) = (outline[k], outline[(k + 1) % outline.len()]);
+                        faces.push(vec![centre, new_index[a.0 as usize], new_index[b.0 as usize]]);
+                    }
                 }
             }
             Shading::Flat => {

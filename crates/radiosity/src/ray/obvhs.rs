@@ -85,7 +85,7 @@ impl RayCaster for ObvhsCaster {
         if self.triangles.is_empty() {
             return false;
         }
-        let ray = Ray::new(origin.into(), direction.into(), 0.0, t_max);
+        let ray = Ray::new(origin.into(), positive_zeros(direction).into(), 0.0, t_max);
         !self
             .bvh
             .ray_traverse_miss(ray, |ray, id| intersect(&self.triangles[id], ray))
@@ -95,7 +95,7 @@ impl RayCaster for ObvhsCaster {
         if self.triangles.is_empty() {
             return None;
         }
-        let ray = Ray::new(origin.into(), direction.into(), 0.0, t_max);
+        let ray = Ray::new(origin.into(), positive_zeros(direction).into(), 0.0, t_max);
         let mut hit = RayHit::none();
         if !self
             .bvh
@@ -114,6 +114,14 @@ impl RayCaster for ObvhsCaster {
             v,
         })
     }
+}
+
+/// obvhs picks a slab's near side from `direction < 0` but inverts `-0.0` to `-1/ε`, so a
+/// component of negative zero makes every box miss (rays straight along an axis, e.g. `-n` for
+/// an axis-aligned normal). Adding `+0.0` turns `-0.0` into `+0.0` and changes nothing else.
+#[inline]
+fn positive_zeros(direction: Vec3) -> Vec3 {
+    direction + Vec3::ZERO
 }
 
 /// Distance to a hit in (tmin, tmax), or infinity: the form obvhs's traversal expects.

@@ -91,3 +91,24 @@ fn moller_trumbore_barycentrics() {
     assert!((t - 1.0).abs() < 1e-6 && (u - 0.25).abs() < 1e-6 && (v - 0.5).abs() < 1e-6);
     assert!(intersect_triangle(&tri, Vec3::new(0.25, 0.5, 1.0), -Vec3::Z, 0.5).is_none());
 }
+
+#[test]
+fn axis_aligned_rays_with_negative_zero_components_hit() {
+    // A regression: obvhs's slab test misreads −0.0 direction components.
+    let tris = room_triangles();
+    let reference = BruteForce::new(&tris);
+    let caster = build(RayBackend::Obvhs, &tris).unwrap();
+    for d in [
+        Vec3::new(-0.0, 1.0, -0.0),
+        Vec3::new(0.0, -1.0, -0.0),
+        Vec3::new(-0.0, -0.0, 1.0),
+        Vec3::new(1.0, -0.0, 0.0),
+    ] {
+        let o = Vec3::new(2.1, 1.7, 2.3);
+        let want = reference.closest_hit(o, d, 100.0).map(|h| h.t);
+        let got = caster.closest_hit(o, d, 100.0).map(|h| h.t);
+        assert!(want.is_some() && got.is_some(), "{d}: {want:?} vs {got:?}");
+        assert!((want.unwrap() - got.unwrap()).abs() < 1e-5);
+        assert!(caster.occluded(o, d, 100.0));
+    }
+}
