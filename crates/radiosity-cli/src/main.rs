@@ -313,6 +313,15 @@ struct ExportArgs {
     /// Do not add the ambient term to an unconverged progressive solution.
     #[arg(long)]
     no_ambient: bool,
+
+    /// Also bake a lightmap atlas (OUTPUT with `.lightmap.exr`: linear radiance B/π) and put its
+    /// coordinates in the .glb as TEXCOORD_0.
+    #[arg(long)]
+    lightmap: bool,
+
+    /// Lightmap resolution, texels per metre.
+    #[arg(long, default_value_t = 128.0)]
+    texels_per_metre: f32,
 }
 
 /// `println!` that ends the process quietly when stdout is closed (`radiosity … | head`).
@@ -627,6 +636,27 @@ fn export(args: ExportArgs) -> Result<()> {
             exposure,
         },
     );
+    let baked = if args.lightmap {
+        if !(args.texels_per_metre.is_finite() && args.texels_per_metre > 0.0 && args.texels_per_metre <= 10_000.0) {
+            bail!("--texels-per-metre must be in (0, 10000]");
+        }
+        let settings = export::lightmap::LightmapSettings {
+            texels_per_metre: args.texels_per_metre,
+            ..Default::default()
+        };
+        let map = export::lightmap::Lightmap::bake(&scene, &mesh, &solution, &settings, !args.no_ambient);
+        let path = args.output.with_extension("lightmap.exr");
+        map.image.save(&path, Exposure::Auto)?;
+        say!(
+            "lightmap:      {} ({}×{} texels)",
+            path.display(),
+            map.image.width,
+            map.image.height
+        );
+        baked.with_lightmap(&map)
+    } else {
+        baked
+    };
     export::write(&args.output, &baked)?;
     say!(
         "export:        {} ({} vertices, {} faces, {} shading, exposure scale {:.4}, {:.3} s)",

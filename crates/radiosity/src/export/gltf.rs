@@ -56,6 +56,13 @@ pub fn to_glb(baked: &BakedMesh) -> Result<Vec<u8>, ExportError> {
         indices.iter().flat_map(|i| i.to_le_bytes()).collect(),
         ELEMENT_ARRAY_BUFFER,
     );
+    if let Some(uv) = &baked.texcoords {
+        push_view(
+            &mut bin,
+            uv.iter().flatten().flat_map(|x| x.to_le_bytes()).collect(),
+            ARRAY_BUFFER,
+        );
+    }
 
     let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
     for p in &baked.positions {
@@ -111,6 +118,16 @@ pub fn to_glb(baked: &BakedMesh) -> Result<Vec<u8>, ExportError> {
         "bufferViews": views,
         "buffers": [{ "byteLength": bin.len() }],
     });
+    let mut doc = doc;
+    if baked.texcoords.is_some() {
+        doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = json!(5);
+        doc["accessors"]
+            .as_array_mut()
+            .expect("accessors is an array")
+            .push(json!({ "bufferView": 5, "componentType": FLOAT, "count": n, "type": "VEC2" }));
+        doc["asset"]["extras"]["texcoord_0"] =
+            json!("lightmap atlas coordinates (the .lightmap.exr beside this file: linear radiance B/pi, W/(m^2 sr))");
+    }
     let mut json_bytes = serde_json::to_vec(&doc).expect("a JSON value serialises");
     while !json_bytes.len().is_multiple_of(4) {
         json_bytes.push(b' ');

@@ -62,6 +62,10 @@ pub struct BakedMesh {
     pub radiosity: Vec<Rgb>,
     /// Polygons: the corners of each element, anticlockwise about its normal (3 or 4).
     pub faces: Vec<Vec<u32>>,
+    /// The surface each vertex lies on.
+    pub surfaces: Vec<u32>,
+    /// Lightmap atlas coordinates per vertex, when a lightmap was baked ([`BakedMesh::with_lightmap`]).
+    pub texcoords: Option<Vec<[f32; 2]>>,
     /// Multiplies radiance B/π into the displayed linear colour.
     pub exposure_scale: f32,
     pub shading: Shading,
@@ -75,6 +79,7 @@ impl BakedMesh {
             .map(|e| solution.display_radiosity(mesh, e, settings.ambient))
             .collect();
         let (mut positions, mut normals, mut radiosity, mut faces) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut surfaces = Vec::new();
         match settings.shading {
             Shading::Gouraud => {
                 let vertex_values = vertex_average(mesh, &element_values);
@@ -93,10 +98,9 @@ impl BakedMesh {
                         *slot = positions.len() as u32;
                         positions.push(mesh.vertices[v].to_array());
                         let around = mesh.elements_around(crate::mesh::VertexId(v as u32));
-                        let n = around
-                            .first()
-                            .map(|e| mesh.elements[e.0 as usize].normal)
-                            .unwrap_or(glam::Vec3::Y);
+                        let first = around.first().map(|e| &mesh.elements[e.0 as usize]);
+                        let n = first.map(|e| e.normal).unwrap_or(glam::Vec3::Y);
+                        surfaces.push(first.map_or(0, |e| e.surface.0));
                         normals.push(n.normalize_or_zero().to_array());
                         radiosity.push(vertex_values[v]);
                     }
@@ -113,6 +117,7 @@ impl BakedMesh {
                     let centre = positions.len() as u32;
                     positions.push(e.center.to_array());
                     normals.push(e.normal.normalize_or_zero().to_array());
+                    surfaces.push(e.surface.0);
                     radiosity
                         .push(corners.iter().map(|v| vertex_values[v.0 as usize]).sum::<Rgb>() / corners.len() as f32);
                     let outline = mesh.outline(i);
@@ -129,6 +134,7 @@ impl BakedMesh {
                         face.push(positions.len() as u32);
                         positions.push(mesh.vertices[v.0 as usize].to_array());
                         normals.push(e.normal.normalize_or_zero().to_array());
+                        surfaces.push(e.surface.0);
                         radiosity.push(element_values[i]);
                     }
                     faces.push(face);
@@ -146,10 +152,24 @@ impl BakedMesh {
             normals,
             radiosity,
             faces,
+            surfaces,
+            texcoords: None,
             exposure_scale,
             shading: settings.shading,
             ambient: settings.ambient,
         }
+    }
+
+    /// Adds each vertex's coordinates in a lightmap atlas baked from the same solution.
+    pub fn with_lightmap(mut self, map: &lightmap::Lightmap) -> Self {
+        self.texcoords = Some(
+            self.positions
+                .iter()
+                .zip(&self.surfaces)
+                .map(|(p, s)| map.uv(crate::prepared::SurfaceId(*s), glam::Vec3::from(*p)))
+                .collect(),
+        );
+        self
     }
 
     /// The displayed linear colour of vertex `v`: radiance B/π times the exposure scale.
