@@ -65,7 +65,8 @@ struct GalleryArgs {
 
 #[derive(Args)]
 struct RenderArgs {
-    /// A scene file (.toml or .json) or the name of a built-in scene (see `radiosity scenes`).
+    /// A scene file (.toml or .json), a mesh file with emitters (.obj, .gltf, .glb), or the name of
+    /// a built-in scene (see `radiosity scenes`).
     #[arg(default_value = "cornell-box")]
     scene: String,
 
@@ -202,7 +203,11 @@ fn load_scene(spec: &str) -> Result<(SceneDescription, String)> {
     let path = Path::new(spec);
     let is_file_like = path.extension().is_some() || path.exists();
     if is_file_like {
-        let desc = scene::load_file(path)?;
+        let loaded = scene::load_file_with_warnings(path)?;
+        for w in &loaded.warnings {
+            eprintln!("warning: {w}");
+        }
+        let desc = loaded.description;
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
         return Ok((desc, stem));
     }

@@ -67,6 +67,8 @@ pub enum Invalid {
     NonConvexPolygon { vertex: usize },
     #[error("unknown material `{name}`; defined materials: {known}")]
     UnknownMaterial { name: String, known: String },
+    #[error("mesh `{file}` was not imported: load the scene with `load_file` or call `resolve_meshes`")]
+    UnresolvedMesh { file: String },
     #[error("{kind} name `{name}` is defined twice")]
     DuplicateName { kind: &'static str, name: String },
     #[error("the scene has no emitter: no light, and no material with emission > 0 is used by any surface")]
@@ -104,6 +106,14 @@ pub enum SceneError {
     Syntax { location: Location, message: String },
     #[error("{location}: {kind}")]
     Invalid { location: Location, kind: Invalid },
+    /// A mesh file (OBJ/MTL, glTF) that cannot be imported; `element` names the line (OBJ, MTL)
+    /// or the mesh, primitive, accessor or buffer (glTF).
+    #[error("{file}: {element}: {message}", file = .file.display())]
+    Import {
+        file: PathBuf,
+        element: String,
+        message: String,
+    },
     #[error("unknown built-in scene `{name}`; built-in scenes: {known}")]
     UnknownBuiltin { name: String, known: String },
 }

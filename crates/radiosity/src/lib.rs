@@ -15,6 +15,7 @@ pub mod error;
 pub mod form_factor;
 pub mod gallery;
 pub mod geometry;
+pub mod import;
 pub mod mesh;
 pub mod pipeline;
 pub mod prepared;

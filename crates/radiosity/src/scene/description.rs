@@ -1,5 +1,7 @@
 //! The serde model of a scene file. Lengths are metres, angles degrees, emission W/m².
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 use crate::enums::{FormFactorMethod, Shading, Solver};
@@ -20,6 +22,35 @@ pub struct SceneDescription {
     /// Point and spot lights (besides emitting surfaces).
     #[serde(default, rename = "light")]
     pub lights: Vec<LightDesc>,
+    /// Mesh files (OBJ/MTL, glTF) to import; [`crate::scene::load_file`] replaces each by its
+    /// materials, objects, lights and cameras before the checks.
+    #[serde(default, rename = "mesh", skip_serializing_if = "Vec::is_empty")]
+    pub meshes: Vec<MeshDesc>,
+}
+
+/// A mesh file to import: `.obj` (with its `.mtl`), `.gltf` or `.glb`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshDesc {
+    /// Path of the file, relative to the scene file's folder.
+    pub file: String,
+    /// Prefix of the imported names (`NAME/wall`); defaults to the file name.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Placement of the whole file in the scene (after the file's own node transforms).
+    #[serde(default)]
+    pub transform: Transform,
+    /// Imported material name (as in the MTL or glTF file) → a material of this scene file.
+    #[serde(default)]
+    pub materials: BTreeMap<String, String>,
+    /// Factor on every emitter of the file: OBJ `Ke` (read as W/m²), glTF emissive exitance and
+    /// punctual-light power.
+    #[serde(default = "one")]
+    pub emission_scale: f32,
+}
+
+fn one() -> f32 {
+    1.0
 }
 
 /// Settings of the pipeline, with the defaults a first render should use.

@@ -1,29 +1,67 @@
 //! Reading scene files: TOML or JSON (the same serde model), with errors that name the file,
-//! the line and column, and the object.
+//! the line and column, and the object; and mesh files (OBJ, glTF), alone or referenced by a
+//! scene file's `[[mesh]]` tables.
 
 use std::path::{Path, PathBuf};
 
 use toml::de::{DeTable, DeValue};
 
 use super::description::SceneDescription;
-use super::validate::{self, PathError, Segment};
-use crate::error::{Location, SceneError};
+use super::validate::{self, PathError, Segment, ValuePath};
+use crate::error::{Invalid, Location, SceneError};
+use crate::import::{self, ImportOptions};
 
-/// Reads and checks a scene file; the format follows the extension (`.toml` or `.json`).
+/// A loaded scene with the warnings of its imports (a missing MTL file or texture, clamped
+/// values).
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    pub description: SceneDescription,
+    pub warnings: Vec<String>,
+}
+
+/// Reads and checks a scene file; the format follows the extension: `.json`, `.obj`, `.gltf`,
+/// `.glb`, else TOML. Meshes a scene file references are imported; their warnings are dropped
+/// (see [`load_file_with_warnings`]).
 pub fn load_file(path: &Path) -> Result<SceneDescription, SceneError> {
+    load_file_with_warnings(path).map(|l| l.description)
+}
+
+/// [`load_file`], keeping the warnings of the imports.
+pub fn load_file_with_warnings(path: &Path) -> Result<Loaded, SceneError> {
+    let mut warnings = Vec::new();
+    if import::is_mesh_file(path) {
+        let imported = import::import_file(path, &import::file_label(path), &ImportOptions::default())?;
+        if !imported.has_emitter() {
+            return Err(import::error(
+                path,
+                "scene",
+                "no emitter; add lights in a scene file that references this mesh",
+            ));
+        }
+        warnings.extend(imported.warnings.iter().cloned());
+        let description = imported.into_description();
+        validate::check(&description).map_err(|e| invalid(e, Some(path.to_path_buf()), None))?;
+        return Ok(Loaded { description, warnings });
+    }
     let source = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
         file: path.to_path_buf(),
         source,
     })?;
-    match path.extension().and_then(|e| e.to_str()) {
-        Some("json") => parse_json(&source, Some(path)),
-        _ => parse_toml(&source, Some(path)),
-    }
+    let description = match path.extension().and_then(|e| e.to_str()) {
+        Some("json") => json(&source, Some(path), &mut warnings),
+        _ => toml(&source, Some(path), &mut warnings),
+    }?;
+    Ok(Loaded { description, warnings })
 }
 
-/// Parses and checks a TOML scene.
+/// Parses and checks a TOML scene; meshes it references are read relative to the file's folder
+/// (or the working directory).
 pub fn parse_toml(source: &str, file: Option<&Path>) -> Result<SceneDescription, SceneError> {
-    let desc: SceneDescription = toml::from_str(source).map_err(|e| {
+    toml(source, file, &mut Vec::new())
+}
+
+fn toml(source: &str, file: Option<&Path>, warnings: &mut Vec<String>) -> Result<SceneDescription, SceneError> {
+    let mut desc: SceneDescription = toml::from_str(source).map_err(|e| {
         let message = e.message().trim_end().to_string();
         let offset = e.span().map(|s| unknown_key_offset(source, s.start, &message));
         SceneError::Syntax {
@@ -35,17 +73,24 @@ pub fn parse_toml(source: &str, file: Option<&Path>) -> Result<SceneDescription,
             message,
         }
     })?;
-    validate::check(&desc).map_err(|e| {
-        let offset = toml_offset(source, &e);
+    let own = Own::of(&desc);
+    let locate = |e: PathError| {
+        let offset = if own.has(&e.path) { toml_offset(source, &e) } else { None };
         invalid(e, file.map(Path::to_path_buf), offset.map(|o| line_column(source, o)))
-    })?;
+    };
+    resolve(&mut desc, file, warnings, &locate)?;
+    validate::check(&desc).map_err(locate)?;
     Ok(desc)
 }
 
 /// Parses and checks a JSON scene. Syntax errors carry a line and column; value errors name the
 /// object path.
 pub fn parse_json(source: &str, file: Option<&Path>) -> Result<SceneDescription, SceneError> {
-    let desc: SceneDescription = serde_json::from_str(source).map_err(|e| SceneError::Syntax {
+    json(source, file, &mut Vec::new())
+}
+
+fn json(source: &str, file: Option<&Path>, warnings: &mut Vec<String>) -> Result<SceneDescription, SceneError> {
+    let mut desc: SceneDescription = serde_json::from_str(source).map_err(|e| SceneError::Syntax {
         location: Location {
             file: file.map(Path::to_path_buf),
             line_column: Some((e.line(), e.column())),
@@ -53,8 +98,140 @@ pub fn parse_json(source: &str, file: Option<&Path>) -> Result<SceneDescription,
         },
         message: strip_json_position(&e.to_string()),
     })?;
-    validate::check(&desc).map_err(|e| invalid(e, file.map(Path::to_path_buf), None))?;
+    let locate = |e: PathError| invalid(e, file.map(Path::to_path_buf), None);
+    resolve(&mut desc, file, warnings, &locate)?;
+    validate::check(&desc).map_err(locate)?;
     Ok(desc)
+}
+
+/// Imports the meshes a description references (`[[mesh]]`, paths relative to `dir`) and
+/// appends their pieces, with each mesh's transform and material overrides applied; the
+/// description's `meshes` is emptied. Returns the imports' warnings.
+pub fn resolve_meshes(desc: &mut SceneDescription, dir: &Path) -> Result<Vec<String>, SceneError> {
+    let mut warnings = Vec::new();
+    let file = dir.join("scene");
+    resolve(desc, Some(&file), &mut warnings, &|e| invalid(e, None, None))?;
+    Ok(warnings)
+}
+
+fn resolve(
+    desc: &mut SceneDescription,
+    file: Option<&Path>,
+    warnings: &mut Vec<String>,
+    locate: &dyn Fn(PathError) -> SceneError,
+) -> Result<(), SceneError> {
+    let dir = file.and_then(Path::parent).unwrap_or(Path::new(""));
+    for (i, mesh) in std::mem::take(&mut desc.meshes).into_iter().enumerate() {
+        let at = ValuePath(vec![Segment::Key("mesh"), Segment::Index(i)]);
+        let label = mesh.name.clone().unwrap_or_else(|| import::file_label(Path::new(&mesh.file)));
+        let err = |path: ValuePath, kind: Invalid| {
+            locate(PathError {
+                path,
+                object: format!("mesh \"{label}\""),
+                kind,
+            })
+        };
+        let s = mesh.emission_scale;
+        if !s.is_finite() || s < 0.0 {
+            let mut path = at.clone();
+            path.0.push(Segment::Key("emission_scale"));
+            return Err(err(
+                path,
+                Invalid::OutOfRange {
+                    what: "emission_scale",
+                    requirement: "finite and ≥ 0",
+                    value: s as f64,
+                },
+            ));
+        }
+        let path = dir.join(&mesh.file);
+        let options = ImportOptions {
+            emission_scale: s,
+            ..Default::default()
+        };
+        let mut imported = import::import_file(&path, &label, &options)?;
+        warnings.extend(imported.warnings.iter().map(|w| format!("{}: {w}", path.display())));
+        // Overrides: imported material (by its name in the file) → a material of the scene file.
+        let mut replace = std::collections::HashMap::new();
+        for (from, to) in &mesh.materials {
+            if !desc.materials.iter().any(|m| &m.name == to) {
+                let mut path = at.clone();
+                path.0.push(Segment::Key("materials"));
+                let mut known: Vec<&str> = desc.materials.iter().map(|m| m.name.as_str()).collect();
+                known.sort_unstable();
+                return Err(err(
+                    path,
+                    Invalid::UnknownMaterial {
+                        name: to.clone(),
+                        known: if known.is_empty() { "(none)".into() } else { known.join(", ") },
+                    },
+                ));
+            }
+            match imported.materials.iter().find(|m| imported.source_name(&m.name) == from) {
+                Some(m) => {
+                    replace.insert(m.name.clone(), to.clone());
+                }
+                None => warnings.push(format!(
+                    "{}: override of material `{from}`, which the file does not define",
+                    path.display()
+                )),
+            }
+        }
+        imported.materials.retain(|m| !replace.contains_key(&m.name));
+        let world = mesh.transform.world_from_object();
+        for mut o in imported.objects {
+            if let Some(to) = replace.get(&o.material) {
+                o.material = to.clone();
+            }
+            o.transform = mesh.transform.clone();
+            desc.objects.push(o);
+        }
+        let point = |p: [f32; 3]| world.transform_point3(p.into()).to_array();
+        for mut light in imported.lights {
+            match &mut light {
+                super::LightDesc::Point { position, .. } => *position = point(*position),
+                super::LightDesc::Spot { position, look_at, .. } => {
+                    *position = point(*position);
+                    *look_at = point(*look_at);
+                }
+            }
+            desc.lights.push(light);
+        }
+        for mut camera in imported.cameras {
+            camera.position = point(camera.position);
+            camera.look_at = point(camera.look_at);
+            camera.up = world.transform_vector3(camera.up.into()).to_array();
+            desc.cameras.push(camera);
+        }
+        desc.materials.extend(imported.materials);
+    }
+    Ok(())
+}
+
+/// How many materials, objects, cameras and lights the file itself wrote (imported ones follow).
+struct Own {
+    counts: [(&'static str, usize); 4],
+}
+
+impl Own {
+    fn of(desc: &SceneDescription) -> Self {
+        Own {
+            counts: [
+                ("material", desc.materials.len()),
+                ("object", desc.objects.len()),
+                ("camera", desc.cameras.len()),
+                ("light", desc.lights.len()),
+            ],
+        }
+    }
+
+    /// Whether a path points into the file itself rather than into imported pieces.
+    fn has(&self, path: &ValuePath) -> bool {
+        match path.0.as_slice() {
+            [Segment::Key(k), Segment::Index(i), ..] => self.counts.iter().all(|(key, n)| key != k || i < n),
+            _ => true,
+        }
+    }
 }
 
 /// Checks a scene built in code (no file, so locations are object paths).

@@ -8,4 +8,4 @@ pub mod primitives;
 pub mod validate;
 
 pub use description::*;
-pub use load::{load_file, parse_json, parse_toml};
+pub use load::{Loaded, load_file, load_file_with_warnings, parse_json, parse_toml, resolve_meshes};

@@ -158,6 +158,14 @@ pub fn check(desc: &SceneDescription) -> Result<Checked> {
         _desc: desc,
     };
     check_settings(&c, &desc.settings, root.key("settings"))?;
+    if let Some((i, mesh)) = desc.meshes.iter().enumerate().next() {
+        return Err(c.err(
+            root.key("mesh").index(i).key("file"),
+            Invalid::UnresolvedMesh {
+                file: mesh.file.clone(),
+            },
+        ));
+    }
 
     let mut materials: HashMap<&str, usize> = HashMap::new();
     for (i, m) in desc.materials.iter().enumerate() {
