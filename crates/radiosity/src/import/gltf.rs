@@ -65,7 +65,11 @@ pub fn import(
         return Err(error(
             file,
             "file",
-            format!("{} bytes is more than the limit of {} bytes", bytes.len(), limits.max_file_bytes),
+            format!(
+                "{} bytes is more than the limit of {} bytes",
+                bytes.len(),
+                limits.max_file_bytes
+            ),
         ));
     }
     let ::gltf::Gltf { document, blob } =
@@ -85,7 +89,11 @@ pub fn import(
             return Err(error(
                 file,
                 &element,
-                format!("has {} bytes, fewer than the {} it declares", data.len(), buffer.length()),
+                format!(
+                    "has {} bytes, fewer than the {} it declares",
+                    data.len(),
+                    buffer.length()
+                ),
             ));
         }
         buffers.push(data);
@@ -149,13 +157,23 @@ pub fn import(
         visits += 1;
         let element = format!("node {}", node.index());
         if depth > MAX_DEPTH {
-            return Err(error(file, element, format!("node hierarchy deeper than {MAX_DEPTH} (a cycle?)")));
+            return Err(error(
+                file,
+                element,
+                format!("node hierarchy deeper than {MAX_DEPTH} (a cycle?)"),
+            ));
         }
         if visits > MAX_NODE_VISITS {
-            return Err(error(file, element, format!("more than {MAX_NODE_VISITS} node instances")));
+            return Err(error(
+                file,
+                element,
+                format!("more than {MAX_NODE_VISITS} node instances"),
+            ));
         }
         let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
-        let node_name = node.name().map_or_else(|| format!("node{}", node.index()), str::to_string);
+        let node_name = node
+            .name()
+            .map_or_else(|| format!("node{}", node.index()), str::to_string);
         if let Some(mesh) = node.mesh() {
             let object = match node.name().or(mesh.name()) {
                 Some(n) => n.to_string(),
@@ -172,7 +190,9 @@ pub fn import(
             }
         }
         if let Some(camera) = node.camera() {
-            let name = camera.name().map_or_else(|| format!("camera{}", camera.index()), str::to_string);
+            let name = camera
+                .name()
+                .map_or_else(|| format!("camera{}", camera.index()), str::to_string);
             match camera.projection() {
                 ::gltf::camera::Projection::Perspective(p) => {
                     let (position, forward, up) = frame(world);
@@ -187,20 +207,28 @@ pub fn import(
                             fov_deg,
                         });
                     } else {
-                        b.warn(format!("camera `{name}` ({node_name}): degenerate transform or field of view; skipped"));
+                        b.warn(format!(
+                            "camera `{name}` ({node_name}): degenerate transform or field of view; skipped"
+                        ));
                     }
                 }
                 ::gltf::camera::Projection::Orthographic(_) => {
-                    b.warn(format!("camera `{name}` ({node_name}): orthographic cameras are not supported; skipped"));
+                    b.warn(format!(
+                        "camera `{name}` ({node_name}): orthographic cameras are not supported; skipped"
+                    ));
                 }
             }
         }
         if let Some(light) = node.light() {
-            let name = light.name().map_or_else(|| format!("light{}", light.index()), str::to_string);
+            let name = light
+                .name()
+                .map_or_else(|| format!("light{}", light.index()), str::to_string);
             let intensity = light.color().map(|c| c * light.intensity() * options.emission_scale);
             let (position, forward, _) = frame(world);
             if light.range().is_some() {
-                b.warn(format!("light `{name}`: range ignored (lights fall off with 1/r² without cut-off)"));
+                b.warn(format!(
+                    "light `{name}`: range ignored (lights fall off with 1/r² without cut-off)"
+                ));
             }
             let usable = intensity.iter().all(|i| i.is_finite() && *i >= 0.0)
                 && intensity.iter().any(|&i| i > 0.0)
@@ -210,7 +238,9 @@ pub fn import(
                     b.warn(format!("light `{name}`: directional lights are not supported; skipped"));
                 }
                 _ if !usable => {
-                    b.warn(format!("light `{name}`: zero, negative or non-finite intensity; skipped"));
+                    b.warn(format!(
+                        "light `{name}`: zero, negative or non-finite intensity; skipped"
+                    ));
                 }
                 Kind::Point => {
                     let name = b.unique_name("light", &name);
@@ -292,7 +322,9 @@ impl Context<'_> {
             return Err(format!("URI `{uri}`: only data URIs and relative paths are supported"));
         }
         let Some(dir) = self.dir else {
-            return Err(format!("URI `{uri}` names an external file, which an in-memory import cannot read"));
+            return Err(format!(
+                "URI `{uri}` names an external file, which an in-memory import cannot read"
+            ));
         };
         let path: PathBuf = dir.join(percent_decode(uri));
         read_limited(&path, self.limits).map_err(|e| e.to_string())
@@ -313,10 +345,7 @@ impl Context<'_> {
         limits.max_alloc = Some(self.limits.max_file_bytes.min(1 << 30));
         reader.limits(limits);
         let decoded = reader.decode().map_err(|e| e.to_string())?;
-        let srgb = !matches!(
-            decoded.color(),
-            image::ColorType::Rgb32F | image::ColorType::Rgba32F
-        );
+        let srgb = !matches!(decoded.color(), image::ColorType::Rgb32F | image::ColorType::Rgba32F);
         let rgb = decoded.to_rgb32f();
         let pixels = rgb.as_raw().len() / 3;
         if pixels == 0 {
@@ -349,10 +378,15 @@ impl Context<'_> {
     ) -> Result<Result<(), SceneError>, String> {
         let mode = primitive.mode();
         if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
-            b.warn(format!("{object}: primitive {} is {mode:?}, not triangles; skipped", primitive.index()));
+            b.warn(format!(
+                "{object}: primitive {} is {mode:?}, not triangles; skipped",
+                primitive.index()
+            ));
             return Ok(Ok(()));
         }
-        let positions = primitive.get(&::gltf::Semantic::Positions).ok_or("no POSITION attribute")?;
+        let positions = primitive
+            .get(&::gltf::Semantic::Positions)
+            .ok_or("no POSITION attribute")?;
         if positions.data_type() != DataType::F32 || positions.dimensions() != Dimensions::Vec3 {
             return Err(format!("POSITION accessor {} is not float VEC3", positions.index()));
         }
@@ -452,7 +486,10 @@ impl Context<'_> {
         let data = view_bytes(&view, buffers)?;
         let stride = view.stride().unwrap_or(size);
         if stride < size {
-            return Err(format!("{}: stride {stride} is smaller than an element ({size} bytes)", at()));
+            return Err(format!(
+                "{}: stride {stride} is smaller than an element ({size} bytes)",
+                at()
+            ));
         }
         let start = accessor.offset();
         let end = match count {

@@ -315,7 +315,10 @@ impl<'a> Builder<'a> {
         vertices: &[Vec3],
         normals: Option<&[Vec3]>,
     ) -> Result<(), SceneError> {
-        if vertices.iter().any(|v| !v.is_finite() || v.abs().max_element() > MAX_COORDINATE) {
+        if vertices
+            .iter()
+            .any(|v| !v.is_finite() || v.abs().max_element() > MAX_COORDINATE)
+        {
             self.out.report.dropped_non_finite += 1;
             return Ok(());
         }
@@ -445,7 +448,8 @@ fn canonical_cycle(polygon: &[Vec3]) -> Vec<[u32; 3]> {
 /// self-intersecting polygons.
 fn triangulate(polygon: &[Vec3], n: Vec3) -> Vec<[usize; 3]> {
     let k = polygon.len();
-    let fan = |from: &[usize]| -> Vec<[usize; 3]> { (1..from.len() - 1).map(|i| [from[0], from[i], from[i + 1]]).collect() };
+    let fan =
+        |from: &[usize]| -> Vec<[usize; 3]> { (1..from.len() - 1).map(|i| [from[0], from[i], from[i + 1]]).collect() };
     let all: Vec<usize> = (0..k).collect();
     if k > MAX_EAR_CLIP_VERTICES {
         return fan(&all);

@@ -45,12 +45,15 @@ pub fn from_bytes(bytes: &[u8], options: &ImportOptions) -> Result<Imported, Sce
     import(bytes, Path::new("<memory>.obj"), "obj", &|_| Ok(None), options)
 }
 
-/// Imports OBJ bytes; `load_mtl` reads an MTL file named by `mtllib` (`None`: missing).
+/// Reads an MTL file named by `mtllib`: its path and bytes, or `None` where it is missing.
+pub type MtlLoader<'a> = dyn Fn(&str) -> Result<Option<(PathBuf, Vec<u8>)>, SceneError> + 'a;
+
+/// Imports OBJ bytes; `load_mtl` reads the MTL files.
 pub fn import(
     bytes: &[u8],
     file: &Path,
     label: &str,
-    load_mtl: &dyn Fn(&str) -> Result<Option<(PathBuf, Vec<u8>)>, SceneError>,
+    load_mtl: &MtlLoader,
     options: &ImportOptions,
 ) -> Result<Imported, SceneError> {
     let limits = &options.limits;
@@ -58,7 +61,11 @@ pub fn import(
         return Err(error(
             file,
             "file",
-            format!("{} bytes is more than the limit of {} bytes", bytes.len(), limits.max_file_bytes),
+            format!(
+                "{} bytes is more than the limit of {} bytes",
+                bytes.len(),
+                limits.max_file_bytes
+            ),
         ));
     }
     prescan(bytes, file, limits)?;
@@ -92,7 +99,6 @@ pub fn import(
         single_index: false,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let mut reader = LineReader::new(bytes);
     let loaded = tobj::load_obj_buf(&mut reader, &load_options, material_loader);
@@ -204,7 +210,11 @@ fn prescan(bytes: &[u8], file: &Path, limits: &Limits) -> Result<(), SceneError>
             ));
         }
         if faces > limits.max_faces {
-            return Err(error(file, at(), format!("more than the limit of {} faces", limits.max_faces)));
+            return Err(error(
+                file,
+                at(),
+                format!("more than the limit of {} faces", limits.max_faces),
+            ));
         }
         if word != b"f" && word != b"l" {
             continue;
@@ -225,7 +235,11 @@ fn prescan(bytes: &[u8], file: &Path, limits: &Limits) -> Result<(), SceneError>
         for corner in corners {
             let parts: Vec<&str> = corner.split('/').collect();
             if parts.len() > 3 {
-                return Err(error(file, at(), format!("face vertex `{corner}` has more than three indices")));
+                return Err(error(
+                    file,
+                    at(),
+                    format!("face vertex `{corner}` has more than three indices"),
+                ));
             }
             for (k, part) in parts.iter().enumerate() {
                 let (what, defined, checked) = match k {
@@ -311,7 +325,10 @@ impl BufRead for LineReader<'_> {
     }
     fn consume(&mut self, n: usize) {
         let n = n.min(self.data.len() - self.pos);
-        self.newlines += self.data[self.pos..self.pos + n].iter().filter(|&&b| b == b'\n').count();
+        self.newlines += self.data[self.pos..self.pos + n]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count();
         self.pos += n;
     }
 }

@@ -75,7 +75,11 @@ fn toml(source: &str, file: Option<&Path>, warnings: &mut Vec<String>) -> Result
     })?;
     let own = Own::of(&desc);
     let locate = |e: PathError| {
-        let offset = if own.has(&e.path) { toml_offset(source, &e) } else { None };
+        let offset = if own.has(&e.path) {
+            toml_offset(source, &e)
+        } else {
+            None
+        };
         invalid(e, file.map(Path::to_path_buf), offset.map(|o| line_column(source, o)))
     };
     resolve(&mut desc, file, warnings, &locate)?;
@@ -123,7 +127,10 @@ fn resolve(
     let dir = file.and_then(Path::parent).unwrap_or(Path::new(""));
     for (i, mesh) in std::mem::take(&mut desc.meshes).into_iter().enumerate() {
         let at = ValuePath(vec![Segment::Key("mesh"), Segment::Index(i)]);
-        let label = mesh.name.clone().unwrap_or_else(|| import::file_label(Path::new(&mesh.file)));
+        let label = mesh
+            .name
+            .clone()
+            .unwrap_or_else(|| import::file_label(Path::new(&mesh.file)));
         let err = |path: ValuePath, kind: Invalid| {
             locate(PathError {
                 path,
@@ -163,11 +170,19 @@ fn resolve(
                     path,
                     Invalid::UnknownMaterial {
                         name: to.clone(),
-                        known: if known.is_empty() { "(none)".into() } else { known.join(", ") },
+                        known: if known.is_empty() {
+                            "(none)".into()
+                        } else {
+                            known.join(", ")
+                        },
                     },
                 ));
             }
-            match imported.materials.iter().find(|m| imported.source_name(&m.name) == from) {
+            match imported
+                .materials
+                .iter()
+                .find(|m| imported.source_name(&m.name) == from)
+            {
                 Some(m) => {
                     replace.insert(m.name.clone(), to.clone());
                 }
