@@ -437,6 +437,12 @@ fn malformed_gltf_files_name_the_element() {
     let (_, _, message) = gltf(&gltf_document([0, 1, 2], UNIT_TRIANGLE, 4_000_000_000));
     assert!(message.contains("more than the limit of 10000000"), "{message}");
 
+    // A POSITION accessor that does not exist (found by the fuzzer: gltf-json's checks panicked).
+    let doc = gltf_document([0, 1, 2], UNIT_TRIANGLE, 3).replace("\"POSITION\": 0", "\"POSITION\": 5");
+    let (_, element, message) = gltf(&doc);
+    assert_eq!(element, "mesh 0 primitive 0");
+    assert!(message.contains("POSITION accessor 5 does not exist"), "{message}");
+
     // A buffer shorter than it says.
     let doc = gltf_document([0, 1, 2], UNIT_TRIANGLE, 3).replace("\"byteLength\": 44", "\"byteLength\": 4400");
     let (_, element, message) = gltf(&doc);

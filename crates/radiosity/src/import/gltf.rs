@@ -73,7 +73,30 @@ pub fn import(
         ));
     }
     let ::gltf::Gltf { document, blob } =
-        ::gltf::Gltf::from_slice(bytes).map_err(|e| error(file, "document", e.to_string()))?;
+        ::gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| error(file, "document", e.to_string()))?;
+    // gltf-json's validation reads a primitive's POSITION accessor before it checks the index
+    // (it panics on a missing one), so check those indices first.
+    let root = document.as_json();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            let position = primitive
+                .attributes
+                .get(&::gltf::json::validation::Checked::Valid(::gltf::Semantic::Positions));
+            if let Some(index) = position.filter(|i| i.value() >= root.accessors.len()) {
+                return Err(error(
+                    file,
+                    format!("mesh {m} primitive {p}"),
+                    format!(
+                        "POSITION accessor {} does not exist ({} accessors)",
+                        index.value(),
+                        root.accessors.len()
+                    ),
+                ));
+            }
+        }
+    }
+    let document =
+        ::gltf::Document::from_json(document.into_json()).map_err(|e| error(file, "document", e.to_string()))?;
     let ctx = Context { dir, limits };
 
     let mut buffers = Vec::new();

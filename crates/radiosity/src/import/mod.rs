@@ -390,7 +390,12 @@ impl<'a> Builder<'a> {
         Ok(())
     }
 
-    pub(crate) fn finish(self) -> Imported {
+    /// The pieces; a report joins the warnings where faces were dropped, flipped or split.
+    pub(crate) fn finish(mut self) -> Imported {
+        let r = self.out.report;
+        if r.triangulated + r.flipped + r.dropped_non_finite + r.dropped_degenerate + r.dropped_duplicate > 0 {
+            self.out.warnings.push(r.to_string());
+        }
         self.out
     }
 }
