@@ -437,6 +437,14 @@ fn malformed_gltf_files_name_the_element() {
     let (_, _, message) = gltf(&gltf_document([0, 1, 2], UNIT_TRIANGLE, 4_000_000_000));
     assert!(message.contains("more than the limit of 10000000"), "{message}");
 
+    // A GLB header whose length is shorter than the header (found by the fuzzer).
+    let mut glb = b"glTF".to_vec();
+    glb.extend_from_slice(&2u32.to_le_bytes());
+    glb.extend_from_slice(&4u32.to_le_bytes());
+    glb.extend_from_slice(b"{}");
+    let (_, element, _) = import_error(import::gltf::from_bytes(&glb, &options));
+    assert_eq!(element, "GLB header");
+
     // A POSITION accessor that does not exist (found by the fuzzer: gltf-json's checks panicked).
     let doc = gltf_document([0, 1, 2], UNIT_TRIANGLE, 3).replace("\"POSITION\": 0", "\"POSITION\": 5");
     let (_, element, message) = gltf(&doc);

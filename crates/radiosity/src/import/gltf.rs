@@ -72,6 +72,22 @@ pub fn import(
             ),
         ));
     }
+    // The gltf crate subtracts the header size from the GLB length unchecked; check it here.
+    if let Some(header) = bytes.strip_prefix(b"glTF") {
+        let length = header
+            .get(4..8)
+            .map(|l| u32::from_le_bytes([l[0], l[1], l[2], l[3]]) as usize);
+        if length.is_none_or(|l| l < 12 || l > bytes.len()) {
+            return Err(error(
+                file,
+                "GLB header",
+                format!(
+                    "length {length:?} is not between 12 and the file's {} bytes",
+                    bytes.len()
+                ),
+            ));
+        }
+    }
     let ::gltf::Gltf { document, blob } =
         ::gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| error(file, "document", e.to_string()))?;
     // gltf-json's validation reads a primitive's POSITION accessor before it checks the index
