@@ -114,8 +114,9 @@ struct GalleryArgs {
 /// `export`.
 #[derive(Args)]
 struct SceneArgs {
-    /// A scene file (.toml or .json) or the name of a built-in scene (see `radiosity scenes`);
-    /// `export` also takes a saved solution (.radsol). Defaults to `cornell-box`.
+    /// A scene file (.toml or .json), a mesh file with emitters (.obj, .gltf, .glb), or the name
+    /// of a built-in scene (see `radiosity scenes`); `export` also takes a saved solution
+    /// (.radsol). Defaults to `cornell-box`.
     scene: Option<String>,
 
     /// How to solve B = E + ρFB.
@@ -366,7 +367,11 @@ fn load_scene(spec: &str) -> Result<(SceneDescription, String)> {
     let path = Path::new(spec);
     let is_file_like = path.extension().is_some() || path.exists();
     if is_file_like {
-        let desc = scene::load_file(path)?;
+        let loaded = scene::load_file_with_warnings(path)?;
+        for w in &loaded.warnings {
+            eprintln!("warning: {w}");
+        }
+        let desc = loaded.description;
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
         return Ok((desc, stem));
     }

@@ -17,6 +17,7 @@ pub mod form_factor;
 pub mod gallery;
 pub mod geometry;
 pub mod grid;
+pub mod import;
 pub mod mesh;
 pub mod photometry;
 pub mod pipeline;
