@@ -16,7 +16,7 @@ use radiosity::export;
 use radiosity::pipeline;
 use radiosity::prepared::PreparedScene;
 use radiosity::ray::RayBackend;
-use radiosity::render::Exposure;
+use radiosity::render::{Exposure, ToneMap};
 use radiosity::scene::{self, SceneDescription, builtin::BUILTIN_SCENES};
 use radiosity::solve::Progress;
 
@@ -277,6 +277,10 @@ struct RenderArgs {
     #[arg(long)]
     show_mesh: bool,
 
+    /// Tone curve for PNG output.
+    #[arg(long, default_value = "clamp", value_parser = PossibleValuesParser::new(ToneMap::names()))]
+    tonemap: String,
+
     /// Do not add the ambient term to an unconverged progressive solution.
     #[arg(long)]
     no_ambient: bool,
@@ -298,7 +302,7 @@ struct ExportArgs {
     scene: SceneArgs,
 
     /// Output: `.glb` (binary glTF 2.0) or `.ply` (binary PLY), with the solution baked into
-    /// vertex colours.
+    /// vertex colours; or `.obj` (+ `.mtl`), the scene's surfaces and materials.
     #[arg(short, long)]
     output: PathBuf,
 
@@ -513,6 +517,7 @@ fn render(args: RenderArgs) -> Result<()> {
         bail!("--width and --height must be between 1 and 16384");
     }
     let mode: RenderMode = args.render.parse().map_err(anyhow::Error::msg)?;
+    let tone_map: ToneMap = args.tonemap.parse().map_err(anyhow::Error::msg)?;
     let (scene, solved, stem) = match &args.solution {
         Some(path) => {
             refuse_solve_options(&args.scene, "a saved solution")?;
@@ -579,7 +584,7 @@ fn render(args: RenderArgs) -> Result<()> {
         } else {
             base.clone()
         };
-        image.save(&path, exposure)?;
+        image.save_with(&path, exposure, tone_map)?;
         say!(
             "image:         {} ({}×{}, camera `{}`, {} mode, {} shading, {:.3} s)",
             path.display(),
@@ -619,6 +624,21 @@ fn solve(args: SolveArgs) -> Result<()> {
 fn export(args: ExportArgs) -> Result<()> {
     let exposure = parse_exposure(&args.exposure)?;
     let spec = args.scene.scene_spec();
+    if args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj")) {
+        // Geometry and materials only: no solve needed.
+        let scene = if Path::new(spec).extension().is_some_and(|e| e == "radsol") {
+            load_solution(Path::new(spec), args.scene.backend()?)?.0
+        } else {
+            prepare_scene(&args.scene)?.1
+        };
+        export::obj::write(&args.output, &scene)?;
+        say!(
+            "export:        {} and its .mtl ({} surfaces)",
+            args.output.display(),
+            scene.surfaces.len()
+        );
+        return Ok(());
+    }
     let (scene, (mesh, solution)) = if Path::new(spec).extension().is_some_and(|e| e == "radsol") {
         refuse_solve_options(&args.scene, "a saved solution")?;
         load_solution(Path::new(spec), args.scene.backend()?)?
@@ -627,6 +647,15 @@ fn export(args: ExportArgs) -> Result<()> {
         let solved = solve_scene(&scene, &stem, &args.scene)?;
         (scene, solved)
     };
+    if args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj")) {
+        export::obj::write(&args.output, &scene)?;
+        say!(
+            "export:        {} and its .mtl ({} surfaces)",
+            args.output.display(),
+            scene.surfaces.len()
+        );
+        return Ok(());
+    }
     let shading = match &args.shading {
         Some(v) => v.parse().map_err(anyhow::Error::msg)?,
         None => scene.settings.shading,

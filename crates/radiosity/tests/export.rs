@@ -472,3 +472,28 @@ fn saved_solution_checks_its_scene_matches() {
         Err(SolutionFileError::SceneMismatch { .. })
     ));
 }
+
+#[test]
+fn lightmapped_glb_carries_atlas_coordinates_that_sample_the_vertex_radiosity() {
+    let (_, scene, mesh, sol) = solved();
+    let map = export::lightmap::Lightmap::bake(&scene, &mesh, &sol, &Default::default(), true);
+    let baked = BakedMesh::new(&mesh, &sol, &BakeSettings::default()).with_lightmap(&map);
+    let bytes = export::gltf::to_glb(&baked).unwrap();
+    let gltf = gltf::Gltf::from_slice(&bytes).unwrap();
+    let blob = gltf.blob.as_deref().unwrap();
+    let prim = gltf.meshes().next().unwrap().primitives().next().unwrap();
+    let reader = prim.reader(|_| Some(blob));
+    let uv: Vec<[f32; 2]> = reader.read_tex_coords(0).unwrap().into_f32().collect();
+    assert_eq!(uv.len(), baked.positions.len());
+    // At a vertex the atlas holds the Gouraud value of the vertex itself (the texels around it
+    // interpolate the same bilinear field): within 3 % of the brightest radiance.
+    let peak = baked.radiosity.iter().map(|b| b.max_element()).fold(0.0, f32::max) / std::f32::consts::PI;
+    for (v, t) in uv.iter().enumerate() {
+        assert!((0.0..=1.0).contains(&t[0]) && (0.0..=1.0).contains(&t[1]));
+        let expected = baked.radiosity[v] / std::f32::consts::PI;
+        assert!(
+            (map.sample(*t) - expected).abs().max_element() < 0.03 * peak,
+            "vertex {v}"
+        );
+    }
+}

@@ -13,6 +13,7 @@
 
 pub mod gltf;
 pub mod lightmap;
+pub mod obj;
 pub mod ply;
 pub mod solution;
 

@@ -14,6 +14,23 @@ pub struct LinearImage {
     pub pixels: Vec<Rgb>,
 }
 
+crate::enums::named_enum! {
+    /// How exposed linear values become display values for 8-bit output.
+    pub enum ToneMap {
+        /// Clip at 1.
+        Clamp => ("clamp", "clip exposed values at 1 (colours exact up to white)"),
+        /// A filmic curve: highlights roll off instead of clipping.
+        Filmic => ("filmic", "filmic curve (Narkowicz's ACES fit): highlights roll off instead of clipping"),
+    }
+}
+
+/// The filmic curve of [`ToneMap::Filmic`]: Narkowicz's 2015 fit of the ACES reference
+/// rendering transform, x(2.51x + 0.03) / (x(2.43x + 0.59) + 0.14), clamped to [0, 1].
+pub fn filmic(x: f32) -> f32 {
+    let x = x.max(0.0);
+    (x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14)).clamp(0.0, 1.0)
+}
+
 /// How radiance maps to display values for 8-bit output.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Exposure {
@@ -55,11 +72,24 @@ impl LinearImage {
 
     /// 8-bit sRGB after exposure (clamped).
     pub fn to_srgb8(&self, exposure: Exposure) -> image::RgbImage {
+        self.to_srgb8_with(exposure, ToneMap::Clamp)
+    }
+
+    /// 8-bit sRGB after exposure and a tone curve.
+    pub fn to_srgb8_with(&self, exposure: Exposure, tone_map: ToneMap) -> image::RgbImage {
         let scale = self.exposure_scale(exposure);
+        let curve = |x: f32| match tone_map {
+            ToneMap::Clamp => x,
+            ToneMap::Filmic => filmic(x),
+        };
         let mut out = image::RgbImage::new(self.width, self.height);
         for (p, q) in self.pixels.iter().zip(out.pixels_mut()) {
             let c = *p * scale;
-            *q = image::Rgb([encode_srgb(c.x), encode_srgb(c.y), encode_srgb(c.z)]);
+            *q = image::Rgb([
+                encode_srgb(curve(c.x)),
+                encode_srgb(curve(c.y)),
+                encode_srgb(curve(c.z)),
+            ]);
         }
         out
     }
@@ -67,9 +97,14 @@ impl LinearImage {
     /// Writes the image; the format follows the extension: `.png` (sRGB with exposure),
     /// `.exr` or `.hdr` (linear radiance, exposure not applied).
     pub fn save(&self, path: &Path, exposure: Exposure) -> Result<(), OutputError> {
+        self.save_with(path, exposure, ToneMap::Clamp)
+    }
+
+    /// [`LinearImage::save`] with a tone curve for PNG output.
+    pub fn save_with(&self, path: &Path, exposure: Exposure, tone_map: ToneMap) -> Result<(), OutputError> {
         let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
         let result = match ext.as_deref() {
-            Some("png") => self.to_srgb8(exposure).save(path),
+            Some("png") => self.to_srgb8_with(exposure, tone_map).save(path),
             Some("exr") | Some("hdr") => {
                 let img = image::Rgb32FImage::from_fn(self.width, self.height, |x, y| {
                     image::Rgb(self.pixels[(y * self.width + x) as usize].to_array())
@@ -110,6 +145,22 @@ mod tests {
         assert_eq!(encode_srgb(1.0), 255);
         // 18 % grey is sRGB 118 (0.4613 · 255 = 117.6).
         assert_eq!(encode_srgb(0.18), 118);
+    }
+
+    #[test]
+    fn filmic_curve_matches_its_formula_and_rolls_off() {
+        for x in [0.0f64, 0.05, 0.18, 0.5, 1.0, 4.0] {
+            let expected = (x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14)).min(1.0);
+            assert!((filmic(x as f32) as f64 - expected).abs() < 1e-6, "{x}");
+        }
+        // Monotone, and highlights approach (never pass) white instead of clipping early.
+        let mut last = 0.0;
+        for k in 0..1000 {
+            let y = filmic(k as f32 * 0.01);
+            assert!(y >= last);
+            last = y;
+        }
+        assert!(filmic(2.0) < 1.0 && filmic(2.0) > filmic(1.0));
     }
 
     #[test]

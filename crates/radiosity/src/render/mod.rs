@@ -17,4 +17,4 @@ pub mod whitted;
 
 pub use camera::CameraRays;
 pub use display::{DisplayMesh, DisplaySettings};
-pub use image::{Exposure, LinearImage};
+pub use image::{Exposure, LinearImage, ToneMap};
