@@ -129,6 +129,10 @@ impl Source<'_> {
         if (point - polygon[0]).dot(polygon_normal) <= 0.0 {
             return (0.0, 0);
         }
+        // Wholly below the receiver's horizon: nothing to clip or integrate.
+        if polygon.iter().all(|v| (*v - point).dot(normal) <= 0.0) {
+            return (0.0, 0);
+        }
         let unoccluded = analytic::point_to_polygon(point, normal, polygon, scratch);
         if unoccluded <= 0.0 {
             return (0.0, 0);
