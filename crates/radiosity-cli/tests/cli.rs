@@ -173,8 +173,9 @@ fn gallery_writes_every_picture_and_an_index() {
         .skip(1)
         .map(|s| &s[..s.find('"').unwrap()])
         .collect();
-    // Ambient comparison (3), mug pair (2), bounces (8), flat/Gouraud (2), modes (5), specular (4).
-    assert_eq!(images.len(), 24, "{images:?}");
+    // Ambient comparison (3), mug pair (2), bounces (8), flat/Gouraud (2), modes (5), meshing (5),
+    // specular (4).
+    assert_eq!(images.len(), 29, "{images:?}");
     for img in images {
         assert!(dir.join(img).exists(), "{img}");
     }
@@ -182,6 +183,7 @@ fn gallery_writes_every_picture_and_an_index() {
         "Bounce by bounce",
         "Flat vs Gouraud",
         "Render modes",
+        "Meshing problems and fixes",
         "Radiosity vs ray tracing",
     ] {
         assert!(html.contains(section), "{section}");

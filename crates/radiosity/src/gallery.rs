@@ -299,6 +299,9 @@ pub fn build(dir: &Path, settings: &GallerySettings, log: &mut dyn FnMut(&str)) 
         g.mode("Render modes", title, &cornell, mode, Shading::Gouraud, ev)?;
     }
 
+    // The lecture's meshing problems and their fixes, each against the path-traced reference.
+    meshing(&mut g, &path, ev)?;
+
     // Radiosity vs ray tracing with a mirror and a glass ball.
     let specular = solve_builtin("cornell-specular", Some(0.04), Solver::Progressive)?;
     let path = g.mode(
@@ -322,6 +325,70 @@ pub fn build(dir: &Path, settings: &GallerySettings, log: &mut dyn FnMut(&str)) 
     let index = dir.join("index.html");
     std::fs::write(&index, html).map_err(|source| GalleryError::Io { path: index, source })?;
     Ok(g.entries)
+}
+
+/// Uniform coarse (blocky shadows, missing features; Mach bands with Gouraud), uniform fine, and
+/// adaptive meshing of the Cornell box, labelled with element count, time and error.
+fn meshing(g: &mut Gallery, reference: &LinearImage, ev: Exposure) -> Result<(), GalleryError> {
+    use crate::enums::Meshing;
+    const SECTION: &str = "Meshing problems and fixes";
+    for (title, size, meshing, shading, show_mesh) in [
+        (
+            "meshing: uniform coarse, flat (blocky shadows)",
+            0.1,
+            Meshing::Uniform,
+            Shading::Flat,
+            false,
+        ),
+        (
+            "meshing: uniform coarse, Gouraud (Mach bands)",
+            0.1,
+            Meshing::Uniform,
+            Shading::Gouraud,
+            false,
+        ),
+        ("meshing: uniform fine", 0.02, Meshing::Uniform, Shading::Gouraud, false),
+        (
+            "meshing: adaptive from coarse",
+            0.1,
+            Meshing::Adaptive,
+            Shading::Gouraud,
+            false,
+        ),
+        (
+            "meshing: adaptive, its mesh",
+            0.1,
+            Meshing::Adaptive,
+            Shading::Gouraud,
+            true,
+        ),
+    ] {
+        let mut desc = builtin("cornell-box")?;
+        desc.settings.element_size = size;
+        desc.settings.meshing = meshing;
+        desc.settings.threshold = 0.005;
+        let t = Instant::now();
+        let scene = PreparedScene::new(&desc)?;
+        let (mesh, solution, _) =
+            pipeline::mesh_and_solve(&scene, &pipeline::solve_settings(&scene.settings), &Silent)?;
+        let solve_secs = t.elapsed().as_secs_f64();
+        let mut s = g.image_settings(RenderMode::Radiosity, shading);
+        s.show_mesh = show_mesh;
+        let t = Instant::now();
+        let image = pipeline::render_image(&scene, Some((&mesh, &solution)), &scene.cameras[0], &s)?;
+        let mut about = format!(
+            "{} elements ({meshing}, start size {size} m), meshed and solved in {solve_secs:.2} s",
+            mesh.elements.len()
+        );
+        if !show_mesh {
+            about += &format!(
+                "; error vs the path-traced reference {:.1} %",
+                100.0 * image.mean_relative_error(reference)
+            );
+        }
+        g.save(SECTION, title, &image, ev, about, t.elapsed().as_secs_f64())?;
+    }
+    Ok(())
 }
 
 /// L_e, T L_e, T² L_e, T³ L_e and their running sums, all at the converged image's exposure.

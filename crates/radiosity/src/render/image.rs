@@ -54,6 +54,20 @@ impl LinearImage {
         self.pixels.iter().copied().sum::<Rgb>() / self.pixels.len().max(1) as f32
     }
 
+    /// Mean over pixels of |self − reference| / reference in luminance, over the pixels where
+    /// the reference has signal: an image's error against a reference render.
+    pub fn mean_relative_error(&self, reference: &LinearImage) -> f32 {
+        let (mut sum, mut n) = (0.0f64, 0usize);
+        for (a, r) in self.pixels.iter().zip(&reference.pixels) {
+            let r = luminance(*r) as f64;
+            if r > 1e-4 {
+                sum += (luminance(*a) as f64 - r).abs() / r;
+                n += 1;
+            }
+        }
+        if n == 0 { 0.0 } else { (sum / n as f64) as f32 }
+    }
+
     /// The linear scale factor an exposure setting gives for this image.
     pub fn exposure_scale(&self, exposure: Exposure) -> f32 {
         match exposure {
