@@ -84,6 +84,10 @@ named_enum! {
         Uniform => ("uniform", "elements no larger than the element size everywhere"),
         /// Uniform start, then split where radiosity changes fast (Cohen et al. 1986).
         Adaptive => ("adaptive", "uniform start mesh, then split where radiosity changes fast, re-solving (Cohen et al. 1986)"),
+        /// Shadow outlines and contact lines as element edges, before solving (Heckbert 1992).
+        Discontinuity => ("discontinuity", "shadow outlines and contact lines as edges of a constrained Delaunay mesh, before solving (Heckbert 1992; Lischinski et al. 1992)"),
+        /// The discontinuity mesh as the start of adaptive refinement.
+        DiscontinuityAdaptive => ("discontinuity-adaptive", "discontinuity mesh as the start mesh, then adaptive splitting between the discontinuities"),
     }
 }
 

@@ -160,6 +160,8 @@ pub enum SolveError {
     },
     #[error("the mesh has no elements")]
     EmptyMesh,
+    #[error(transparent)]
+    Discontinuity(#[from] crate::mesh::discontinuity::DiscontinuityError),
     #[error("interrupted while assembling the form-factor matrix ({rows_done} of {rows} rows)")]
     Cancelled { rows_done: usize, rows: usize },
 }

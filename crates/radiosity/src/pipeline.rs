@@ -8,6 +8,7 @@ use crate::error::SolveError;
 use crate::form_factor::FormFactorSettings;
 use crate::mesh::Mesh;
 use crate::mesh::adaptive::{AdaptiveMesh, AdaptiveSettings};
+use crate::mesh::discontinuity::{self, DiscontinuitySettings};
 use crate::mesh::uniform::{self, UniformSettings};
 use crate::prepared::{Camera, PreparedScene};
 use crate::scene::Settings;
@@ -54,19 +55,30 @@ pub fn adaptive_settings(s: &Settings) -> AdaptiveSettings {
     }
 }
 
-/// Meshes and solves a prepared scene: uniform, or adaptive (solve, split where radiosity
-/// changes fast, re-solve, until nothing needs splitting or the limits are reached). Returns the
-/// mesh, its solution and the time spent meshing (solves excluded).
+/// The discontinuity meshing settings of a scene's settings (the rest at their defaults).
+pub fn discontinuity_settings(s: &Settings) -> DiscontinuitySettings {
+    DiscontinuitySettings::new(s.element_size, s.patch_size, s.min_element_size)
+}
+
+/// Meshes and solves a prepared scene: a uniform or discontinuity start mesh, then for the
+/// adaptive kinds: solve, split where radiosity changes fast, re-solve, until nothing needs
+/// splitting or the limits are reached. Returns the mesh, its solution and the time spent
+/// meshing (solves excluded).
 pub fn mesh_and_solve(
     scene: &PreparedScene,
     solve: &SolveSettings,
     progress: &dyn Progress,
 ) -> Result<(Mesh, Solution, Duration), SolveError> {
     let t = Instant::now();
-    let mesh = uniform::mesh(scene, mesh_settings(&scene.settings));
+    let mesh = match scene.settings.meshing {
+        Meshing::Uniform | Meshing::Adaptive => uniform::mesh(scene, mesh_settings(&scene.settings)),
+        Meshing::Discontinuity | Meshing::DiscontinuityAdaptive => {
+            discontinuity::mesh(scene, &discontinuity_settings(&scene.settings))?.0
+        }
+    };
     let mut mesh_time = t.elapsed();
     let mut solution = solve::solve(scene, &mesh, solve, progress)?;
-    if scene.settings.meshing == Meshing::Uniform {
+    if matches!(scene.settings.meshing, Meshing::Uniform | Meshing::Discontinuity) {
         return Ok((mesh, solution, mesh_time));
     }
     let adaptive = adaptive_settings(&scene.settings);

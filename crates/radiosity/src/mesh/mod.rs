@@ -3,6 +3,7 @@
 //! Elements of one surface share vertices so radiosity can be interpolated across them.
 
 pub mod adaptive;
+pub mod discontinuity;
 pub mod uniform;
 
 use std::ops::Range;
