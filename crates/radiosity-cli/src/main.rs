@@ -155,7 +155,8 @@ struct SceneArgs {
     #[arg(long)]
     seed: Option<u64>,
 
-    /// Meshing: uniform, or adaptive (split where radiosity changes fast, re-solve).
+    /// Meshing: uniform; adaptive (split where radiosity changes fast, re-solve); discontinuity
+    /// (shadow outlines and contact lines as element edges); discontinuity-adaptive (both).
     #[arg(long, value_parser = PossibleValuesParser::new(Meshing::names()))]
     meshing: Option<String>,
 

@@ -173,9 +173,9 @@ fn gallery_writes_every_picture_and_an_index() {
         .skip(1)
         .map(|s| &s[..s.find('"').unwrap()])
         .collect();
-    // Ambient comparison (3), mug pair (2), bounces (8), flat/Gouraud (2), modes (5), meshing (5),
+    // Ambient comparison (3), mug pair (2), bounces (8), flat/Gouraud (2), modes (5), meshing (8),
     // specular (4).
-    assert_eq!(images.len(), 29, "{images:?}");
+    assert_eq!(images.len(), 32, "{images:?}");
     for img in images {
         assert!(dir.join(img).exists(), "{img}");
     }
@@ -222,6 +222,36 @@ fn adaptive_meshing_reports_elements_per_level_and_draws_the_mesh() {
     let sum = |p: &image::Rgb<u8>| p.0.iter().map(|&c| c as u32).sum::<u32>();
     let darker = a.pixels().zip(b.pixels()).filter(|(p, q)| sum(q) < sum(p)).count();
     assert!(darker > 100, "{darker} pixels darkened");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn discontinuity_meshing_renders_with_the_mesh_overlay() {
+    let dir = temp_dir("discontinuity");
+    for meshing in ["discontinuity", "discontinuity-adaptive"] {
+        let out = dir.join(format!("{meshing}.png"));
+        let status = radiosity()
+            .args([
+                "render",
+                "cornell-box",
+                "--meshing",
+                meshing,
+                "--element-size",
+                "0.1",
+                "--show-mesh",
+            ])
+            .args(["--width", "48", "--height", "48", "--quiet", "-o"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+        assert!(out.exists());
+        let stdout = String::from_utf8_lossy(&status.stdout);
+        assert!(stdout.contains(meshing), "{stdout}");
+        if meshing == "discontinuity-adaptive" {
+            assert!(stdout.contains("per level"), "{stdout}");
+        }
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -327,8 +327,9 @@ pub fn build(dir: &Path, settings: &GallerySettings, log: &mut dyn FnMut(&str)) 
     Ok(g.entries)
 }
 
-/// Uniform coarse (blocky shadows, missing features; Mach bands with Gouraud), uniform fine, and
-/// adaptive meshing of the Cornell box, labelled with element count, time and error.
+/// Uniform coarse (blocky shadows, missing features; Mach bands with Gouraud), uniform fine,
+/// adaptive, discontinuity and discontinuity + adaptive meshing of the Cornell box, labelled
+/// with element count, time and error.
 fn meshing(g: &mut Gallery, reference: &LinearImage, ev: Exposure) -> Result<(), GalleryError> {
     use crate::enums::Meshing;
     const SECTION: &str = "Meshing problems and fixes";
@@ -359,6 +360,27 @@ fn meshing(g: &mut Gallery, reference: &LinearImage, ev: Exposure) -> Result<(),
             "meshing: adaptive, its mesh",
             0.1,
             Meshing::Adaptive,
+            Shading::Gouraud,
+            true,
+        ),
+        (
+            "meshing: discontinuity from coarse (shadow outlines and contacts as edges)",
+            0.1,
+            Meshing::Discontinuity,
+            Shading::Gouraud,
+            false,
+        ),
+        (
+            "meshing: discontinuity + adaptive from coarse",
+            0.1,
+            Meshing::DiscontinuityAdaptive,
+            Shading::Gouraud,
+            false,
+        ),
+        (
+            "meshing: discontinuity + adaptive, its mesh",
+            0.1,
+            Meshing::DiscontinuityAdaptive,
             Shading::Gouraud,
             true,
         ),
