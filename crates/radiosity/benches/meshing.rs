@@ -9,7 +9,8 @@
 //! would mix in. It is computed once per scene and run. The error is the mean relative
 //! per-pixel luminance difference (`LinearImage::mean_relative_error`).
 //!
-//! Adaptive runs use the scene's thresholds, and "tight" runs half of them.
+//! Adaptive runs use the scene's thresholds, and "tight" runs half of them; "no segments" is
+//! the discontinuity triangulation without discontinuities (a diagnostic).
 //!
 //! `cargo bench -p radiosity --bench meshing` (add `-- --quick` for a coarser reference and
 //! fewer sizes).
@@ -17,11 +18,12 @@
 use std::time::Instant;
 
 use radiosity::enums::{Meshing, RenderMode, Shading};
+use radiosity::mesh::discontinuity::{self, DiscontinuitySettings};
 use radiosity::pipeline::{self, ImageSettings};
 use radiosity::prepared::PreparedScene;
 use radiosity::render::LinearImage;
 use radiosity::scene::builtin::builtin;
-use radiosity::solve::Silent;
+use radiosity::solve::{self, Silent};
 
 const WIDTH: u32 = 128;
 
@@ -34,8 +36,20 @@ struct Row {
     error: f32,
 }
 
-/// Meshes, solves and renders a built-in scene; `tight` halves the scene's adaptive thresholds.
-fn run(name: &str, meshing: Meshing, size: f32, tight: bool) -> (LinearImage, Row) {
+/// How a run differs from the scene's settings.
+#[derive(Clone, Copy, PartialEq)]
+enum Variant {
+    Plain,
+    /// Half the scene's adaptive thresholds.
+    Tight,
+    /// Discontinuity meshing with no segments: the same triangulation over the patch lattice
+    /// alone (a diagnostic: what triangles cost or gain without discontinuities).
+    NoSegments,
+}
+
+/// Meshes, solves and renders a built-in scene.
+fn run(name: &str, meshing: Meshing, size: f32, variant: Variant) -> (LinearImage, Row) {
+    let tight = variant == Variant::Tight;
     let mut desc = builtin(name).expect("built-in scene");
     desc.settings.meshing = meshing;
     desc.settings.element_size = size;
@@ -46,8 +60,20 @@ fn run(name: &str, meshing: Meshing, size: f32, tight: bool) -> (LinearImage, Ro
     desc.settings.threshold = 0.005;
     let t = Instant::now();
     let scene = PreparedScene::new(&desc).expect("built-in scene prepares");
-    let (mesh, solution, mesh_time) =
-        pipeline::mesh_and_solve(&scene, &pipeline::solve_settings(&scene.settings), &Silent).expect("solves");
+    let solve_settings = pipeline::solve_settings(&scene.settings);
+    let (mesh, solution, mesh_time) = if variant == Variant::NoSegments {
+        let t = Instant::now();
+        let settings = DiscontinuitySettings {
+            max_segments_per_surface: 0,
+            ..pipeline::discontinuity_settings(&scene.settings)
+        };
+        let (mesh, _) = discontinuity::mesh(&scene, &settings).expect("meshes");
+        let mesh_time = t.elapsed();
+        let solution = solve::solve(&scene, &mesh, &solve_settings, &Silent).expect("solves");
+        (mesh, solution, mesh_time)
+    } else {
+        pipeline::mesh_and_solve(&scene, &solve_settings, &Silent).expect("solves")
+    };
     let total_secs = t.elapsed().as_secs_f64();
     let settings = ImageSettings {
         mode: RenderMode::Radiosity,
@@ -71,7 +97,14 @@ fn run(name: &str, meshing: Meshing, size: f32, tight: bool) -> (LinearImage, Ro
         levels[e.level as usize] += 1;
     }
     let row = Row {
-        label: format!("{meshing} {size}{}", if tight { " tight" } else { "" }),
+        label: format!(
+            "{meshing} {size}{}",
+            match variant {
+                Variant::Plain => "",
+                Variant::Tight => " tight",
+                Variant::NoSegments => " no segments",
+            }
+        ),
         elements: mesh.elements.len(),
         per_level: levels.iter().map(|c| c.to_string()).collect::<Vec<_>>().join("/"),
         mesh_secs: mesh_time.as_secs_f64(),
@@ -90,34 +123,36 @@ fn main() {
     };
     for name in ["cornell-box", "mug-in-a-box"] {
         let t = Instant::now();
-        let (reference, r) = run(name, Meshing::Uniform, reference_size, false);
+        let (reference, r) = run(name, Meshing::Uniform, reference_size, Variant::Plain);
         println!(
             "\n{name}: reference uniform {reference_size} m, {} elements, {:.1} s",
             r.elements,
             t.elapsed().as_secs_f64()
         );
-        let mut configs: Vec<(Meshing, f32, bool)> =
-            uniform_sizes.iter().map(|s| (Meshing::Uniform, *s, false)).collect();
+        use Variant::*;
+        let mut configs: Vec<(Meshing, f32, Variant)> =
+            uniform_sizes.iter().map(|s| (Meshing::Uniform, *s, Plain)).collect();
         configs.extend([
-            (Meshing::Adaptive, 0.08, false),
-            (Meshing::Adaptive, 0.08, true),
-            (Meshing::Discontinuity, 0.08, false),
-            (Meshing::Discontinuity, 0.04, false),
-            (Meshing::DiscontinuityAdaptive, 0.08, false),
-            (Meshing::DiscontinuityAdaptive, 0.08, true),
-            (Meshing::DiscontinuityAdaptive, 0.04, false),
-            (Meshing::DiscontinuityAdaptive, 0.04, true),
+            (Meshing::Adaptive, 0.08, Plain),
+            (Meshing::Adaptive, 0.08, Tight),
+            (Meshing::Discontinuity, 0.04, NoSegments),
+            (Meshing::Discontinuity, 0.08, Plain),
+            (Meshing::Discontinuity, 0.04, Plain),
+            (Meshing::DiscontinuityAdaptive, 0.08, Plain),
+            (Meshing::DiscontinuityAdaptive, 0.08, Tight),
+            (Meshing::DiscontinuityAdaptive, 0.04, Plain),
+            (Meshing::DiscontinuityAdaptive, 0.04, Tight),
         ]);
         println!(
-            "{:<28} {:>9} {:>22} {:>8} {:>8} {:>8}",
+            "{:<34} {:>9} {:>22} {:>8} {:>8} {:>8}",
             "meshing, start size (m)", "elements", "per level", "mesh s", "total s", "error %"
         );
         let mut rows = Vec::new();
-        for (meshing, size, tight) in configs {
-            let (image, mut row) = run(name, meshing, size, tight);
+        for (meshing, size, variant) in configs {
+            let (image, mut row) = run(name, meshing, size, variant);
             row.error = image.mean_relative_error(&reference);
             println!(
-                "{:<28} {:>9} {:>22} {:>8.3} {:>8.2} {:>8.2}",
+                "{:<34} {:>9} {:>22} {:>8.3} {:>8.2} {:>8.2}",
                 row.label,
                 row.elements,
                 row.per_level,
@@ -128,26 +163,39 @@ fn main() {
             rows.push((meshing, row));
         }
         // The goal: discontinuity + adaptive at the error of a fine uniform mesh with at most a
-        // fifth of its elements. Compare each disc+adaptive run with the coarsest uniform mesh
-        // that is at least as accurate.
+        // fifth of its elements. The uniform element count for the same error is interpolated
+        // log-linearly between the two uniform runs that bracket it (error ~ elements^-k).
+        let mut uniform: Vec<&Row> = rows
+            .iter()
+            .filter(|(m, _)| *m == Meshing::Uniform)
+            .map(|(_, r)| r)
+            .collect();
+        uniform.sort_by_key(|r| r.elements);
         for (_, da) in rows.iter().filter(|(m, _)| *m == Meshing::DiscontinuityAdaptive) {
-            let better = rows
-                .iter()
-                .filter(|(m, u)| *m == Meshing::Uniform && u.error <= da.error)
-                .min_by_key(|(_, u)| u.elements);
-            match better {
-                Some((_, u)) => println!(
-                    "{}: error {:.2} % with {} elements; uniform needs {} ({}) for {:.2} %: ratio 1/{:.1}",
-                    da.label,
-                    100.0 * da.error,
-                    da.elements,
-                    u.elements,
-                    u.label,
-                    100.0 * u.error,
-                    u.elements as f64 / da.elements as f64
-                ),
+            let bracket = uniform
+                .windows(2)
+                .find(|w| w[0].error >= da.error && da.error >= w[1].error);
+            match bracket {
+                Some(w) => {
+                    let (e0, e1) = (w[0].error.ln() as f64, w[1].error.ln() as f64);
+                    let (n0, n1) = ((w[0].elements as f64).ln(), (w[1].elements as f64).ln());
+                    let t = if e0 == e1 {
+                        0.0
+                    } else {
+                        (da.error.ln() as f64 - e0) / (e1 - e0)
+                    };
+                    let needed = (n0 + t * (n1 - n0)).exp();
+                    println!(
+                        "{}: {:.2} % with {} elements; uniform needs ≈ {:.0} for that error: {:.2}× the elements (goal ≤ 0.2×)",
+                        da.label,
+                        100.0 * da.error,
+                        da.elements,
+                        needed,
+                        da.elements as f64 / needed
+                    );
+                }
                 None => println!(
-                    "{}: error {:.2} % with {} elements, better than every uniform mesh run",
+                    "{}: {:.2} % with {} elements, outside the uniform runs' error range",
                     da.label,
                     100.0 * da.error,
                     da.elements

@@ -895,38 +895,43 @@ pub fn mesh(
         by_surface[p.surface.0 as usize].push(p);
     }
     let sources = sources(scene);
-    let results: Vec<Result<(SurfaceTriangles, usize, usize, usize, bool), DiscontinuityError>> =
-        (0..scene.surfaces.len())
-            .into_par_iter()
-            .map(|s| {
-                let r = receiver(scene, SurfaceId(s as u32), settings);
-                let found = surface_segments(&r, &sources);
-                let patches: Vec<Vec<DVec2>> = by_surface[s]
-                    .iter()
-                    .map(|p| p.polygon.iter().map(|q| r.frame.to_2d(*q)).collect())
-                    .collect();
-                let contact = found
-                    .segments
-                    .iter()
-                    .filter(|x| x.2 == DiscontinuityKind::Contact)
-                    .count();
-                let shadow = found.segments.len() - contact;
-                let triangles =
-                    triangulate(&r, &patches, &found.segments).map_err(|reason| DiscontinuityError::Triangulation {
-                        surface: s as u32,
-                        reason,
-                    })?;
-                Ok((triangles, contact, shadow, found.culled, found.capped))
-            })
-            .collect();
+    let results: Vec<Result<(SurfaceTriangles, DiscontinuityStats), DiscontinuityError>> = (0..scene.surfaces.len())
+        .into_par_iter()
+        .map(|s| {
+            let r = receiver(scene, SurfaceId(s as u32), settings);
+            let found = surface_segments(&r, &sources);
+            let patches: Vec<Vec<DVec2>> = by_surface[s]
+                .iter()
+                .map(|p| p.polygon.iter().map(|q| r.frame.to_2d(*q)).collect())
+                .collect();
+            let contact = found
+                .segments
+                .iter()
+                .filter(|x| x.2 == DiscontinuityKind::Contact)
+                .count();
+            let shadow = found.segments.len() - contact;
+            let triangles =
+                triangulate(&r, &patches, &found.segments).map_err(|reason| DiscontinuityError::Triangulation {
+                    surface: s as u32,
+                    reason,
+                })?;
+            let stats = DiscontinuityStats {
+                contact,
+                shadow,
+                culled: found.culled,
+                capped_surfaces: found.capped as usize,
+            };
+            Ok((triangles, stats))
+        })
+        .collect();
     let mut mesh = Mesh::default();
     let mut stats = DiscontinuityStats::default();
     for (s, result) in results.into_iter().enumerate() {
-        let (tris, contact, shadow, culled, capped) = result?;
-        stats.contact += contact;
-        stats.shadow += shadow;
-        stats.culled += culled;
-        stats.capped_surfaces += capped as usize;
+        let (tris, found) = result?;
+        stats.contact += found.contact;
+        stats.shadow += found.shadow;
+        stats.culled += found.culled;
+        stats.capped_surfaces += found.capped_surfaces;
         let id = SurfaceId(s as u32);
         let surface = &scene.surfaces[s];
         let frame = PlaneFrame::of_polygon(&surface.vertices, surface.normal);
