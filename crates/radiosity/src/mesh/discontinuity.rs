@@ -573,7 +573,32 @@ fn receiver<'a>(scene: &'a PreparedScene, id: SurfaceId, settings: &'a Discontin
 /// One surface's triangles: 2-D points and, per triangle, its corners and patch (local index).
 struct SurfaceTriangles {
     points: Vec<DVec2>,
+    /// The lattice vertex each point is (the points along cut patches' outlines).
+    lattice: Vec<Option<VertexId>>,
     triangles: Vec<([usize; 3], usize)>,
+}
+
+/// A patch of the lattice as the triangulation sees it.
+struct PatchOutline {
+    polygon: Vec<DVec2>,
+    /// Per edge (corner k to k + 1), the lattice vertices on it in order, both ends included:
+    /// a cut patch's outline keeps them, so its uncut neighbours' elements fit without T-vertices.
+    chains: Vec<Vec<(DVec2, VertexId)>>,
+    /// Whether a discontinuity segment comes near: the patch is triangulated, else it keeps its
+    /// uniform elements.
+    cut: bool,
+}
+
+/// Whether segment `a`–`b` enters the convex polygon or passes within `margin` of it.
+fn touches(a: DVec2, b: DVec2, polygon: &[DVec2], margin: f64) -> bool {
+    clip_segment(a, b, polygon).is_some()
+        || (0..polygon.len()).any(|i| {
+            let (p, q) = (polygon[i], polygon[(i + 1) % polygon.len()]);
+            segment_distance(a, p, q) < margin
+                || segment_distance(b, p, q) < margin
+                || segment_distance(p, a, b) < margin
+                || segment_distance(q, a, b) < margin
+        })
 }
 
 type Cdt = ConstrainedDelaunayTriangulation<Point2<f64>>;
@@ -648,37 +673,50 @@ pub fn steiner_points(polygon: &[DVec2], lines: &[(DVec2, DVec2)], spacing: f64,
     out
 }
 
-/// Constrained Delaunay triangulation of one surface: patch outlines and segments as
-/// constraints, with Steiner points for the element size; triangles outside the surface
-/// (beyond extended segment ends) and degenerate slivers are left out.
+/// Constrained Delaunay triangulation of a surface's cut patches: their outlines (through the
+/// lattice vertices on them) and the segments as constraints, with Steiner points for the
+/// element size; triangles outside the cut patches and degenerate slivers are left out.
 fn triangulate(
     r: &Receiver,
-    patches: &[Vec<DVec2>],
+    outlines: &[PatchOutline],
     segments: &[(DVec2, DVec2, DiscontinuityKind)],
 ) -> Result<SurfaceTriangles, String> {
     let s = r.settings;
     let snap = r.tolerance as f64;
-    // Constraint lines: patch edges once each (neighbours share them), then the segments.
+    let cut: Vec<usize> = (0..outlines.len()).filter(|p| outlines[*p].cut).collect();
+    // Lines to keep Steiner points clear of: cut patches' edges, then the segments.
     let mut lines: Vec<(DVec2, DVec2)> = Vec::new();
-    for polygon in patches {
+    for &p in &cut {
+        let polygon = &outlines[p].polygon;
         for i in 0..polygon.len() {
-            let (a, b) = (polygon[i], polygon[(i + 1) % polygon.len()]);
-            if !lines.iter().any(|(p, q)| {
-                (p.distance(b) <= snap && q.distance(a) <= snap) || (p.distance(a) <= snap && q.distance(b) <= snap)
-            }) {
-                lines.push((a, b));
-            }
+            lines.push((polygon[i], polygon[(i + 1) % polygon.len()]));
         }
     }
+    let first_segment = lines.len();
     for (a, b, _) in segments {
         lines.push(extend_to_boundary(*a, *b, &r.polygon, 4.0 * snap));
     }
     // Equilateral triangles of area element_size² have edges √(4/√3) element_size.
     let spacing = s.element_size as f64 * (4.0 / 3f64.sqrt()).sqrt();
-    let steiner = steiner_points(&r.polygon, &lines, spacing, 0.3 * spacing);
+    let clearance = 0.3 * spacing;
+    let steiner = steiner_points(&r.polygon, &lines, spacing, clearance);
     let mut cdt = Cdt::new();
     let mut inserted = Vec::new();
-    for (i, (a, b)) in lines.iter().enumerate() {
+    let mut lattice_of: std::collections::HashMap<usize, VertexId> = std::collections::HashMap::new();
+    for &p in &cut {
+        for chain in &outlines[p].chains {
+            let mut prev: Option<FixedVertexHandle> = None;
+            for (q, id) in chain {
+                let h = insert_snapped(&mut cdt, &mut inserted, *q, snap)?;
+                lattice_of.entry(h.index()).or_insert(*id);
+                if let Some(a) = prev.filter(|a| *a != h && !cdt.exists_constraint(*a, h)) {
+                    cdt.add_constraint_and_split(a, h, |p| p);
+                }
+                prev = Some(h);
+            }
+        }
+    }
+    for (i, (a, b)) in lines.iter().enumerate().skip(first_segment) {
         let mut prev = insert_snapped(&mut cdt, &mut inserted, *a, snap)?;
         let last = insert_snapped(&mut cdt, &mut inserted, *b, snap)?;
         for p in steiner[i].iter().copied() {
@@ -693,7 +731,12 @@ fn triangulate(
         }
     }
     for p in steiner.last().into_iter().flatten() {
-        cdt.insert(Point2::new(p.x, p.y)).map_err(|e| format!("{e:?}"))?;
+        if cut
+            .iter()
+            .any(|c| inside_distance(*p, &outlines[*c].polygon) > clearance)
+        {
+            cdt.insert(Point2::new(p.x, p.y)).map_err(|e| format!("{e:?}"))?;
+        }
     }
     let points: Vec<DVec2> = cdt
         .vertices()
@@ -703,34 +746,46 @@ fn triangulate(
         .inner_faces()
         .map(|f| f.vertices().map(|v| v.fix().index()))
         .collect();
+    // Slivers thinner than this have no reliable normal in f32 (see `geometry::normal`).
+    let min_height = 1e-6 * r.scene.scale() as f64;
+    // The cut patch a triangle lies in (the one its centroid is deepest inside), if any; caps
+    // along a cut patch's outline (lattice points a rounding error off the line) count as in,
+    // for the sliver pass below to flip or drop.
+    let home = |f: &[usize; 3]| {
+        let centroid = (points[f[0]] + points[f[1]] + points[f[2]]) / 3.0;
+        cut.iter()
+            .map(|p| (*p, inside_distance(centroid, &outlines[*p].polygon)))
+            .max_by(|x, y| x.1.total_cmp(&y.1))
+            .filter(|(_, depth)| *depth > -min_height)
+            .map(|(p, _)| p)
+    };
+    // Only the cut patches' triangles (the hull may span uncut ones and extended segment ends).
+    let mut faces: Vec<[usize; 3]> = faces.into_iter().filter(|f| home(f).is_some()).collect();
     // Constraints crossing near a point leave clusters of points closer than the snap distance,
     // whose tiny triangles have no reliable normal in f32: collapse those edges.
-    let mut faces = faces;
     collapse_short_edges(&points, &mut faces, snap);
     // Nearly concurrent constraints cross in clusters of points a few µm apart: flip away the
     // caps whose corner lies (within f32 rounding) on the opposite edge, which would read as
     // T-vertices once the points are rounded to f32.
     remove_slivers(&points, &mut faces, 1e-4, 1e-6 * r.scene.scale() as f64);
-    // Slivers thinner than this have no reliable normal in f32 (see `geometry::normal`).
-    let min_height = 1e-6 * r.scene.scale() as f64;
     let mut triangles = Vec::new();
     for ids in faces {
         let [a, b, c] = ids.map(|i| points[i]);
         let twice_area = cross(b - a, c - a);
         let longest = a.distance(b).max(b.distance(c)).max(c.distance(a));
-        let centroid = (a + b + c) / 3.0;
-        if twice_area <= 0.0 || twice_area / longest < min_height || inside_distance(centroid, &r.polygon) <= 0.0 {
+        if twice_area <= 0.0 || twice_area / longest < min_height {
             continue;
         }
-        // The patch that contains the centroid (the one it is deepest inside).
-        let patch = (0..patches.len())
-            .map(|p| (p, inside_distance(centroid, &patches[p])))
-            .max_by(|x, y| x.1.total_cmp(&y.1))
-            .map(|(p, _)| p)
-            .ok_or("no patches")?;
-        triangles.push((ids, patch));
+        if let Some(patch) = home(&ids) {
+            triangles.push((ids, patch));
+        }
     }
-    Ok(SurfaceTriangles { points, triangles })
+    let lattice = (0..points.len()).map(|i| lattice_of.get(&i).copied()).collect();
+    Ok(SurfaceTriangles {
+        points,
+        lattice,
+        triangles,
+    })
 }
 
 /// Collapses the edges of a triangulation (anticlockwise triangles) shorter than `min_length`
@@ -877,7 +932,46 @@ pub fn remove_slivers(points: &[DVec2], faces: &mut Vec<[usize; 3]>, relative: f
     }
 }
 
-/// Meshes every surface with its discontinuities as element edges.
+/// The outlines of a surface's lattice patches (2-D), with the lattice vertices on each edge.
+fn outlines(r: &Receiver, lattice: &Mesh, patches: &[usize]) -> Vec<PatchOutline> {
+    let snap = r.tolerance as f64;
+    patches
+        .iter()
+        .map(|&p| {
+            let patch = &lattice.patches[p];
+            let polygon: Vec<DVec2> = patch.polygon.iter().map(|q| r.frame.to_2d(*q)).collect();
+            let mut ids: Vec<VertexId> = patch
+                .elements
+                .clone()
+                .flat_map(|e| lattice.elements[e as usize].corner_ids().to_vec())
+                .collect();
+            ids.sort_unstable();
+            ids.dedup();
+            let chains = (0..polygon.len())
+                .map(|k| {
+                    let (a, b) = (polygon[k], polygon[(k + 1) % polygon.len()]);
+                    let e = b - a;
+                    let mut on: Vec<(f64, DVec2, VertexId)> = ids
+                        .iter()
+                        .map(|v| (r.frame.to_2d(lattice.vertices[v.0 as usize]), *v))
+                        .filter(|(q, _)| segment_distance(*q, a, b) <= snap)
+                        .map(|(q, v)| ((q - a).dot(e) / e.length_squared(), q, v))
+                        .collect();
+                    on.sort_by(|x, y| x.0.total_cmp(&y.0));
+                    on.into_iter().map(|(_, q, v)| (q, v)).collect()
+                })
+                .collect();
+            PatchOutline {
+                polygon,
+                chains,
+                cut: false,
+            }
+        })
+        .collect()
+}
+
+/// Meshes every surface with its discontinuities as element edges: patches that no
+/// discontinuity comes near keep their uniform elements; the others are triangulated together.
 pub fn mesh(
     scene: &PreparedScene,
     settings: &DiscontinuitySettings,
@@ -886,48 +980,59 @@ pub fn mesh(
     let lattice = uniform::mesh(
         scene,
         UniformSettings {
-            element_size: patch_size,
+            element_size: settings.element_size,
             patch_size,
         },
     );
-    let mut by_surface: Vec<Vec<&Patch>> = vec![Vec::new(); scene.surfaces.len()];
-    for p in &lattice.patches {
-        by_surface[p.surface.0 as usize].push(p);
+    let mut by_surface: Vec<Vec<usize>> = vec![Vec::new(); scene.surfaces.len()];
+    for (i, p) in lattice.patches.iter().enumerate() {
+        by_surface[p.surface.0 as usize].push(i);
     }
     let sources = sources(scene);
-    let results: Vec<Result<(SurfaceTriangles, DiscontinuityStats), DiscontinuityError>> = (0..scene.surfaces.len())
+    type SurfaceResult = Result<(Vec<bool>, Option<SurfaceTriangles>, DiscontinuityStats), DiscontinuityError>;
+    let results: Vec<SurfaceResult> = (0..scene.surfaces.len())
         .into_par_iter()
         .map(|s| {
             let r = receiver(scene, SurfaceId(s as u32), settings);
             let found = surface_segments(&r, &sources);
-            let patches: Vec<Vec<DVec2>> = by_surface[s]
-                .iter()
-                .map(|p| p.polygon.iter().map(|q| r.frame.to_2d(*q)).collect())
-                .collect();
+            let mut outlines = outlines(&r, &lattice, &by_surface[s]);
+            // Segment points (ends, crossings, Steiner points) lie on the segment: a patch it
+            // does not come within a few snap distances of gets none on its outline.
+            let margin = 4.0 * r.tolerance as f64;
+            for o in &mut outlines {
+                o.cut = found
+                    .segments
+                    .iter()
+                    .any(|(a, b, _)| touches(*a, *b, &o.polygon, margin));
+            }
             let contact = found
                 .segments
                 .iter()
                 .filter(|x| x.2 == DiscontinuityKind::Contact)
                 .count();
-            let shadow = found.segments.len() - contact;
-            let triangles =
-                triangulate(&r, &patches, &found.segments).map_err(|reason| DiscontinuityError::Triangulation {
-                    surface: s as u32,
-                    reason,
-                })?;
             let stats = DiscontinuityStats {
                 contact,
-                shadow,
+                shadow: found.segments.len() - contact,
                 culled: found.culled,
                 capped_surfaces: found.capped as usize,
             };
-            Ok((triangles, stats))
+            let cut: Vec<bool> = outlines.iter().map(|o| o.cut).collect();
+            if !cut.iter().any(|c| *c) {
+                return Ok((cut, None, stats));
+            }
+            let triangles =
+                triangulate(&r, &outlines, &found.segments).map_err(|reason| DiscontinuityError::Triangulation {
+                    surface: s as u32,
+                    reason,
+                })?;
+            Ok((cut, Some(triangles), stats))
         })
         .collect();
     let mut mesh = Mesh::default();
     let mut stats = DiscontinuityStats::default();
+    let mut from_lattice: Vec<Option<VertexId>> = vec![None; lattice.vertices.len()];
     for (s, result) in results.into_iter().enumerate() {
-        let (tris, found) = result?;
+        let (cut, tris, found) = result?;
         stats.contact += found.contact;
         stats.shadow += found.shadow;
         stats.culled += found.culled;
@@ -936,35 +1041,59 @@ pub fn mesh(
         let surface = &scene.surfaces[s];
         let frame = PlaneFrame::of_polygon(&surface.vertices, surface.normal);
         let material = scene.material(id);
-        let mut vertex_of = vec![None::<VertexId>; tris.points.len()];
-        for (local, patch) in by_surface[s].iter().enumerate() {
+        let mut lattice_vertex = |v: VertexId, mesh: &mut Mesh| {
+            *from_lattice[v.0 as usize].get_or_insert_with(|| {
+                mesh.vertices.push(lattice.vertices[v.0 as usize]);
+                VertexId(mesh.vertices.len() as u32 - 1)
+            })
+        };
+        let mut vertex_of = vec![None::<VertexId>; tris.as_ref().map_or(0, |t| t.points.len())];
+        for (local, &p) in by_surface[s].iter().enumerate() {
+            let patch = &lattice.patches[p];
             let pid = PatchId(mesh.patches.len() as u32);
             let start = mesh.elements.len() as u32;
-            for (ids, _) in tris.triangles.iter().filter(|(_, p)| *p == local) {
-                let mut corners = [VertexId(0); 4];
-                for (k, i) in ids.iter().enumerate() {
-                    corners[k] = *vertex_of[*i].get_or_insert_with(|| {
-                        mesh.vertices.push(frame.to_3d(tris.points[*i]));
-                        VertexId(mesh.vertices.len() as u32 - 1)
-                    });
+            match tris.as_ref().filter(|_| cut[local]) {
+                None => {
+                    for e in patch.elements.clone() {
+                        let mut element = lattice.elements[e as usize].clone();
+                        for k in 0..element.corner_count as usize {
+                            element.corners[k] = lattice_vertex(element.corners[k], &mut mesh);
+                        }
+                        element.patch = pid;
+                        mesh.elements.push(element);
+                    }
                 }
-                let pos = [corners[0], corners[1], corners[2]].map(|v| mesh.vertices[v.0 as usize]);
-                mesh.elements.push(Element {
-                    corners,
-                    corner_count: 3,
-                    center: geometry::centroid(&pos),
-                    normal: surface.normal,
-                    area: geometry::area(&pos),
-                    patch: pid,
-                    surface: id,
-                    reflectance: material.reflectance,
-                    emission: material.emission,
-                    level: 0,
-                });
+                Some(tris) => {
+                    for (ids, _) in tris.triangles.iter().filter(|(_, p)| *p == local) {
+                        let mut corners = [VertexId(0); 4];
+                        for (k, i) in ids.iter().enumerate() {
+                            corners[k] = match tris.lattice[*i] {
+                                Some(v) => lattice_vertex(v, &mut mesh),
+                                None => *vertex_of[*i].get_or_insert_with(|| {
+                                    mesh.vertices.push(frame.to_3d(tris.points[*i]));
+                                    VertexId(mesh.vertices.len() as u32 - 1)
+                                }),
+                            };
+                        }
+                        let pos = [corners[0], corners[1], corners[2]].map(|v| mesh.vertices[v.0 as usize]);
+                        mesh.elements.push(Element {
+                            corners,
+                            corner_count: 3,
+                            center: geometry::centroid(&pos),
+                            normal: surface.normal,
+                            area: geometry::area(&pos),
+                            patch: pid,
+                            surface: id,
+                            reflectance: material.reflectance,
+                            emission: material.emission,
+                            level: 0,
+                        });
+                    }
+                }
             }
             mesh.patches.push(Patch {
                 elements: start..mesh.elements.len() as u32,
-                ..(*patch).clone()
+                ..patch.clone()
             });
         }
     }
