@@ -13,11 +13,13 @@
 //!   where shadow rays on its two sides disagree about the source's visibility (so edges inside a
 //!   shadow, or hidden by another occluder, are culled).
 //!
-//! Each surface is then triangulated in its own plane by a constrained Delaunay triangulation
-//! (the `spade` crate) whose constraints are the patch lattice of uniform meshing (so every
-//! triangle falls in one patch and patches stay the convex shooters the solver expects) and the
-//! discontinuity segments, refined to the element size. Vertices are shared within a surface,
-//! so the mesh has no T-vertices; D0 lines share their vertices too (see ARCHITECTURE.md).
+//! Meshing starts from the uniform mesh. Patches that no segment comes near keep their uniform
+//! elements; the others are triangulated together, in the surface's plane, by a constrained
+//! Delaunay triangulation (the `spade` crate) whose constraints are those patches' outlines
+//! (through the lattice vertices on them, so the uncut neighbours fit without T-vertices; every
+//! triangle falls in one patch, and patches stay the convex shooters the solver expects) and the
+//! discontinuity segments, with Steiner points for the element size. Vertices are shared within a
+//! surface; D0 lines share their vertices too (see ARCHITECTURE.md).
 
 use glam::{DVec2, Vec3};
 use rayon::prelude::*;
