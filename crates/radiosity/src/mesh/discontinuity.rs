@@ -34,8 +34,9 @@ use crate::prepared::{PreparedScene, SurfaceId};
 /// Settings of discontinuity meshing.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DiscontinuitySettings {
-    /// Element size, m: Steiner points are spaced so that triangles have about `element_size²`
-    /// of area (that of a uniform element), so element counts compare with uniform meshing.
+    /// Element size, m: patches away from discontinuities get uniform elements of this size;
+    /// in the others Steiner points are spaced for triangles of about `element_size²` (the area
+    /// of a uniform element), so element counts compare with uniform meshing.
     pub element_size: f32,
     /// Largest patch edge, m: the patch lattice of uniform meshing (raised to `element_size`).
     pub patch_size: f32,

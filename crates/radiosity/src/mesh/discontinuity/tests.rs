@@ -151,6 +151,98 @@ fn projection_from_a_point_is_the_similar_triangle_shadow() {
     assert!(!out.is_empty() && out.iter().all(|p| p.is_finite() && p.y.abs() < 1e-4));
 }
 
+fn twice_area(points: &[DVec2], f: [usize; 3]) -> f64 {
+    let (a, b, c) = (points[f[0]], points[f[1]], points[f[2]]);
+    (b - a).x * (c - a).y - (b - a).y * (c - a).x
+}
+
+/// Brute force: no corner of any triangle lies within `relative`·|edge| of the interior of an
+/// edge of a triangle it is not a corner of.
+fn no_corner_on_foreign_edge(points: &[DVec2], faces: &[[usize; 3]], relative: f64) -> bool {
+    faces.iter().all(|f| {
+        (0..3).all(|k| {
+            let (a, b) = (points[f[k]], points[f[(k + 1) % 3]]);
+            let e = b - a;
+            (0..points.len()).filter(|v| !f.contains(v)).all(|v| {
+                let p = points[v];
+                let t = (p - a).dot(e) / e.length_squared();
+                let off = (a + e * t).distance(p);
+                t <= 0.0 || t >= 1.0 || off > relative * e.length() || faces.iter().all(|g| !g.contains(&v))
+            })
+        })
+    })
+}
+
+#[test]
+fn sliver_is_flipped_into_two_sound_triangles() {
+    // The unit square; E lies 1e-9 m beside the diagonal A–C, making the cap A, C, E.
+    let points = [
+        DVec2::new(0.0, 0.0),
+        DVec2::new(1.0, 0.0),
+        DVec2::new(1.0, 1.0),
+        DVec2::new(0.0, 1.0),
+        DVec2::new(0.5, 0.5 + 1e-9),
+    ];
+    let mut faces = vec![[0, 1, 2], [0, 2, 4], [0, 4, 3], [4, 2, 3]];
+    assert!(faces.iter().all(|f| twice_area(&points, *f) > 0.0));
+    assert!(!no_corner_on_foreign_edge(&points, &faces, 1e-4));
+    remove_slivers(&points, &mut faces, 1e-4, 0.0);
+    assert_eq!(faces.len(), 4);
+    assert!(faces.iter().all(|f| twice_area(&points, *f) > 1e-3));
+    let total: f64 = faces.iter().map(|f| 0.5 * twice_area(&points, *f)).sum();
+    assert!((total - 1.0).abs() < 1e-12);
+    assert!(no_corner_on_foreign_edge(&points, &faces, 1e-4));
+}
+
+#[test]
+fn short_edge_collapses_into_a_sound_triangulation() {
+    // The unit square around a centre split into E and F, 1e-7 m apart.
+    let points = [
+        DVec2::new(0.0, 0.0),
+        DVec2::new(1.0, 0.0),
+        DVec2::new(1.0, 1.0),
+        DVec2::new(0.0, 1.0),
+        DVec2::new(0.5, 0.5),
+        DVec2::new(0.5 + 1e-7, 0.5),
+    ];
+    let mut faces = vec![[0, 1, 5], [1, 2, 5], [2, 4, 5], [2, 3, 4], [3, 0, 4], [0, 5, 4]];
+    assert!(faces.iter().all(|f| twice_area(&points, *f) > 0.0));
+    collapse_short_edges(&points, &mut faces, 1e-3);
+    // F (the later point) merges into E: the square's four triangles around E remain.
+    assert_eq!(faces.len(), 4);
+    assert!(
+        faces
+            .iter()
+            .all(|f| !f.contains(&5) && f.contains(&4) && twice_area(&points, *f) > 0.0)
+    );
+    let total: f64 = faces.iter().map(|f| 0.5 * twice_area(&points, *f)).sum();
+    assert!((total - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn steiner_points_keep_clear_of_lines_and_fill_the_polygon() {
+    let square = [
+        DVec2::new(0.0, 0.0),
+        DVec2::new(1.0, 0.0),
+        DVec2::new(1.0, 1.0),
+        DVec2::new(0.0, 1.0),
+    ];
+    let lines = [(DVec2::new(0.0, 0.37), DVec2::new(1.0, 0.52))];
+    let (spacing, clearance) = (0.1, 0.03);
+    let points = steiner_points(&square, &lines, spacing, clearance);
+    assert_eq!(points.len(), 2);
+    // Along the 1.01 m line: 10 interior points, none near another line (there is none).
+    assert_eq!(points[0].len(), 10);
+    for p in &points[1] {
+        assert!(inside_distance(*p, &square) > clearance);
+        assert!(segment_distance(*p, lines[0].0, lines[0].1) >= clearance);
+    }
+    // A triangular lattice of spacing s has 2/(√3 s²) points per m²; the clear band and the
+    // border take some: between half and all of that.
+    let density = 2.0 / (3f64.sqrt() * spacing * spacing);
+    assert!(points[1].len() as f64 > 0.5 * density && (points[1].len() as f64) < density);
+}
+
 // ------------------------------------------------------------------------------------------
 // Scenes
 // ------------------------------------------------------------------------------------------
@@ -229,7 +321,7 @@ fn solve(desc: &SceneDescription) -> (crate::prepared::PreparedScene, Mesh, crat
 }
 
 /// Distance from `p` to segment `a`–`b`, m.
-fn segment_distance(p: Vec3, a: Vec3, b: Vec3) -> f32 {
+fn segment_distance3(p: Vec3, a: Vec3, b: Vec3) -> f32 {
     let t = ((p - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
     (a + (b - a) * t - p).length()
 }
@@ -246,7 +338,7 @@ fn covered_length(mesh: &Mesh, surface: SurfaceId, a: Vec3, b: Vec3, tolerance: 
                 continue;
             }
             let (p, q) = (mesh.vertices[u.0 as usize], mesh.vertices[v.0 as usize]);
-            if segment_distance(p, a, b) <= tolerance && segment_distance(q, a, b) <= tolerance {
+            if segment_distance3(p, a, b) <= tolerance && segment_distance3(q, a, b) <= tolerance {
                 total += (q - p).length();
             }
         }
