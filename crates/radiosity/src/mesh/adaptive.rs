@@ -48,23 +48,54 @@ fn edge(a: VertexId, b: VertexId) -> Edge {
 }
 
 /// A mesh under refinement, with the bookkeeping that keeps split edges consistent.
+///
+/// A start mesh may hold copies of a vertex at one position on one surface (discontinuity
+/// meshing splits vertices along value discontinuities); balance and hanging vertices look
+/// edges up by position class, so splitting one side of such a seam is seen by the other.
 #[derive(Clone, Debug)]
 pub struct AdaptiveMesh {
     pub mesh: Mesh,
     /// Midpoint vertex of every edge that has been split.
     midpoints: HashMap<Edge, VertexId>,
-    /// The edge each half-edge came from.
+    /// The edge each half-edge came from, by position class.
     parent_edge: HashMap<Edge, Edge>,
+    /// Per vertex, the first vertex of its surface at the same position.
+    class: Vec<u32>,
+    /// The midpoints of split edges, by the edge's position classes.
+    class_midpoints: HashMap<Edge, Vec<VertexId>>,
 }
 
 impl AdaptiveMesh {
-    /// Starts from a (uniform) mesh.
+    /// Starts from a (uniform or discontinuity) mesh.
     pub fn new(mesh: Mesh) -> Self {
+        let mut class: Vec<u32> = (0..mesh.vertices.len() as u32).collect();
+        let mut first: HashMap<(u32, [u32; 3]), u32> = HashMap::new();
+        for e in &mesh.elements {
+            for v in e.corner_ids() {
+                let p = mesh.vertices[v.0 as usize];
+                let key = (e.surface.0, [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]);
+                class[v.0 as usize] = *first.entry(key).or_insert(v.0);
+            }
+        }
         AdaptiveMesh {
             mesh,
             midpoints: HashMap::new(),
             parent_edge: HashMap::new(),
+            class,
+            class_midpoints: HashMap::new(),
         }
+    }
+
+    /// An edge by the position classes of its ends.
+    fn canonical(&self, a: VertexId, b: VertexId) -> Edge {
+        edge(VertexId(self.class[a.0 as usize]), VertexId(self.class[b.0 as usize]))
+    }
+
+    fn push_vertex(&mut self, p: Vec3, class: Option<u32>) -> VertexId {
+        self.mesh.vertices.push(p);
+        let id = self.mesh.vertices.len() as u32 - 1;
+        self.class.push(class.unwrap_or(id));
+        VertexId(id)
     }
 
     /// Elements per subdivision level.
@@ -137,7 +168,7 @@ impl AdaptiveMesh {
         let mut by_edge: HashMap<Edge, Vec<usize>> = HashMap::new();
         for (i, e) in self.mesh.elements.iter().enumerate() {
             for (a, b) in edges(e) {
-                by_edge.entry(edge(a, b)).or_default().push(i);
+                by_edge.entry(self.canonical(a, b)).or_default().push(i);
             }
         }
         loop {
@@ -148,7 +179,7 @@ impl AdaptiveMesh {
                 }
                 // e goes to level + 1: a coarser neighbour across a half edge must split too.
                 for (a, b) in edges(e) {
-                    if let Some(parent) = self.parent_edge.get(&edge(a, b)) {
+                    if let Some(parent) = self.parent_edge.get(&self.canonical(a, b)) {
                         for &c in by_edge.get(parent).into_iter().flatten() {
                             if self.mesh.elements[c].level < e.level && !split[c] {
                                 split[c] = true;
@@ -170,11 +201,19 @@ impl AdaptiveMesh {
             return *m;
         }
         let p = 0.5 * (self.mesh.vertices[a.0 as usize] + self.mesh.vertices[b.0 as usize]);
-        self.mesh.vertices.push(p);
-        let m = VertexId(self.mesh.vertices.len() as u32 - 1);
+        let parent = self.canonical(a, b);
+        // The other side of a seam may have split this edge already: same position, same class.
+        let twin = self
+            .class_midpoints
+            .get(&parent)
+            .and_then(|list| list.first())
+            .map(|t| self.class[t.0 as usize]);
+        let m = self.push_vertex(p, twin);
         self.midpoints.insert(key, m);
-        self.parent_edge.insert(edge(a, m), key);
-        self.parent_edge.insert(edge(m, b), key);
+        self.class_midpoints.entry(parent).or_default().push(m);
+        let (am, mb) = (self.canonical(a, m), self.canonical(m, b));
+        self.parent_edge.insert(am, parent);
+        self.parent_edge.insert(mb, parent);
         m
     }
 
@@ -184,8 +223,7 @@ impl AdaptiveMesh {
         let mids: Vec<VertexId> = (0..n).map(|k| self.midpoint(c[k], c[(k + 1) % n])).collect();
         let children: Vec<Vec<VertexId>> = if n == 4 {
             let p: Vec<Vec3> = c.iter().map(|v| self.mesh.vertices[v.0 as usize]).collect();
-            self.mesh.vertices.push(geometry::sample_cell(&p, 0.5, 0.5));
-            let centre = VertexId(self.mesh.vertices.len() as u32 - 1);
+            let centre = self.push_vertex(geometry::sample_cell(&p, 0.5, 0.5), None);
             vec![
                 vec![c[0], mids[0], centre, mids[3]],
                 vec![mids[0], c[1], mids[1], centre],
@@ -215,7 +253,9 @@ impl AdaptiveMesh {
         }
     }
 
-    /// Records, for every element edge that a finer neighbour has split, its midpoint.
+    /// Records, for every element edge that a finer neighbour has split, its midpoint. Across a
+    /// seam the neighbour's midpoint is a copy of this side's: this side lists its own, at the
+    /// same position, so the two sides' values stay apart.
     fn update_hanging(&mut self) {
         let used: HashSet<VertexId> = self
             .mesh
@@ -223,18 +263,26 @@ impl AdaptiveMesh {
             .iter()
             .flat_map(|e| e.corner_ids().to_vec())
             .collect();
-        self.mesh.hanging = self
-            .mesh
-            .elements
-            .iter()
-            .map(|e| {
-                let mut h = [None; 4];
-                for (k, (a, b)) in edges(e).enumerate() {
-                    h[k] = self.midpoints.get(&edge(a, b)).copied().filter(|m| used.contains(m));
+        let mut hanging = Vec::with_capacity(self.mesh.elements.len());
+        for i in 0..self.mesh.elements.len() {
+            let e = self.mesh.elements[i].clone();
+            let mut h = [None; 4];
+            for (k, (a, b)) in edges(&e).enumerate() {
+                if let Some(m) = self.midpoints.get(&edge(a, b)).copied().filter(|m| used.contains(m)) {
+                    h[k] = Some(m);
+                    continue;
                 }
-                h
-            })
-            .collect();
+                let split_across = self
+                    .class_midpoints
+                    .get(&self.canonical(a, b))
+                    .is_some_and(|list| list.iter().any(|m| used.contains(m)));
+                if split_across {
+                    h[k] = Some(self.midpoint(a, b));
+                }
+            }
+            hanging.push(h);
+        }
+        self.mesh.hanging = hanging;
     }
 }
 

@@ -19,7 +19,8 @@
 //! (through the lattice vertices on them, so the uncut neighbours fit without T-vertices; every
 //! triangle falls in one patch, and patches stay the convex shooters the solver expects) and the
 //! discontinuity segments, with Steiner points for the element size. Vertices are shared within a
-//! surface; D0 lines share their vertices too (see ARCHITECTURE.md).
+//! surface except along D0 lines, where each side has its own (value discontinuities: Gouraud
+//! shading must not blend across them); D1/D2 lines keep shared vertices.
 
 use glam::{DVec2, Vec3};
 use rayon::prelude::*;
@@ -783,12 +784,93 @@ fn triangulate(
             triangles.push((ids, patch));
         }
     }
-    let lattice = (0..points.len()).map(|i| lattice_of.get(&i).copied()).collect();
+    let mut lattice: Vec<Option<VertexId>> = (0..points.len()).map(|i| lattice_of.get(&i).copied()).collect();
+    let mut points = points;
+    // Contact lines are value discontinuities: each side gets its own vertices there, so
+    // Gouraud shading does not blend the lit floor with the floor under a box.
+    let contacts: Vec<(DVec2, DVec2)> = segments
+        .iter()
+        .filter(|x| x.2 == DiscontinuityKind::Contact)
+        .map(|x| (x.0, x.1))
+        .collect();
+    let on_contact = |p: DVec2, q: DVec2| {
+        contacts
+            .iter()
+            .any(|(a, b)| segment_distance(p, *a, *b) <= snap && segment_distance(q, *a, *b) <= snap)
+    };
+    split_along_seams(&mut points, &mut lattice, &mut triangles, on_contact);
     Ok(SurfaceTriangles {
         points,
         lattice,
         triangles,
     })
+}
+
+/// Gives each side of a seam its own copies of the vertices on it: around every vertex, the
+/// triangles (anticlockwise, indices into `points`) that meet across non-seam edges form a
+/// sector; the first sector keeps the vertex (and its lattice id), each other sector gets a copy
+/// at the same position. `is_seam(p, q)` says whether the edge between two positions is a seam.
+pub fn split_along_seams(
+    points: &mut Vec<DVec2>,
+    lattice: &mut Vec<Option<VertexId>>,
+    triangles: &mut [([usize; 3], usize)],
+    is_seam: impl Fn(DVec2, DVec2) -> bool,
+) {
+    let mut around: Vec<Vec<usize>> = vec![Vec::new(); points.len()];
+    for (t, (f, _)) in triangles.iter().enumerate() {
+        for v in f {
+            around[*v].push(t);
+        }
+    }
+    for v in 0..around.len() {
+        let incident = &around[v];
+        let seam_here = incident.iter().any(|t| {
+            let f = triangles[*t].0;
+            f.iter().any(|w| *w != v && is_seam(points[v], points[*w]))
+        });
+        if !seam_here || incident.len() < 2 {
+            continue;
+        }
+        // Sectors: union of incident triangles sharing a non-seam edge (v, w).
+        let mut sector: Vec<usize> = (0..incident.len()).collect();
+        fn root(s: &mut [usize], mut i: usize) -> usize {
+            while s[i] != i {
+                s[i] = s[s[i]];
+                i = s[i];
+            }
+            i
+        }
+        for i in 0..incident.len() {
+            for j in i + 1..incident.len() {
+                let (fi, fj) = (triangles[incident[i]].0, triangles[incident[j]].0);
+                let joined = fi
+                    .iter()
+                    .any(|w| *w != v && fj.contains(w) && !is_seam(points[v], points[*w]));
+                if joined {
+                    let (a, b) = (root(&mut sector, i), root(&mut sector, j));
+                    sector[a.max(b)] = a.min(b);
+                }
+            }
+        }
+        let roots: Vec<usize> = (0..incident.len()).map(|i| root(&mut sector, i)).collect();
+        let mut copy_of: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
+        let keep = roots[0];
+        for (i, r) in roots.iter().enumerate() {
+            if *r == keep {
+                continue;
+            }
+            let copy = *copy_of.entry(*r).or_insert_with(|| {
+                points.push(points[v]);
+                lattice.push(None);
+                points.len() - 1
+            });
+            for c in triangles[incident[i]].0.iter_mut() {
+                if *c == v {
+                    *c = copy;
+                }
+            }
+        }
+    }
 }
 
 /// Collapses the edges of a triangulation (anticlockwise triangles) shorter than `min_length`

@@ -257,7 +257,8 @@ impl Mesh {
     }
 
     /// Brute force: no vertex used by a surface's elements lies inside an element edge of that
-    /// surface unless the element's outline includes it (no T-vertices in the display).
+    /// surface unless the element's outline includes it or a copy at its position (no
+    /// T-vertices in the display).
     pub fn validate_no_t_vertices(&self) -> Result<(), String> {
         let mut by_surface: std::collections::HashMap<SurfaceId, Vec<u32>> = std::collections::HashMap::new();
         for e in &self.elements {
@@ -284,7 +285,9 @@ impl Mesh {
                         continue;
                     }
                     let off = (a + (b - a) * t - p).length();
-                    if off < 1e-5 * len && !outline.contains(&VertexId(v)) {
+                    // The outline may hold this vertex or its copy at the same position (each
+                    // side of a value discontinuity has its own vertices).
+                    if off < 1e-5 * len && !outline.iter().any(|o| o.0 == v || self.vertices[o.0 as usize] == p) {
                         return Err(format!("element {i}: T-vertex {v} on edge {k} not in its outline"));
                     }
                 }

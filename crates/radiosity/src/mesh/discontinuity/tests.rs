@@ -632,9 +632,11 @@ fn assert_gouraud_continuous(mesh: &Mesh) {
         for t in [0.25f32, 0.5, 0.75] {
             let p = pa.lerp(pb, t);
             let (x, y) = (display.interpolate(elements[0], p), display.interpolate(elements[1], p));
-            // Both are the same linear blend of two vertex values of size ~10: f32 rounding.
+            // Both are the same linear blend of two vertex values (~1–10). A wrong vertex would
+            // differ by the `i % 7` term (order 1); f32 rounding in the inverse bilinear map of
+            // quads and the barycentrics of thin triangles stays below 1e-3 of the value.
             assert!(
-                (x - y).length() < 1e-3,
+                (x - y).length() < 1e-3 * x.length().max(1.0),
                 "elements {elements:?} differ at {p}: {x} vs {y}"
             );
             checked += 1;
@@ -709,4 +711,67 @@ fn builtin_scenes_mesh_validly_at_several_sizes_without_exploding() {
             );
         }
     }
+}
+
+#[test]
+fn contact_lines_have_their_own_vertices_on_each_side_even_after_refinement() {
+    for meshing in [Meshing::Discontinuity, Meshing::DiscontinuityAdaptive] {
+        let mut desc = with_meshing(box_scene(), meshing, 0.1, 0.25);
+        desc.settings.adaptive_threshold = 0.05;
+        desc.settings.adaptive_absolute = 0.01;
+        let (scene, mesh, solution) = solve(&desc);
+        let floor = floor_of(&scene);
+        if meshing == Meshing::DiscontinuityAdaptive {
+            assert!(mesh.elements.iter().any(|e| e.level > 0), "nothing was refined");
+        }
+        // `solve` validated the mesh (no T-vertices, areas, adjacency). Now: no floor vertex
+        // is shared by an element under the box and one outside it…
+        let mut side: std::collections::HashMap<u32, bool> = std::collections::HashMap::new();
+        for i in 0..mesh.elements.len() {
+            let e = &mesh.elements[i];
+            if e.surface != floor {
+                continue;
+            }
+            let under = inside_fraction(&mesh, e, BOX) > 0.5;
+            for v in mesh.outline(i) {
+                let previous = *side.entry(v.0).or_insert(under);
+                assert_eq!(
+                    previous, under,
+                    "vertex {} shared across the footprint ({meshing})",
+                    v.0
+                );
+            }
+        }
+        // …so Gouraud values under the box are exactly zero (no lit element contributes) and
+        // those of the lit floor along the footprint are not pulled toward zero.
+        let values: Vec<Rgb> = (0..mesh.elements.len())
+            .map(|e| solution.display_radiosity(&mesh, e, false))
+            .collect();
+        let vertex = mesh.vertex_average(&values);
+        for (v, under) in &side {
+            if *under {
+                assert_eq!(vertex[*v as usize], Rgb::ZERO, "vertex {v} under the box ({meshing})");
+            } else {
+                assert!(
+                    vertex[*v as usize].x > 0.0,
+                    "vertex {v} outside the box is dark ({meshing})"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn cornell_box_discontinuity_adaptive_mesh_validates() {
+    let mut desc = with_meshing(
+        crate::scene::builtin::builtin("cornell-box").unwrap(),
+        Meshing::DiscontinuityAdaptive,
+        0.1,
+        0.14,
+    );
+    desc.settings.max_subdivisions = 2;
+    // `solve` validates: the seams at the blocks' feet and the splits beside them included.
+    let (_, mesh, _) = solve(&desc);
+    assert!(mesh.elements.iter().any(|e| e.level > 0));
+    assert_gouraud_continuous(&mesh);
 }
