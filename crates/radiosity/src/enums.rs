@@ -64,6 +64,8 @@ named_enum! {
         Jacobi => ("jacobi", "full matrix, Jacobi iteration on (I - rho F) B = E"),
         /// Full matrix, Gauss–Seidel iteration.
         GaussSeidel => ("gauss-seidel", "full matrix, Gauss-Seidel iteration on (I - rho F) B = E"),
+        /// Hierarchical radiosity with clustering, Hanrahan et al. 1991, Sillion 1995.
+        Hierarchical => ("hierarchical", "hierarchical radiosity: links between clusters, surfaces and elements refined by a BF oracle (Hanrahan et al. 1991, Sillion 1995)"),
     }
 }
 

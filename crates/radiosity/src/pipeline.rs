@@ -40,6 +40,11 @@ pub fn solve_settings(s: &Settings) -> SolveSettings {
         max_iterations: s.max_iterations,
         matrix_memory_limit: DEFAULT_MATRIX_MEMORY_LIMIT,
         column_cache_limit: DEFAULT_COLUMN_CACHE_LIMIT,
+        hierarchical: crate::solve::hierarchical::HierarchicalSettings {
+            epsilon: s.hierarchical_epsilon,
+            min_area: s.hierarchical_min_area,
+            tolerance: s.hierarchical_tolerance,
+        },
     }
 }
 

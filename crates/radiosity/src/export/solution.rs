@@ -590,6 +590,7 @@ fn from_body(body: Body, nv: u32, ne: u32, np: u32) -> Result<SavedSolution, Sol
             history: s.history,
             form_factor_bytes: s.form_factor_bytes,
             cancelled: s.cancelled,
+            hierarchy: None,
         },
     };
     Ok(SavedSolution {

@@ -94,6 +94,14 @@ pub struct Settings {
     /// Seed of every random choice (shadow-ray jitter); same seed, same image.
     pub seed: u64,
     pub shading: Shading,
+    /// Hierarchical solver: refine a link while the radiosity it may carry exceeds this fraction
+    /// of the scene's mean initial radiosity.
+    pub hierarchical_epsilon: f32,
+    /// Hierarchical solver: nodes of at most this area are not split, m² (0: down to elements).
+    pub hierarchical_min_area: f32,
+    /// Hierarchical solver: stop when no element's radiosity changes by more than this fraction
+    /// of the mean radiosity in an iteration.
+    pub hierarchical_tolerance: f32,
 }
 
 impl Default for Settings {
@@ -114,6 +122,9 @@ impl Default for Settings {
             hemicube_resolution: 128,
             seed: 1,
             shading: Shading::Gouraud,
+            hierarchical_epsilon: crate::solve::hierarchical::HierarchicalSettings::default().epsilon,
+            hierarchical_min_area: 0.0,
+            hierarchical_tolerance: crate::solve::hierarchical::HierarchicalSettings::default().tolerance,
         }
     }
 }

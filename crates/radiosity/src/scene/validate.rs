@@ -624,6 +624,21 @@ fn check_settings(c: &Checker, s: &Settings, path: ValuePath) -> Result<()> {
         "between 8 and 4096",
         s.hemicube_resolution as f64,
         (8..=4096).contains(&s.hemicube_resolution),
+    )?;
+    c.positive(path.key("hierarchical_epsilon"), "hierarchical_epsilon", s.hierarchical_epsilon)?;
+    c.in_range(
+        path.key("hierarchical_min_area"),
+        "hierarchical_min_area",
+        "≥ 0 m²",
+        s.hierarchical_min_area as f64,
+        s.hierarchical_min_area >= 0.0,
+    )?;
+    c.in_range(
+        path.key("hierarchical_tolerance"),
+        "hierarchical_tolerance",
+        "in (0, 1)",
+        s.hierarchical_tolerance as f64,
+        s.hierarchical_tolerance > 0.0 && s.hierarchical_tolerance < 1.0,
     )
 }
 

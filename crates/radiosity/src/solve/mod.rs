@@ -1,10 +1,12 @@
 //! Solving B_i = E_i + ρ_i Σ_j F_ij B_j for the element radiosities.
 //!
 //! - [`progressive`]: progressive refinement (Cohen, Chen, Wallace & Greenberg 1988);
-//! - [`jacobi`] and [`gauss_seidel`]: iterations on the full matrix of [`matrix`].
+//! - [`jacobi`] and [`gauss_seidel`]: iterations on the full matrix of [`matrix`];
+//! - [`hierarchical`]: hierarchical radiosity with clustering (Hanrahan et al. 1991, Sillion 1995).
 
 pub mod energy;
 pub mod gauss_seidel;
+pub mod hierarchical;
 pub mod jacobi;
 pub mod matrix;
 pub mod progressive;
@@ -35,6 +37,8 @@ pub struct SolveSettings {
     pub matrix_memory_limit: u64,
     /// Largest cache of form-factor columns progressive refinement keeps, bytes.
     pub column_cache_limit: u64,
+    /// Refinement threshold, minimum area and tolerance of the hierarchical solver.
+    pub hierarchical: hierarchical::HierarchicalSettings,
 }
 
 /// The result of a solve: one radiosity per element and what it took.
@@ -85,6 +89,8 @@ pub struct SolveStats {
     pub form_factor_bytes: u64,
     /// Stopped early by the caller.
     pub cancelled: bool,
+    /// Nodes, links and bytes of the hierarchical solver (`None` for the others).
+    pub hierarchy: Option<hierarchical::HierarchyStats>,
 }
 
 /// Receives progress and may ask the solver to stop (it then returns what it has).
@@ -162,6 +168,7 @@ pub fn solve(
     };
     match settings.solver {
         Solver::Progressive => Ok(progressive::solve(mesh, engine.as_ref(), &sources, settings, progress)),
+        Solver::Hierarchical => Ok(hierarchical::solve(scene, mesh, &sources, settings, progress)),
         Solver::Jacobi | Solver::GaussSeidel => {
             let start = std::time::Instant::now();
             let matrix =

@@ -156,6 +156,7 @@ pub fn solve_settings(
         max_iterations: 1_000_000,
         matrix_memory_limit: 1 << 30,
         column_cache_limit: 1 << 30,
+        hierarchical: Default::default(),
     }
 }
 

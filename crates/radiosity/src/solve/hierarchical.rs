@@ -1,0 +1,438 @@
+//! Hierarchical radiosity with clustering (Hanrahan, Salzman & Aupperle 1991, "A rapid
+//! hierarchical radiosity algorithm"; clusters after Smits, Arvo & Greenberg 1994 and Sillion
+//! 1995).
+//!
+//! The mesh's elements are the finest level. [`tree::Tree`] groups them into planar nodes per
+//! surface and volume clusters above the surfaces. Energy moves along links between nodes at
+//! whatever level the *BF oracle* accepts: starting from the root's self-link, a link r ← s is
+//! split (the larger node into its two children) while ρ_r·B_s·F̂ exceeds ε times the scene's
+//! mean initial radiosity, F̂ being a bound on the link's form factor (see [`link`]), and the
+//! nodes are larger than the minimum area. Each iteration re-checks every link with the current
+//! B (so links from surfaces that have just become bright are refined), gathers H_r = Σ F·B_s
+//! over each receiver's links, then pushes H down to the leaves (B = E + ρH there) and pulls
+//! area-weighted B back up. It stops when no link was split and B changed by less than the
+//! tolerance times the mean radiosity.
+//!
+//! Links cost O(n) (Hanrahan et al.'s argument: a bounded number per node at a fixed ε), and
+//! clusters make the start O(1) instead of O(s²) links between s surfaces. Visibility is
+//! estimated only for accepted links, with shadow rays in proportion to the link's importance;
+//! the oracle uses the unoccluded bound, so partial (or unknown) visibility never stops a
+//! refinement: conservative. All work is parallel (rayon) and every quantity is a function of
+//! (seed, link) or a sum in a fixed order: results do not depend on the thread count.
+
+pub mod link;
+pub mod tree;
+
+use std::time::{Duration, Instant};
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use self::link::{Estimate, LINK_BYTES, Link, Visibility, estimate, rays_for};
+use self::tree::{NodeId, Tree};
+use super::{Progress, Solution, SolveSettings, SolveStats, Sources, ambient_term, power};
+use crate::color::Rgb;
+use crate::mesh::Mesh;
+use crate::prepared::PreparedScene;
+
+/// Settings of the hierarchical solver.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HierarchicalSettings {
+    /// Refinement threshold ε (dimensionless): a link is split while the radiosity it may carry,
+    /// ρ_r·B_s·F̂, exceeds ε times the scene's mean initial radiosity Σ(E + ρH_light)·A / ΣA.
+    pub epsilon: f32,
+    /// Nodes of at most this area are not split, m² (0: down to the mesh's elements).
+    pub min_area: f32,
+    /// Stop when no element's B changed by more than this fraction of the mean radiosity in
+    /// the last iteration (and no link was refined).
+    pub tolerance: f32,
+}
+
+impl Default for HierarchicalSettings {
+    fn default() -> Self {
+        HierarchicalSettings {
+            epsilon: 0.02,
+            min_area: 0.0,
+            tolerance: 1e-3,
+        }
+    }
+}
+
+/// Figures of a hierarchical solve (beyond [`SolveStats`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HierarchyStats {
+    pub nodes: u64,
+    pub links: u64,
+    /// Bytes of nodes and links at the end.
+    pub bytes: u64,
+    /// Links split over the whole solve.
+    pub refinements: u64,
+}
+
+/// Candidates per parallel batch of refinement (bounds the batch's transient memory).
+const BATCH: usize = 1 << 18;
+
+/// Solves by hierarchical radiosity; `sources` gives the point lights' first shot.
+pub fn solve(
+    scene: &PreparedScene,
+    mesh: &Mesh,
+    sources: &Sources,
+    settings: &SolveSettings,
+    progress: &dyn Progress,
+) -> Solution {
+    let start = Instant::now();
+    let tree = Tree::build(mesh);
+    let h = settings.hierarchical;
+    let n = mesh.elements.len();
+    let b0 = sources.initial_radiosity(mesh);
+    let total_area: f64 = mesh.elements.iter().map(|e| e.area as f64).sum();
+    let mean_b0 = mesh
+        .elements
+        .iter()
+        .zip(&b0)
+        .map(|(e, b)| (b.max_element() * e.area) as f64)
+        .sum::<f64>()
+        / total_area.max(f64::MIN_POSITIVE);
+    let emitted = sources.initial_power(mesh);
+    let refiner = Refiner {
+        tree: &tree,
+        mesh,
+        visibility: Visibility {
+            caster: scene.caster.as_ref(),
+            epsilon: 1e-5 * scene.scale(),
+            seed: settings.form_factors.seed,
+        },
+        threshold: (h.epsilon as f64 * mean_b0) as f32,
+        min_area: h.min_area,
+        max_rays: settings.form_factors.shadow_rays.clamp(1, u16::MAX as u32),
+        tol: 1e-6 * scene.scale(),
+    };
+
+    let mut stats = SolveStats::default();
+    let mut hstats = HierarchyStats::default();
+    let mut ff_time = Duration::ZERO;
+    let mut node_b = pull(&tree, mesh, &b0);
+    let mut radiosity = b0.clone();
+    let mut irradiance = Vec::new();
+    let mut change = vec![Rgb::ZERO; n];
+    let root_self = Link {
+        receiver: NodeId(0),
+        source: NodeId(0),
+        transfer: 0.0,
+        bound: f32::INFINITY,
+        rays: 0,
+    };
+    let mut links: Vec<Link> = if tree.nodes[0].is_cluster() { vec![root_self] } else { Vec::new() };
+    let mut offsets = Vec::new();
+    loop {
+        if progress.cancelled() {
+            stats.cancelled = true;
+            break;
+        }
+        let t = Instant::now();
+        let refined = refiner.refine(std::mem::take(&mut links), &node_b, progress);
+        let cancelled = refined.interrupted;
+        ff_time += t.elapsed();
+        links = refined.links;
+        stats.rays += refined.rays;
+        hstats.refinements += refined.splits;
+        offsets = receiver_offsets(&links, tree.nodes.len());
+        let (b, hh) = sweep(&tree, mesh, &links, &offsets, &node_b, sources);
+        let mut largest = 0.0f32;
+        for ((c, new), old) in change.iter_mut().zip(&b).zip(&radiosity) {
+            *c = (*new - *old).abs();
+            largest = largest.max(c.max_element());
+        }
+        radiosity = b;
+        irradiance = hh;
+        node_b = pull(&tree, mesh, &radiosity);
+        stats.iterations += 1;
+        let residual: f64 = mesh
+            .elements
+            .iter()
+            .zip(&change)
+            .map(|(e, c)| (power(*c) * e.area) as f64)
+            .sum();
+        let fraction = if emitted > 0.0 { (residual / emitted as f64) as f32 } else { 0.0 };
+        stats.history.push(fraction);
+        stats.unshot_fraction = fraction;
+        progress.update(stats.iterations, fraction);
+        let mean_b = mesh
+            .elements
+            .iter()
+            .zip(&radiosity)
+            .map(|(e, b)| (b.max_element() * e.area) as f64)
+            .sum::<f64>()
+            / total_area.max(f64::MIN_POSITIVE);
+        if cancelled {
+            stats.cancelled = true;
+            break;
+        }
+        if (refined.splits == 0 && largest as f64 <= h.tolerance as f64 * mean_b)
+            || stats.iterations >= settings.max_iterations
+        {
+            break;
+        }
+    }
+
+    // Stopped before the first refinement: the root's self-link was never split.
+    links.retain(|l| l.receiver != l.source);
+    if offsets.is_empty() {
+        offsets = receiver_offsets(&links, tree.nodes.len());
+        irradiance = sources.light_irradiance.clone();
+    }
+    // Direct light: the same links gathering emission alone.
+    let emission: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
+    let emission_b = pull(&tree, mesh, &emission);
+    let (_, direct_irradiance) = sweep(&tree, mesh, &links, &offsets, &emission_b, sources);
+
+    #[cfg(test)]
+    DEBUG_LINKS.with(|d| *d.borrow_mut() = links.clone());
+    hstats.nodes = tree.nodes.len() as u64;
+    hstats.links = links.len() as u64;
+    hstats.bytes = (tree.heap_bytes() + links.capacity() * LINK_BYTES + offsets.capacity() * 4) as u64;
+    stats.form_factor_time = ff_time;
+    stats.solve_time = start.elapsed().saturating_sub(ff_time);
+    stats.form_factor_bytes = hstats.bytes;
+    stats.hierarchy = Some(hstats);
+    Solution {
+        ambient: ambient_term(mesh, &change),
+        radiosity,
+        irradiance,
+        direct_irradiance,
+        light_power: sources.light_power,
+        unshot: change,
+        stats,
+    }
+}
+
+#[cfg(test)]
+pub(crate) fn solve_debug(scene: &PreparedScene, mesh: &Mesh, sources: &Sources, settings: &SolveSettings) -> (Vec<Link>, Tree) {
+    let _ = solve(scene, mesh, sources, settings, &super::Silent);
+    let tree = Tree::build(mesh);
+    DEBUG_LINKS.with(|d| (d.take(), tree))
+}
+#[cfg(test)]
+thread_local! { pub(crate) static DEBUG_LINKS: std::cell::RefCell<Vec<Link>> = const { std::cell::RefCell::new(Vec::new()) }; }
+
+/// Area-weighted radiosity of every node from the element values (children after parents,
+/// so a reverse pass sees children first).
+fn pull(tree: &Tree, mesh: &Mesh, element_b: &[Rgb]) -> Vec<Rgb> {
+    let mut b = vec![Rgb::ZERO; tree.nodes.len()];
+    for i in (0..tree.nodes.len()).rev() {
+        let node = &tree.nodes[i];
+        b[i] = match node.children() {
+            None => element_b[tree.leaf_elements[node.first as usize].0 as usize],
+            Some([c0, c1]) => {
+                let (n0, n1) = (tree.node(c0), tree.node(c1));
+                (b[c0.0 as usize] * n0.area + b[c1.0 as usize] * n1.area) / node.area
+            }
+        };
+    }
+    let _ = mesh;
+    b
+}
+
+/// Start of each receiver's run of links (links sorted by receiver), length nodes + 1.
+fn receiver_offsets(links: &[Link], nodes: usize) -> Vec<u32> {
+    let mut offsets = vec![0u32; nodes + 1];
+    for l in links {
+        offsets[l.receiver.0 as usize + 1] += 1;
+    }
+    for i in 0..nodes {
+        offsets[i + 1] += offsets[i];
+    }
+    offsets
+}
+
+/// One Jacobi iteration over the hierarchy: gather H at every node from its links with the
+/// nodes' radiosities `node_b`, push H down to the leaves, and return per element the new
+/// B = E + ρ(H + H_light) and that irradiance.
+fn sweep(
+    tree: &Tree,
+    mesh: &Mesh,
+    links: &[Link],
+    offsets: &[u32],
+    node_b: &[Rgb],
+    sources: &Sources,
+) -> (Vec<Rgb>, Vec<Rgb>) {
+    let gathered: Vec<Rgb> = (0..tree.nodes.len())
+        .into_par_iter()
+        .with_min_len(1024)
+        .map(|r| {
+            let mut h = Rgb::ZERO;
+            for l in &links[offsets[r] as usize..offsets[r + 1] as usize] {
+                h += node_b[l.source.0 as usize] * l.transfer;
+            }
+            h
+        })
+        .collect();
+    // Push: parents come first, so each node's total is its own plus its parent's.
+    let mut down = gathered;
+    for i in 0..tree.nodes.len() {
+        if let Some([c0, c1]) = tree.nodes[i].children() {
+            let h = down[i];
+            down[c0.0 as usize] += h;
+            down[c1.0 as usize] += h;
+        }
+    }
+    let n = mesh.elements.len();
+    let mut b = vec![Rgb::ZERO; n];
+    let mut irradiance = vec![Rgb::ZERO; n];
+    b.par_iter_mut()
+        .zip(irradiance.par_iter_mut())
+        .enumerate()
+        .with_min_len(1024)
+        .for_each(|(e, (b, h))| {
+            let element = &mesh.elements[e];
+            *h = down[tree.element_leaf[e].0 as usize] + sources.light_irradiance[e];
+            *b = element.emission + element.reflectance * *h;
+        });
+    (b, irradiance)
+}
+
+/// What one refinement pass produced.
+struct Refined {
+    /// Sorted by (receiver, source).
+    links: Vec<Link>,
+    splits: u64,
+    rays: u64,
+    /// The caller cancelled: links left were accepted unrefined.
+    interrupted: bool,
+}
+
+/// The oracle and the kernels, over one tree.
+struct Refiner<'a> {
+    tree: &'a Tree,
+    mesh: &'a Mesh,
+    visibility: Visibility<'a>,
+    /// ε times the mean initial radiosity, W/m².
+    threshold: f32,
+    min_area: f32,
+    max_rays: u32,
+    /// Geometric tolerance of the facing tests, m.
+    tol: f32,
+}
+
+/// What the oracle decides for one link.
+enum Outcome {
+    Keep(Link, u64),
+    Split([Option<Link>; 4]),
+}
+
+impl Refiner<'_> {
+    fn splittable(&self, n: NodeId) -> bool {
+        let node = self.tree.node(n);
+        !node.is_leaf() && node.area > self.min_area
+    }
+
+    /// The importance of a link: its bound on carried radiosity over the threshold.
+    fn importance(&self, l: &Link, node_b: &[Rgb]) -> f32 {
+        let rho = self.tree.node(l.receiver).rho_max;
+        rho * node_b[l.source.0 as usize].max_element() * l.bound / self.threshold.max(f32::MIN_POSITIVE)
+    }
+
+    /// A candidate link with its estimate, or `None` if no energy can pass.
+    fn candidate(&self, r: NodeId, s: NodeId, scratch: &mut Vec<Vec3>) -> Option<Link> {
+        estimate(self.tree, self.mesh, r, s, scratch, self.tol).map(|Estimate { form_factor, bound }| Link {
+            receiver: r,
+            source: s,
+            transfer: form_factor,
+            bound,
+            rays: 0,
+        })
+    }
+
+    fn decide(&self, l: &Link, node_b: &[Rgb], stop: bool, scratch: &mut Vec<Vec3>) -> Outcome {
+        let q = self.importance(l, node_b);
+        let (r, s) = (l.receiver, l.source);
+        let self_link = r == s;
+        if !stop && (self_link || q > 1.0) && (self.splittable(r) || self.splittable(s)) {
+            let mut out = [None; 4];
+            let tree = self.tree;
+            if self_link {
+                let [a, b] = tree.node(r).children().expect("a cluster has children");
+                for (k, (x, y)) in [(a, a), (a, b), (b, a), (b, b)].into_iter().enumerate() {
+                    out[k] = self.candidate(x, y, scratch);
+                }
+            } else {
+                let split_receiver =
+                    self.splittable(r) && (!self.splittable(s) || tree.node(r).area >= tree.node(s).area);
+                let [a, b] = if split_receiver { tree.node(r) } else { tree.node(s) }
+                    .children()
+                    .expect("splittable nodes have children");
+                for (k, c) in [a, b].into_iter().enumerate() {
+                    out[k] = if split_receiver {
+                        self.candidate(c, s, scratch)
+                    } else {
+                        self.candidate(r, c, scratch)
+                    };
+                }
+            }
+            return Outcome::Split(out);
+        }
+        if self_link {
+            // A cluster's self-link that may not be split carries nothing we can estimate.
+            return Outcome::Split([None; 4]);
+        }
+        let want = rays_for(q, self.max_rays);
+        if l.rays as u32 >= want {
+            return Outcome::Keep(*l, 0);
+        }
+        // New, or more important than when its visibility was estimated: (re)cast.
+        let (transfer, rays) = self.visibility.transfer(self.tree, self.mesh, r, s, want, scratch);
+        Outcome::Keep(
+            Link {
+                transfer,
+                rays: want as u16,
+                ..*l
+            },
+            rays,
+        )
+    }
+
+    /// Re-checks every link against the oracle with the current node radiosities, splitting
+    /// recursively (breadth first, each level in parallel) until every link is accepted.
+    /// If `progress` cancels, the rest is accepted unrefined (new links still get visibility).
+    fn refine(&self, links: Vec<Link>, node_b: &[Rgb], progress: &dyn Progress) -> Refined {
+        let mut accepted: Vec<Link> = Vec::with_capacity(links.len());
+        let (mut splits, mut rays) = (0u64, 0u64);
+        let mut frontier = links;
+        let mut stop = false;
+        while !frontier.is_empty() {
+            stop = stop || progress.cancelled();
+            let mut next = Vec::new();
+            for batch in frontier.chunks(BATCH) {
+                let outcomes: Vec<Outcome> = batch
+                    .par_iter()
+                    .with_min_len(64)
+                    .map_init(Vec::new, |scratch, l| self.decide(l, node_b, stop, scratch))
+                    .collect();
+                for o in outcomes {
+                    match o {
+                        Outcome::Keep(l, r) => {
+                            accepted.push(l);
+                            rays += r;
+                        }
+                        Outcome::Split(children) => {
+                            splits += 1;
+                            next.extend(children.into_iter().flatten());
+                        }
+                    }
+                }
+            }
+            frontier = next;
+        }
+        accepted.par_sort_unstable_by_key(|l| (l.receiver, l.source));
+        accepted.shrink_to_fit();
+        Refined {
+            links: accepted,
+            splits,
+            rays,
+            interrupted: stop,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

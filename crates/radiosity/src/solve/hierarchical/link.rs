@@ -1,0 +1,263 @@
+//! Links between nodes and their pure kernels: the unoccluded form-factor estimate with its
+//! refinement bound, and the visibility estimate from shadow rays.
+//!
+//! A link `receiver ← source` carries F(receiver → source): the irradiance it adds to the
+//! receiver is F·B_source. Estimates (Hanrahan, Salzman & Aupperle 1991, §4; clusters after
+//! Sillion 1995):
+//! - a planar receiver and a source that is an element, or a planar node whose elements tile a
+//!   convex outline: Lambert's exact point-to-polygon factor from the receiver's centre (the
+//!   full-matrix engine's kernel), so fully refined links reproduce the element matrix;
+//! - otherwise the source as a disk facing the receiver, F ≈ A_s·k_r·k_s / (π d² + A_s), with
+//!   k = cos θ at a planar node's centre and k = ¼ for a cluster (the *isotropic* cluster: a
+//!   randomly oriented surface set shows a quarter of its area in every direction on average).
+//!
+//! The refinement bound replaces each k by an upper bound (1 for a cluster, the largest cosine
+//! toward the other node's bounding box for a planar node), takes the largest exact factor
+//! from the receiver's centre and corners where the source has an outline, and multiplies by
+//! max(1, A_r/A_s) (F_sr = F_rs·A_r/A_s is what shrinks when the receiver is split).
+
+use glam::Vec3;
+use rand::Rng;
+
+use super::tree::{NodeId, Tree};
+use crate::form_factor::{analytic, ray_cast};
+use crate::geometry;
+use crate::mesh::Mesh;
+use crate::ray::RayCaster;
+
+/// A link: the receiver gathers `transfer · B(source)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Link {
+    pub receiver: NodeId,
+    pub source: NodeId,
+    /// F(receiver → source) with visibility: what the gather uses.
+    pub transfer: f32,
+    /// Upper bound on the unoccluded factor, max(F_rs, F_sr), for the refinement oracle.
+    pub bound: f32,
+    /// Shadow rays (sample pairs) the visibility was estimated with; 0 before it was.
+    pub rays: u16,
+}
+
+/// Bytes of one stored link.
+pub const LINK_BYTES: usize = std::mem::size_of::<Link>();
+
+/// The unoccluded estimate of a candidate link.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    /// F(receiver → source) without occlusion.
+    pub form_factor: f32,
+    /// max(F_rs, F_sr) with bounded cosines; infinite for a cluster's self-link (always split).
+    pub bound: f32,
+}
+
+/// The unoccluded estimate for `r ← s`, or `None` when no energy can pass: a planar node's
+/// self-link, two nodes of one surface, or one node wholly behind a planar other.
+pub fn estimate(tree: &Tree, mesh: &Mesh, r: NodeId, s: NodeId, scratch: &mut Vec<Vec3>, tol: f32) -> Option<Estimate> {
+    let (nr, ns) = (tree.node(r), tree.node(s));
+    if r == s {
+        return nr.is_cluster().then_some(Estimate {
+            form_factor: 0.0,
+            bound: f32::INFINITY,
+        });
+    }
+    if !nr.is_cluster() && nr.surface() == ns.surface() {
+        return None;
+    }
+    // Largest signed distance of a box corner in front of a plane.
+    let front = |lo: Vec3, hi: Vec3, point: Vec3, normal: Vec3| -> f32 {
+        let far = Vec3::select(normal.cmpge(Vec3::ZERO), hi, lo);
+        (far - point).dot(normal)
+    };
+    if !nr.is_cluster() && front(ns.lo, ns.hi, nr.center, nr.normal) <= tol {
+        return None;
+    }
+    if !ns.is_cluster() && front(nr.lo, nr.hi, ns.center, ns.normal) <= tol {
+        return None;
+    }
+    let d = ns.center - nr.center;
+    let dist2 = d.length_squared().max(1e-20);
+    let dir = d / dist2.sqrt();
+    // Largest cosine from a planar node's centre toward the other node's box (its corners and
+    // centre: exact for the box's directions when the box is small against the distance).
+    let cos_bound = |point: Vec3, normal: Vec3, lo: Vec3, hi: Vec3, to_centre: f32| -> f32 {
+        let mut c = to_centre;
+        for k in 0..8 {
+            let corner = Vec3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            );
+            c = c.max((corner - point).normalize_or_zero().dot(normal));
+        }
+        c.clamp(0.0, 1.0)
+    };
+    let (k_r, kb_r) = if nr.is_cluster() {
+        (0.25, 1.0)
+    } else {
+        let c = dir.dot(nr.normal);
+        (c.max(0.0), cos_bound(nr.center, nr.normal, ns.lo, ns.hi, c))
+    };
+    let (k_s, kb_s) = if ns.is_cluster() {
+        (0.25, 1.0)
+    } else {
+        let c = -dir.dot(ns.normal);
+        (c.max(0.0), cos_bound(ns.center, ns.normal, nr.lo, nr.hi, c))
+    };
+    let disk = ns.area / (std::f32::consts::PI * dist2 + ns.area);
+    let mut form_factor = disk * k_r * k_s;
+    let mut bound = disk * kb_r * kb_s;
+    if !nr.is_cluster() {
+        // An exact outline of the source: Lambert's integral from the receiver's centre.
+        let element;
+        let outline = match tree.leaf_element(s) {
+            Some(e) => {
+                element = mesh.element_polygon(&mesh.elements[e.0 as usize]);
+                Some(element.as_slice())
+            }
+            None => tree.outline(s),
+        };
+        if let Some(polygon) = outline {
+            let at = |x: Vec3, scratch: &mut Vec<Vec3>| {
+                if (x - polygon[0]).dot(ns.normal) > 0.0 {
+                    analytic::point_to_polygon(x, nr.normal, polygon, scratch)
+                } else {
+                    0.0
+                }
+            };
+            form_factor = at(nr.center, scratch);
+            bound = bound.max(form_factor);
+            // The factor varies over the receiver: take the largest at its corners (pulled 10 %
+            // toward the centre, off any edge it shares with the source), so links next to a
+            // contact edge, where the factor peaks, are refined.
+            let receiver_element;
+            let receiver_outline = match tree.leaf_element(r) {
+                Some(e) => {
+                    receiver_element = mesh.element_polygon(&mesh.elements[e.0 as usize]);
+                    Some(receiver_element.as_slice())
+                }
+                None => tree.outline(r),
+            };
+            for corner in receiver_outline.unwrap_or(&[]) {
+                bound = bound.max(at(nr.center + 0.9 * (*corner - nr.center), scratch));
+            }
+        }
+    }
+    Some(Estimate {
+        form_factor,
+        bound: bound * (nr.area / ns.area).max(1.0),
+    })
+}
+
+/// Shadow-ray settings of the visibility kernel.
+pub struct Visibility<'a> {
+    pub caster: &'a dyn RayCaster,
+    /// Ray offset from surfaces, m.
+    pub epsilon: f32,
+    pub seed: u64,
+}
+
+impl Visibility<'_> {
+    /// F(r → s) with visibility for the link `r ← s` from `rays` shadow rays, and the rays cast.
+    ///
+    /// - A leaf receiver and a source with an outline (an element, or a planar node tiling a
+    ///   convex polygon): the full-matrix engine's kernel, Lambert's factor from the element's
+    ///   centre times stratified, jittered shadow rays weighted by cos·cos/r² (Wallace et al.
+    ///   1989), with the engine's per-pair seed for element pairs, so fully refined links are the
+    ///   matrix's F_ij bit for bit.
+    /// - Otherwise a Monte Carlo average over the receiver: `rays` points x stratified over its
+    ///   elements (area-uniform, each with its own element's normal, so clusters are *oriented*,
+    ///   not isotropic), each paired with a stratified point y of the source for one shadow ray;
+    ///   a sample gives Lambert's factor from x to the source's outline, or, without an outline,
+    ///   the point-to-disk factor A_s·cos·cos/(π r² + A_s/N) toward y. Unbiased over the
+    ///   receiver where a centre estimate is not (parts of a receiver may see a source its
+    ///   centre cannot).
+    ///
+    /// Deterministic per (seed, r, s).
+    pub fn transfer(
+        &self,
+        tree: &Tree,
+        mesh: &Mesh,
+        r: NodeId,
+        s: NodeId,
+        rays: u32,
+        scratch: &mut Vec<Vec3>,
+    ) -> (f32, u64) {
+        let source_element;
+        let outline: Option<&[Vec3]> = match tree.leaf_element(s) {
+            Some(e) => {
+                source_element = mesh.element_polygon(&mesh.elements[e.0 as usize]);
+                Some(source_element.as_slice())
+            }
+            None => tree.outline(s),
+        };
+        let ns = tree.node(s);
+        if let (Some(er), Some(polygon)) = (tree.leaf_element(r), outline) {
+            let a = &mesh.elements[er.0 as usize];
+            let source = ray_cast::Source {
+                caster: self.caster,
+                strata: (rays.max(1) as f32).sqrt().round().max(1.0) as u32,
+                epsilon: self.epsilon,
+            };
+            let mut rng = match tree.leaf_element(s) {
+                Some(es) => ray_cast::pair_rng(self.seed, 2, er.0 as u64, es.0 as u64),
+                None => ray_cast::pair_rng(self.seed, 3, r.0 as u64, s.0 as u64),
+            };
+            return source.point_to_polygon(a.center, a.normal, polygon, ns.normal, &mut rng, scratch);
+        }
+        let mut rng = ray_cast::pair_rng(self.seed, 3, r.0 as u64, s.0 as u64);
+        let n = rays.max(1);
+        let shift = rng.random_range(0..n);
+        let (mut sum, mut cast) = (0.0f64, 0u64);
+        for k in 0..n {
+            let (x, nx) = self.sample(tree, mesh, r, (k as f32 + rng.random::<f32>()) / n as f32, &mut rng);
+            let ky = (k + shift) % n;
+            let (y, ny) = self.sample(tree, mesh, s, (ky as f32 + rng.random::<f32>()) / n as f32, &mut rng);
+            let d = y - x;
+            let r2 = d.length_squared();
+            let (cx, cy) = (d.dot(nx), -d.dot(ny));
+            if r2 <= 0.0 || cx <= 0.0 || cy <= 0.0 {
+                continue;
+            }
+            let f = match outline {
+                Some(polygon) if (x - polygon[0]).dot(ns.normal) > 0.0 => {
+                    analytic::point_to_polygon(x, nx, polygon, scratch)
+                }
+                Some(_) => 0.0,
+                None => {
+                    ns.area * cx * cy / (r2 * (std::f32::consts::PI * r2 + ns.area / n as f32))
+                }
+            };
+            if f <= 0.0 {
+                continue;
+            }
+            cast += 1;
+            if self.unblocked(x + nx * self.epsilon, y + ny * self.epsilon) {
+                sum += f as f64;
+            }
+        }
+        ((sum / n as f64) as f32, cast)
+    }
+
+    /// The point of node `n` at area fraction `u` (then uniform in its element) and the normal there.
+    fn sample(&self, tree: &Tree, mesh: &Mesh, n: NodeId, u: f32, rng: &mut impl Rng) -> (Vec3, Vec3) {
+        let e = &mesh.elements[tree.element_at(n, u).0 as usize];
+        let polygon = mesh.element_polygon(e);
+        let p = geometry::sample_cell(polygon.as_slice(), rng.random(), rng.random());
+        (p, e.normal)
+    }
+
+    fn unblocked(&self, from: Vec3, to: Vec3) -> bool {
+        let d = to - from;
+        let dist = d.length();
+        dist <= self.epsilon || !self.caster.occluded(from, d / dist, dist - self.epsilon)
+    }
+}
+
+/// Shadow rays for a link of importance `q` (its bound on transferred radiosity over the
+/// refinement threshold): linear in q up to `max_rays`, at least one.
+pub fn rays_for(q: f32, max_rays: u32) -> u32 {
+    if q.is_nan() {
+        return 1;
+    }
+    ((max_rays as f32 * q).ceil() as u32).clamp(1, max_rays.max(1))
+}

@@ -1,0 +1,178 @@
+//! Hierarchical radiosity against the full-matrix solve of the same mesh (its brute-force twin),
+//! closed-form energy identities, link growth and determinism.
+
+use super::tree::{NodeId, Tree};
+use super::*;
+use crate::enums::{FormFactorMethod, Solver};
+use crate::solve::{EnergyBalance, Silent, StopFlag, solve as solve_any};
+use crate::testing;
+
+fn settings(epsilon: f32) -> SolveSettings {
+    let mut s = testing::solve_settings(Solver::Hierarchical, FormFactorMethod::RayCast, 1e-6);
+    s.hierarchical = HierarchicalSettings {
+        epsilon,
+        min_area: 0.0,
+        tolerance: 1e-5,
+    };
+    s
+}
+
+/// Area-weighted relative L1 distance Σ|B − B_ref|·A / Σ B_ref·A (channel sums).
+fn relative_error(mesh: &Mesh, b: &[Rgb], reference: &[Rgb]) -> f64 {
+    let (mut num, mut den) = (0.0f64, 0.0f64);
+    for ((e, x), y) in mesh.elements.iter().zip(b).zip(reference) {
+        num += (power((*x - *y).abs()) * e.area) as f64;
+        den += (power(*y) * e.area) as f64;
+    }
+    num / den
+}
+
+#[test]
+fn tree_is_valid_and_samples_by_area_like_a_linear_scan() {
+    let scene = testing::prepare(&testing::closed_room(0.5));
+    let mesh = testing::mesh(&scene, 0.1, 0.2);
+    let tree = Tree::build(&mesh);
+    tree.validate(&mesh).unwrap();
+    assert_eq!(tree.nodes.len(), 2 * mesh.elements.len() - 1, "a binary tree over n leaves");
+    // Brute force: walk the node's elements accumulating area.
+    for id in [0u32, 1, 5, 17] {
+        let node = tree.node(NodeId(id));
+        for u in [0.0f32, 0.13, 0.5, 0.77, 0.999] {
+            let target = u as f64 * node.area as f64;
+            let mut acc = 0.0f64;
+            let mut expected = tree.leaf_elements[node.end as usize - 1];
+            for k in node.first..node.end {
+                let e = tree.leaf_elements[k as usize];
+                acc += mesh.elements[e.0 as usize].area as f64;
+                if acc > target {
+                    expected = e;
+                    break;
+                }
+            }
+            assert_eq!(tree.element_at(NodeId(id), u), expected, "node {id} at {u}");
+        }
+    }
+}
+
+/// The Gauss–Seidel solution on the full element matrix (ray-cast engine, same seed and rays).
+fn full_matrix(scene: &PreparedScene, mesh: &Mesh) -> Vec<Rgb> {
+    let s = testing::solve_settings(Solver::GaussSeidel, FormFactorMethod::RayCast, 1e-7);
+    solve_any(scene, mesh, &s, &Silent).unwrap().radiosity
+}
+
+#[test]
+fn agrees_with_the_full_matrix_and_the_error_falls_with_epsilon() {
+    let scene = testing::prepare(&testing::closed_room(0.7));
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let reference = full_matrix(&scene, &mesh);
+    let mut previous = f64::INFINITY;
+    for epsilon in [0.3f32, 0.1, 0.03, 0.01, 0.003] {
+        let sol = solve_any(&scene, &mesh, &settings(epsilon), &Silent).unwrap();
+        let err = relative_error(&mesh, &sol.radiosity, &reference);
+        let h = sol.stats.hierarchy.unwrap();
+        eprintln!("ε {epsilon}: error {err:.5}, {} links, {} iterations", h.links, sol.stats.iterations);
+        // A link is accepted once its bound on carried radiosity is below ε·B̄₀; at a fixed
+        // distance that bound grows with the source's area, so accepted nodes have size
+        // ∝ √ε, and the error of pushing a constant over them falls like their size. 0.5·√ε
+        // is that law with 3–10× margin at these five points (measured 0.10 at ε = 0.3 and
+        // 0.003 at ε = 0.003).
+        assert!(err < 0.5 * (epsilon as f64).sqrt(), "ε {epsilon}: error {err}");
+        assert!(err < previous, "ε {epsilon}: error {err} did not fall below {previous}");
+        previous = err;
+    }
+    // Refined to the elements everywhere, links are the matrix's element pairs with the same
+    // kernel and seed: only the stopping tolerances (1e-5 and 1e-7) separate the solutions.
+    let sol = solve_any(&scene, &mesh, &settings(1e-9), &Silent).unwrap();
+    let err = relative_error(&mesh, &sol.radiosity, &reference);
+    assert!(err < 1e-3, "fully refined: error {err}");
+}
+
+#[test]
+fn furnace_gives_e_over_one_minus_rho() {
+    let (rho, e) = (0.6f32, 2.0f32);
+    let scene = testing::prepare(&testing::furnace_box(1.0, rho, e));
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let expected = e / (1.0 - rho);
+    let epsilon = 0.01;
+    let sol = solve_any(&scene, &mesh, &settings(epsilon), &Silent).unwrap();
+    let total: f32 = mesh.elements.iter().map(|e| e.area).sum();
+    let mean = mesh.elements.iter().zip(&sol.radiosity).map(|(e, b)| b.x * e.area).sum::<f32>() / total;
+    let worst = sol.radiosity.iter().map(|b| (b.x - expected).abs() / expected).fold(0.0, f32::max);
+    // In the furnace every B is equal, so B depends only on how well each element's inherited
+    // links tile its hemisphere. Receiver-averaged transfers conserve power on average (mean
+    // within ε), while an element at a node's edge inherits its node's average coverage: each
+    // link errs by at most ε·B̄₀ of carried radiosity, and (1 − ρ)⁻¹ = 2.5 amplifies what a few
+    // such links add up to; 10ε bounds it (measured 5 % at ε = 0.01, 1 % at ε = 0.003).
+    assert!((mean - expected).abs() / expected < epsilon, "mean B {mean} vs {expected}");
+    assert!(worst < 10.0 * epsilon, "worst element off by {worst}");
+}
+
+#[test]
+fn closed_room_radiates_emitted_power_over_one_minus_rho() {
+    let rho = 0.5;
+    let scene = testing::prepare(&testing::closed_room(rho));
+    let mesh = testing::mesh(&scene, 0.05, 0.2);
+    let mut previous = f32::INFINITY;
+    for epsilon in [0.03f32, 0.01] {
+        let sol = solve_any(&scene, &mesh, &settings(epsilon), &Silent).unwrap();
+        let balance = EnergyBalance::of(&mesh, &sol);
+        let expected = balance.emitted / (1.0 - rho);
+        let err = ((balance.radiated - expected) / expected).abs().max_element();
+        // Power is lost where a coarse receiver straddles a shadow (the floor under the block,
+        // the ceiling behind the lamp): its average irradiance is pushed into the hidden part,
+        // which re-emits into back faces. The oracle bounds the radiosity such a link carries
+        // by ε·B̄₀, so the loss falls with ε; ε itself bounds it (measured 1.3 % at ε = 0.03,
+        // 0.8 % at 0.01, 0.4 % at 0.003).
+        assert!(err < epsilon.max(0.015), "ε {epsilon}: radiated {} vs Φ/(1 − ρ) = {expected} (err {err})", balance.radiated);
+        assert!(err < previous, "ε {epsilon}: the loss {err} did not fall");
+        previous = err;
+        // What is not radiated was absorbed: nothing escapes a closed room but that loss.
+        assert!((balance.escaped / balance.emitted).abs().max_element() < 2.0 * epsilon.max(0.015), "{balance:?}");
+    }
+}
+
+#[test]
+fn same_seed_gives_the_same_solution_on_one_and_two_threads() {
+    let scene = testing::prepare(&testing::closed_room(0.6));
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| solve_any(&scene, &mesh, &settings(0.05), &Silent).unwrap())
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.radiosity, two.radiosity);
+    assert_eq!(one.irradiance, two.irradiance);
+    assert_eq!(one.stats.hierarchy, two.stats.hierarchy);
+    assert_eq!(one.stats.rays, two.stats.rays);
+}
+
+#[test]
+fn stops_cleanly_when_cancelled() {
+    /// Asks to stop once the first iteration has reported.
+    struct AfterFirst(std::sync::atomic::AtomicBool);
+    impl Progress for AfterFirst {
+        fn update(&self, _: usize, _: f32) {
+            self.0.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+        fn cancelled(&self) -> bool {
+            self.0.load(std::sync::atomic::Ordering::Relaxed)
+        }
+    }
+    let scene = testing::prepare(&testing::closed_room(0.6));
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let sol = solve_any(&scene, &mesh, &settings(0.05), &AfterFirst(false.into())).unwrap();
+    assert!(sol.stats.cancelled);
+    assert_eq!(sol.stats.iterations, 1);
+    // One gather has lit the room from the lamp: every surface facing it has direct light.
+    assert!(sol.radiosity.iter().all(|b| b.is_finite()));
+    let lit = sol.direct_irradiance.iter().filter(|h| h.x > 0.0).count();
+    assert!(lit > mesh.elements.len() / 2, "{lit} of {} elements lit", mesh.elements.len());
+    // Cancelled before anything: the emission alone, no links.
+    let flag = std::sync::atomic::AtomicBool::new(true);
+    let sol = solve_any(&scene, &mesh, &settings(0.05), &StopFlag(&flag)).unwrap();
+    assert!(sol.stats.cancelled && sol.stats.iterations == 0);
+    assert_eq!(sol.stats.hierarchy.unwrap().links, 0);
+    for (b, e) in sol.radiosity.iter().zip(&mesh.elements) {
+        assert_eq!(*b, e.emission);
+    }
+}
