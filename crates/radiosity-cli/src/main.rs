@@ -17,7 +17,10 @@ use radiosity::pipeline;
 use radiosity::prepared::PreparedScene;
 use radiosity::ray::RayBackend;
 use radiosity::render::{Exposure, ToneMap};
-use radiosity::scene::{self, SceneDescription, builtin::BUILTIN_SCENES};
+use radiosity::scene::{
+    self, SceneDescription,
+    builtin::{BUILTIN_SCENES, GENERATED_SCENES},
+};
 use radiosity::solve::Progress;
 
 #[derive(Parser)]
@@ -119,6 +122,11 @@ struct SceneArgs {
     /// (.radsol). Defaults to `cornell-box`.
     scene: Option<String>,
 
+    /// Target element count of a generated scene (`office`): the generator picks the desk grid
+    /// and the element size to meet it.
+    #[arg(long)]
+    size: Option<usize>,
+
     /// How to solve B = E + ρFB.
     #[arg(long, value_parser = PossibleValuesParser::new(Solver::names()))]
     solver: Option<String>,
@@ -175,6 +183,20 @@ struct SceneArgs {
     #[arg(long)]
     max_subdivisions: Option<u8>,
 
+    /// Hierarchical solver: refine a link while the radiosity it may carry exceeds this fraction
+    /// of the mean initial radiosity (smaller: more links, less error).
+    #[arg(long)]
+    hierarchical_epsilon: Option<f32>,
+
+    /// Hierarchical solver: do not split nodes of at most this area, m².
+    #[arg(long)]
+    hierarchical_min_area: Option<f32>,
+
+    /// Hierarchical solver: stop when no element's radiosity changes by more than this fraction
+    /// of the mean radiosity in an iteration.
+    #[arg(long)]
+    hierarchical_tolerance: Option<f32>,
+
     /// Largest full form-factor matrix to allocate, in GiB (matrix solvers) [default: 8].
     #[arg(long)]
     matrix_memory_gib: Option<f64>,
@@ -208,6 +230,10 @@ impl SceneArgs {
             ("--adaptive-absolute", self.adaptive_absolute.is_some()),
             ("--min-element-size", self.min_element_size.is_some()),
             ("--max-subdivisions", self.max_subdivisions.is_some()),
+            ("--size", self.size.is_some()),
+            ("--hierarchical-epsilon", self.hierarchical_epsilon.is_some()),
+            ("--hierarchical-min-area", self.hierarchical_min_area.is_some()),
+            ("--hierarchical-tolerance", self.hierarchical_tolerance.is_some()),
         ]
         .into_iter()
         .filter_map(|(flag, given)| given.then_some(flag))
@@ -353,6 +379,9 @@ fn run() -> Result<()> {
             for (name, _, about) in BUILTIN_SCENES {
                 say!("{name:14} {about}");
             }
+            for (name, about) in GENERATED_SCENES {
+                say!("{name:14} {about}");
+            }
             Ok(())
         }
         Some(Command::Render(args)) => render(*args),
@@ -367,10 +396,13 @@ fn run() -> Result<()> {
     }
 }
 
-fn load_scene(spec: &str) -> Result<(SceneDescription, String)> {
+fn load_scene(spec: &str, size: Option<usize>) -> Result<(SceneDescription, String)> {
     let path = Path::new(spec);
     let is_file_like = path.extension().is_some() || path.exists();
     if is_file_like {
+        if size.is_some() {
+            bail!("--size applies to generated scenes (office), not to the file {spec}");
+        }
         let loaded = scene::load_file_with_warnings(path)?;
         for w in &loaded.warnings {
             eprintln!("warning: {w}");
@@ -379,7 +411,7 @@ fn load_scene(spec: &str) -> Result<(SceneDescription, String)> {
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
         return Ok((desc, stem));
     }
-    Ok((scene::builtin::builtin(spec)?, spec.to_string()))
+    Ok((scene::builtin::builtin_sized(spec, size)?, spec.to_string()))
 }
 
 fn apply_overrides(desc: &mut SceneDescription, args: &SceneArgs) -> Result<()> {
@@ -428,6 +460,15 @@ fn apply_overrides(desc: &mut SceneDescription, args: &SceneArgs) -> Result<()> 
     }
     if let Some(v) = args.max_subdivisions {
         s.max_subdivisions = v;
+    }
+    if let Some(v) = args.hierarchical_epsilon {
+        s.hierarchical_epsilon = v;
+    }
+    if let Some(v) = args.hierarchical_min_area {
+        s.hierarchical_min_area = v;
+    }
+    if let Some(v) = args.hierarchical_tolerance {
+        s.hierarchical_tolerance = v;
     }
     // The overridden settings go through the same checks as a scene file's.
     scene::load::check_description(desc).context("invalid option")?;
@@ -484,7 +525,7 @@ fn load_solution(path: &Path, backend: RayBackend) -> Result<(PreparedScene, Sol
 
 /// Loads the scene of SceneArgs with its overrides and prepares it, printing a line.
 fn prepare_scene(args: &SceneArgs) -> Result<(SceneDescription, PreparedScene, String)> {
-    let (mut desc, stem) = load_scene(args.scene_spec())?;
+    let (mut desc, stem) = load_scene(args.scene_spec(), args.size)?;
     apply_overrides(&mut desc, args)?;
     if args.matrix_memory_gib.is_some_and(|g| g.is_nan() || g <= 0.0) {
         bail!("--matrix-memory-gib must be positive");

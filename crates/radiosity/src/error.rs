@@ -126,6 +126,15 @@ pub enum SceneError {
     },
     #[error("unknown built-in scene `{name}`; built-in scenes: {known}")]
     UnknownBuiltin { name: String, known: String },
+    #[error("generated scene `{name}`: size {size} is outside {min}..={max} elements")]
+    GeneratorSize {
+        name: String,
+        size: usize,
+        min: usize,
+        max: usize,
+    },
+    #[error("scene `{name}` is not generated, so it takes no size; generated scenes: {generated}")]
+    NotGenerated { name: String, generated: String },
 }
 
 impl SceneError {

@@ -133,12 +133,23 @@ pub fn summary(mesh: &Mesh, solution: &Solution, settings: &SolveSettings) -> St
     } else {
         String::new()
     };
+    let hierarchy = match s.hierarchy {
+        Some(h) => format!(
+            "\nhierarchy:     {} nodes, {} links ({:.1} per element), {:.1} MiB of nodes and links, {} links split",
+            h.nodes,
+            h.links,
+            h.links as f64 / mesh.elements.len().max(1) as f64,
+            h.bytes as f64 / (1u64 << 20) as f64,
+            h.refinements
+        ),
+        None => String::new(),
+    };
     format!(
         "mesh:          {} elements in {} patches, {} vertices{per_level}\n\
          form factors:  {} ({} shadow rays, {:.2} M rays/s), {:.3} s, {:.1} MiB held\n\
          solve:         {} with {} iterations, {:.3} s{}\n\
          unshot:        {:.3} % of emitted power (threshold {:.3} %)\n\
-         energy:        emitted {:.3} W = absorbed {:.1} % + unshot {:.1} % + escaped {:.1} %",
+         energy:        emitted {:.3} W = absorbed {:.1} % + unshot {:.1} % + escaped {:.1} %{hierarchy}",
         mesh.elements.len(),
         mesh.patches.len(),
         mesh.vertices.len(),

@@ -4,6 +4,7 @@
 pub mod builtin;
 pub mod description;
 pub mod load;
+pub mod office;
 pub mod primitives;
 pub mod validate;
 

@@ -1,0 +1,233 @@
+//! Hierarchical radiosity at scale on the generated office: time, peak memory, links and error
+//! against a reference, per element count, side by side with progressive refinement and the
+//! full matrix as far as each fits.
+//!
+//! `cargo bench -p radiosity --bench hierarchical` (1k, 10k, 100k, 1M elements; add
+//! `-- --quick` for 1k and 10k only, `-- --sizes 1000,50000` for others). Each configuration
+//! runs in a child process, so its peak memory (VmHWM: resident high-water mark of the whole
+//! process, mesh and scene included) is its own.
+//!
+//! Error: Σ|B − B_ref|·A / Σ B_ref·A over the elements of the same mesh. The reference is the
+//! full-matrix Gauss–Seidel solve where it fits (1k elements) and otherwise a hierarchical solve
+//! at ε = 0.002; the 1k row of that reference against the matrix says how far it can be trusted.
+//! Progressive refinement is run to decreasing unshot thresholds, and "× vs progressive" compares
+//! each hierarchical run with the cheapest progressive run whose error is no larger.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::Instant;
+
+use radiosity::Rgb;
+use radiosity::enums::Solver;
+use radiosity::mesh::uniform;
+use radiosity::pipeline;
+use radiosity::prepared::PreparedScene;
+use radiosity::scene::office::office;
+use radiosity::solve::{self, Silent};
+
+/// One configuration: a solver and its accuracy knob (ε, or the unshot/residual threshold).
+#[derive(Clone, Debug)]
+struct Config {
+    size: usize,
+    solver: Solver,
+    knob: f32,
+    /// Write the solution as this size's reference instead of comparing against it.
+    reference: bool,
+}
+
+/// What a child reports.
+#[derive(Clone, Debug)]
+struct Outcome {
+    elements: usize,
+    seconds: f64,
+    peak_mib: f64,
+    links: u64,
+    iterations: usize,
+    error: Option<f64>,
+}
+
+fn reference_path(size: usize) -> PathBuf {
+    std::env::temp_dir().join(format!("radiosity-bench-hier-ref-{size}.f32"))
+}
+
+fn peak_mib() -> f64 {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+/// Runs one configuration in this process and prints its RESULT line.
+fn child(c: &Config) {
+    let desc = office(c.size).expect("office size in range");
+    let scene = PreparedScene::new(&desc).expect("the office prepares");
+    let mut settings = pipeline::solve_settings(&scene.settings);
+    settings.solver = c.solver;
+    match c.solver {
+        Solver::Hierarchical => settings.hierarchical.epsilon = c.knob,
+        _ => settings.threshold = c.knob,
+    }
+    settings.max_iterations = 1_000_000;
+    settings.matrix_memory_limit = 12 << 30;
+    let t = Instant::now();
+    let mesh = uniform::mesh(&scene, pipeline::mesh_settings(&scene.settings));
+    let sol = solve::solve(&scene, &mesh, &settings, &Silent).expect("solves");
+    let seconds = t.elapsed().as_secs_f64();
+    let path = reference_path(c.size);
+    let error = if c.reference {
+        let bytes: Vec<u8> = sol
+            .radiosity
+            .iter()
+            .flat_map(|b| b.to_array())
+            .flat_map(f32::to_le_bytes)
+            .collect();
+        std::fs::write(&path, bytes).expect("writes the reference");
+        None
+    } else {
+        std::fs::read(&path).ok().map(|bytes| {
+            let reference: Vec<Rgb> = bytes
+                .chunks_exact(12)
+                .map(|c| {
+                    let f = |k: usize| f32::from_le_bytes(c[k..k + 4].try_into().unwrap());
+                    Rgb::new(f(0), f(4), f(8))
+                })
+                .collect();
+            assert_eq!(reference.len(), mesh.elements.len(), "reference of the same mesh");
+            let (mut num, mut den) = (0.0f64, 0.0f64);
+            for ((e, b), r) in mesh.elements.iter().zip(&sol.radiosity).zip(&reference) {
+                num += (solve::power_of((*b - *r).abs()) * e.area) as f64;
+                den += (solve::power_of(*r) * e.area) as f64;
+            }
+            num / den
+        })
+    };
+    println!(
+        "RESULT {} {} {} {} {} {}",
+        mesh.elements.len(),
+        seconds,
+        peak_mib(),
+        sol.stats.hierarchy.map_or(0, |h| h.links),
+        sol.stats.iterations,
+        error.map_or("-".into(), |e| e.to_string()),
+    );
+}
+
+/// Runs a configuration in a child process.
+fn run(c: &Config) -> Option<Outcome> {
+    let exe = std::env::current_exe().expect("bench executable");
+    let out = Command::new(exe)
+        .args([
+            "--child",
+            &c.size.to_string(),
+            c.solver.name(),
+            &c.knob.to_string(),
+            if c.reference { "ref" } else { "cmp" },
+        ])
+        .output()
+        .expect("runs the child");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().find_map(|l| l.strip_prefix("RESULT "))?;
+    let f: Vec<&str> = line.split_whitespace().collect();
+    Some(Outcome {
+        elements: f[0].parse().ok()?,
+        seconds: f[1].parse().ok()?,
+        peak_mib: f[2].parse().ok()?,
+        links: f[3].parse().ok()?,
+        iterations: f[4].parse().ok()?,
+        error: f[5].parse().ok(),
+    })
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if let Some(i) = args.iter().position(|a| a == "--child") {
+        let c = Config {
+            size: args[i + 1].parse().expect("size"),
+            solver: args[i + 2].parse().expect("solver"),
+            knob: args[i + 3].parse().expect("knob"),
+            reference: args[i + 4] == "ref",
+        };
+        child(&c);
+        return;
+    }
+    let quick = args.iter().any(|a| a == "--quick");
+    let sizes: Vec<usize> = match args.iter().position(|a| a == "--sizes") {
+        Some(i) => args[i + 1].split(',').map(|s| s.parse().expect("size")).collect(),
+        None if quick => vec![1_000, 10_000],
+        None => vec![1_000, 10_000, 100_000, 1_000_000],
+    };
+    println!("threads: {} (set RAYON_NUM_THREADS to change)", rayon::current_num_threads());
+    println!(
+        "{:>9} {:>13} {:>8} {:>9} {:>9} {:>10} {:>6} {:>8} {:>15}",
+        "elements", "solver", "knob", "time s", "peak MiB", "links", "iters", "error %", "× vs progressive"
+    );
+    let print = |c: &Config, o: &Outcome, ratio: &str| {
+        println!(
+            "{:>9} {:>13} {:>8} {:>9.2} {:>9.0} {:>10} {:>6} {:>8} {:>15}",
+            o.elements,
+            c.solver.name(),
+            c.knob,
+            o.seconds,
+            o.peak_mib,
+            o.links,
+            o.iterations,
+            o.error.map_or("-".into(), |e| format!("{:.2}", 100.0 * e)),
+            ratio
+        );
+        std::io::stdout().flush().ok();
+    };
+    for &size in &sizes {
+        let _ = std::fs::remove_file(reference_path(size));
+        // References: the full matrix at 1k, a fine hierarchical solve up to 10k, none above.
+        let matrix_fits = size <= 2_000;
+        if size <= 20_000 {
+            let reference = if matrix_fits {
+                Config { size, solver: Solver::GaussSeidel, knob: 1e-5, reference: true }
+            } else {
+                Config { size, solver: Solver::Hierarchical, knob: 0.002, reference: true }
+            };
+            if let Some(o) = run(&reference) {
+                print(&reference, &o, "reference");
+            }
+            if matrix_fits {
+                let fine = Config { size, solver: Solver::Hierarchical, knob: 0.002, reference: false };
+                if let Some(o) = run(&fine) {
+                    print(&fine, &o, "");
+                }
+            }
+        }
+        // Progressive to decreasing thresholds where a shot is cheap enough.
+        let mut progressive: Vec<Outcome> = Vec::new();
+        if size <= 20_000 {
+            for threshold in [0.1f32, 0.03, 0.01, 0.003, 0.001] {
+                let c = Config { size, solver: Solver::Progressive, knob: threshold, reference: false };
+                if let Some(o) = run(&c) {
+                    print(&c, &o, "");
+                    progressive.push(o);
+                }
+            }
+        }
+        let epsilons: &[f32] = if size <= 20_000 { &[0.3, 0.1, 0.05, 0.02] } else { &[0.1, 0.05] };
+        for &epsilon in epsilons {
+            let c = Config { size, solver: Solver::Hierarchical, knob: epsilon, reference: false };
+            if let Some(o) = run(&c) {
+                let ratio = o
+                    .error
+                    .and_then(|e| {
+                        progressive
+                            .iter()
+                            .filter(|p| p.error.is_some_and(|pe| pe <= e))
+                            .map(|p| p.seconds)
+                            .reduce(f64::min)
+                    })
+                    .map_or(if progressive.is_empty() { "-".into() } else { "none as good".into() }, |t| {
+                        format!("{:.1}×", t / o.seconds)
+                    });
+                print(&c, &o, &ratio);
+            }
+        }
+    }
+}
