@@ -159,7 +159,10 @@ fn main() {
         None if quick => vec![1_000, 10_000],
         None => vec![1_000, 10_000, 100_000, 1_000_000],
     };
-    println!("threads: {} (set RAYON_NUM_THREADS to change)", rayon::current_num_threads());
+    println!(
+        "threads: {} (set RAYON_NUM_THREADS to change)",
+        rayon::current_num_threads()
+    );
     println!(
         "{:>9} {:>13} {:>8} {:>9} {:>9} {:>10} {:>6} {:>8} {:>15}",
         "elements", "solver", "knob", "time s", "peak MiB", "links", "iters", "error %", "× vs progressive"
@@ -185,15 +188,30 @@ fn main() {
         let matrix_fits = size <= 2_000;
         if size <= 20_000 {
             let reference = if matrix_fits {
-                Config { size, solver: Solver::GaussSeidel, knob: 1e-5, reference: true }
+                Config {
+                    size,
+                    solver: Solver::GaussSeidel,
+                    knob: 1e-5,
+                    reference: true,
+                }
             } else {
-                Config { size, solver: Solver::Hierarchical, knob: 0.002, reference: true }
+                Config {
+                    size,
+                    solver: Solver::Hierarchical,
+                    knob: 0.002,
+                    reference: true,
+                }
             };
             if let Some(o) = run(&reference) {
                 print(&reference, &o, "reference");
             }
             if matrix_fits {
-                let fine = Config { size, solver: Solver::Hierarchical, knob: 0.002, reference: false };
+                let fine = Config {
+                    size,
+                    solver: Solver::Hierarchical,
+                    knob: 0.002,
+                    reference: false,
+                };
                 if let Some(o) = run(&fine) {
                     print(&fine, &o, "");
                 }
@@ -203,16 +221,30 @@ fn main() {
         let mut progressive: Vec<Outcome> = Vec::new();
         if size <= 20_000 {
             for threshold in [0.1f32, 0.03, 0.01, 0.003, 0.001] {
-                let c = Config { size, solver: Solver::Progressive, knob: threshold, reference: false };
+                let c = Config {
+                    size,
+                    solver: Solver::Progressive,
+                    knob: threshold,
+                    reference: false,
+                };
                 if let Some(o) = run(&c) {
                     print(&c, &o, "");
                     progressive.push(o);
                 }
             }
         }
-        let epsilons: &[f32] = if size <= 20_000 { &[0.3, 0.1, 0.05, 0.02] } else { &[0.1, 0.05] };
+        let epsilons: &[f32] = if size <= 20_000 {
+            &[0.3, 0.1, 0.05, 0.02]
+        } else {
+            &[0.1, 0.05]
+        };
         for &epsilon in epsilons {
-            let c = Config { size, solver: Solver::Hierarchical, knob: epsilon, reference: false };
+            let c = Config {
+                size,
+                solver: Solver::Hierarchical,
+                knob: epsilon,
+                reference: false,
+            };
             if let Some(o) = run(&c) {
                 let ratio = o
                     .error
@@ -223,9 +255,14 @@ fn main() {
                             .map(|p| p.seconds)
                             .reduce(f64::min)
                     })
-                    .map_or(if progressive.is_empty() { "-".into() } else { "none as good".into() }, |t| {
-                        format!("{:.1}×", t / o.seconds)
-                    });
+                    .map_or(
+                        if progressive.is_empty() {
+                            "-".into()
+                        } else {
+                            "none as good".into()
+                        },
+                        |t| format!("{:.1}×", t / o.seconds),
+                    );
                 print(&c, &o, &ratio);
             }
         }

@@ -34,14 +34,22 @@ pub fn office(size: usize) -> Result<SceneDescription, SceneError> {
     let side = ((size as f64 / 4000.0).sqrt().round() as usize).max(1);
     let mut objects = Vec::new();
     let (width, depth) = (side as f32 * CELL, side as f32 * CELL);
-    objects.push(boxed("room", "wall", [0.0, 0.0, 0.0], [width, HEIGHT, depth], true, &[]));
+    objects.push(boxed(
+        "room",
+        "wall",
+        [0.0, 0.0, 0.0],
+        [width, HEIGHT, depth],
+        true,
+        &[],
+    ));
     for i in 0..side {
         for k in 0..side {
             cell(&mut objects, i, k, i as f32 * CELL, k as f32 * CELL);
         }
     }
     let element_size = element_size_for(&objects, size);
-    let mat = |name: &str, reflectance: [f32; 3], emission: f32| MaterialDesc::diffuse(name, reflectance, [emission; 3]);
+    let mat =
+        |name: &str, reflectance: [f32; 3], emission: f32| MaterialDesc::diffuse(name, reflectance, [emission; 3]);
     let centre = [0.5 * width, 0.8, 0.5 * depth];
     Ok(SceneDescription {
         settings: Settings {
@@ -76,10 +84,22 @@ fn cell(objects: &mut Vec<ObjectDesc>, i: usize, k: usize, x: f32, z: f32) {
     let id = |what: &str| format!("{what} {i},{k}");
     // Desk: a 1.6 × 0.8 m top 0.75 m high on four 5 cm legs.
     let (dx0, dz0, dx1, dz1) = (x + 0.7, z + 0.9, x + 2.3, z + 1.7);
-    objects.push(boxed(&id("desk top"), "desk", [dx0, 0.72, dz0], [dx1, 0.75, dz1], false, &[]));
-    for (n, (lx, lz)) in [(dx0, dz0), (dx1 - 0.05, dz0), (dx0, dz1 - 0.05), (dx1 - 0.05, dz1 - 0.05)]
-        .into_iter()
-        .enumerate()
+    objects.push(boxed(
+        &id("desk top"),
+        "desk",
+        [dx0, 0.72, dz0],
+        [dx1, 0.75, dz1],
+        false,
+        &[],
+    ));
+    for (n, (lx, lz)) in [
+        (dx0, dz0),
+        (dx1 - 0.05, dz0),
+        (dx0, dz1 - 0.05),
+        (dx1 - 0.05, dz1 - 0.05),
+    ]
+    .into_iter()
+    .enumerate()
     {
         objects.push(boxed(
             &id(&format!("desk leg {n}")),
@@ -92,7 +112,14 @@ fn cell(objects: &mut Vec<ObjectDesc>, i: usize, k: usize, x: f32, z: f32) {
     }
     // Chair in front of the desk: seat, back, four legs.
     let (cx0, cz0) = (x + 1.275, z + 1.9);
-    objects.push(boxed(&id("chair seat"), "chair", [cx0, 0.45, cz0], [cx0 + 0.45, 0.5, cz0 + 0.45], false, &[]));
+    objects.push(boxed(
+        &id("chair seat"),
+        "chair",
+        [cx0, 0.45, cz0],
+        [cx0 + 0.45, 0.5, cz0 + 0.45],
+        false,
+        &[],
+    ));
     objects.push(boxed(
         &id("chair back"),
         "chair",
@@ -101,9 +128,14 @@ fn cell(objects: &mut Vec<ObjectDesc>, i: usize, k: usize, x: f32, z: f32) {
         false,
         &["bottom"],
     ));
-    for (n, (lx, lz)) in [(cx0, cz0), (cx0 + 0.41, cz0), (cx0, cz0 + 0.41), (cx0 + 0.41, cz0 + 0.41)]
-        .into_iter()
-        .enumerate()
+    for (n, (lx, lz)) in [
+        (cx0, cz0),
+        (cx0 + 0.41, cz0),
+        (cx0, cz0 + 0.41),
+        (cx0 + 0.41, cz0 + 0.41),
+    ]
+    .into_iter()
+    .enumerate()
     {
         objects.push(boxed(
             &id(&format!("chair leg {n}")),
@@ -117,7 +149,14 @@ fn cell(objects: &mut Vec<ObjectDesc>, i: usize, k: usize, x: f32, z: f32) {
     // Shelf unit: two sides, a top and four shelves, 0.4 deep, 1.2 wide, 1.8 high.
     let (sx0, sz0, sx1, sz1) = (x + 0.1, z + 0.3, x + 0.5, z + 1.5);
     for (n, (a, b)) in [(sz0, sz0 + 0.02), (sz1 - 0.02, sz1)].into_iter().enumerate() {
-        objects.push(boxed(&id(&format!("shelf side {n}")), "shelf", [sx0, 0.0, a], [sx1, 1.8, b], false, &["bottom"]));
+        objects.push(boxed(
+            &id(&format!("shelf side {n}")),
+            "shelf",
+            [sx0, 0.0, a],
+            [sx1, 1.8, b],
+            false,
+            &["bottom"],
+        ));
     }
     for (n, y) in [0.1f32, 0.5, 0.9, 1.3, 1.78].into_iter().enumerate() {
         objects.push(boxed(
@@ -160,7 +199,12 @@ fn boxed(name: &str, material: &str, min: [f32; 3], max: [f32; 3], inside: bool,
     ObjectDesc {
         name: Some(name.into()),
         material: material.into(),
-        shape: Shape::Box { min, max, inside, faces },
+        shape: Shape::Box {
+            min,
+            max,
+            inside,
+            faces,
+        },
         transform: Transform::default(),
         two_sided: false,
     }
@@ -246,10 +290,18 @@ mod tests {
                 (n as f64 / target as f64 - 1.0).abs() < 0.25,
                 "target {target}: {n} elements"
             );
-            assert_eq!(n, element_count(&desc.objects, desc.settings.element_size), "the count is exact");
+            assert_eq!(
+                n,
+                element_count(&desc.objects, desc.settings.element_size),
+                "the count is exact"
+            );
         }
         let big = office(1_000_000).unwrap();
-        assert_eq!(big.objects.iter().filter(|o| o.material == "panel").count(), 256, "16 × 16 cells");
+        assert_eq!(
+            big.objects.iter().filter(|o| o.material == "panel").count(),
+            256,
+            "16 × 16 cells"
+        );
     }
 
     #[test]

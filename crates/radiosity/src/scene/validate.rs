@@ -625,7 +625,11 @@ fn check_settings(c: &Checker, s: &Settings, path: ValuePath) -> Result<()> {
         s.hemicube_resolution as f64,
         (8..=4096).contains(&s.hemicube_resolution),
     )?;
-    c.positive(path.key("hierarchical_epsilon"), "hierarchical_epsilon", s.hierarchical_epsilon)?;
+    c.positive(
+        path.key("hierarchical_epsilon"),
+        "hierarchical_epsilon",
+        s.hierarchical_epsilon,
+    )?;
     c.in_range(
         path.key("hierarchical_min_area"),
         "hierarchical_min_area",

@@ -28,7 +28,7 @@ use std::time::{Duration, Instant};
 use glam::Vec3;
 use rayon::prelude::*;
 
-use self::link::{Estimate, LINK_BYTES, Link, Visibility, estimate, rays_for};
+use self::link::{Estimate, LINK_BYTES, Link, PARTIAL_WEIGHT, Visibility, estimate, rays_for};
 use self::tree::{NodeId, Tree};
 use super::{Progress, Solution, SolveSettings, SolveStats, Sources, ambient_term, power};
 use crate::color::Rgb;
@@ -121,8 +121,13 @@ pub fn solve(
         transfer: 0.0,
         bound: f32::INFINITY,
         rays: 0,
+        partial: false,
     };
-    let mut links: Vec<Link> = if tree.nodes[0].is_cluster() { vec![root_self] } else { Vec::new() };
+    let mut links: Vec<Link> = if tree.nodes[0].is_cluster() {
+        vec![root_self]
+    } else {
+        Vec::new()
+    };
     let mut offsets = Vec::new();
     loop {
         if progress.cancelled() {
@@ -153,7 +158,11 @@ pub fn solve(
             .zip(&change)
             .map(|(e, c)| (power(*c) * e.area) as f64)
             .sum();
-        let fraction = if emitted > 0.0 { (residual / emitted as f64) as f32 } else { 0.0 };
+        let fraction = if emitted > 0.0 {
+            (residual / emitted as f64) as f32
+        } else {
+            0.0
+        };
         stats.history.push(fraction);
         stats.unshot_fraction = fraction;
         progress.update(stats.iterations, fraction);
@@ -186,8 +195,6 @@ pub fn solve(
     let emission_b = pull(&tree, mesh, &emission);
     let (_, direct_irradiance) = sweep(&tree, mesh, &links, &offsets, &emission_b, sources);
 
-    #[cfg(test)]
-    DEBUG_LINKS.with(|d| *d.borrow_mut() = links.clone());
     hstats.nodes = tree.nodes.len() as u64;
     hstats.links = links.len() as u64;
     hstats.bytes = (tree.heap_bytes() + links.capacity() * LINK_BYTES + offsets.capacity() * 4) as u64;
@@ -205,15 +212,6 @@ pub fn solve(
         stats,
     }
 }
-
-#[cfg(test)]
-pub(crate) fn solve_debug(scene: &PreparedScene, mesh: &Mesh, sources: &Sources, settings: &SolveSettings) -> (Vec<Link>, Tree) {
-    let _ = solve(scene, mesh, sources, settings, &super::Silent);
-    let tree = Tree::build(mesh);
-    DEBUG_LINKS.with(|d| (d.take(), tree))
-}
-#[cfg(test)]
-thread_local! { pub(crate) static DEBUG_LINKS: std::cell::RefCell<Vec<Link>> = const { std::cell::RefCell::new(Vec::new()) }; }
 
 /// Area-weighted radiosity of every node from the element values (children after parents,
 /// so a reverse pass sees children first).
@@ -314,10 +312,19 @@ struct Refiner<'a> {
     tol: f32,
 }
 
-/// What the oracle decides for one link.
+/// What the oracle decides for one link (with the rays it cast).
 enum Outcome {
     Keep(Link, u64),
-    Split([Option<Link>; 4]),
+    Split([Option<Link>; 4], u64),
+}
+
+impl Outcome {
+    fn with_rays(self, more: u64) -> Outcome {
+        match self {
+            Outcome::Keep(l, r) => Outcome::Keep(l, r + more),
+            Outcome::Split(c, r) => Outcome::Split(c, r + more),
+        }
+    }
 }
 
 impl Refiner<'_> {
@@ -327,9 +334,11 @@ impl Refiner<'_> {
     }
 
     /// The importance of a link: its bound on carried radiosity over the threshold.
+    /// A partially visible link weighs [`PARTIAL_WEIGHT`] times more.
     fn importance(&self, l: &Link, node_b: &[Rgb]) -> f32 {
         let rho = self.tree.node(l.receiver).rho_max;
-        rho * node_b[l.source.0 as usize].max_element() * l.bound / self.threshold.max(f32::MIN_POSITIVE)
+        let weight = if l.partial { PARTIAL_WEIGHT } else { 1.0 };
+        weight * rho * node_b[l.source.0 as usize].max_element() * l.bound / self.threshold.max(f32::MIN_POSITIVE)
     }
 
     /// A candidate link with its estimate, or `None` if no energy can pass.
@@ -340,6 +349,7 @@ impl Refiner<'_> {
             transfer: form_factor,
             bound,
             rays: 0,
+            partial: false,
         })
     }
 
@@ -369,26 +379,29 @@ impl Refiner<'_> {
                     };
                 }
             }
-            return Outcome::Split(out);
+            return Outcome::Split(out, 0);
         }
         if self_link {
             // A cluster's self-link that may not be split carries nothing we can estimate.
-            return Outcome::Split([None; 4]);
+            return Outcome::Split([None; 4], 0);
         }
         let want = rays_for(q, self.max_rays);
         if l.rays as u32 >= want {
             return Outcome::Keep(*l, 0);
         }
         // New, or more important than when its visibility was estimated: (re)cast.
-        let (transfer, rays) = self.visibility.transfer(self.tree, self.mesh, r, s, want, scratch);
-        Outcome::Keep(
-            Link {
-                transfer,
-                rays: want as u16,
-                ..*l
-            },
-            rays,
-        )
+        let (transfer, rays, partial) = self.visibility.transfer(self.tree, self.mesh, r, s, want, scratch);
+        let link = Link {
+            transfer,
+            rays: want as u16,
+            partial,
+            ..*l
+        };
+        if partial && !stop && self.importance(&link, node_b) > 1.0 && (self.splittable(r) || self.splittable(s)) {
+            // It straddles a shadow: refine it now rather than next iteration.
+            return self.decide(&link, node_b, stop, scratch).with_rays(rays);
+        }
+        Outcome::Keep(link, rays)
     }
 
     /// Re-checks every link against the oracle with the current node radiosities, splitting
@@ -414,8 +427,9 @@ impl Refiner<'_> {
                             accepted.push(l);
                             rays += r;
                         }
-                        Outcome::Split(children) => {
+                        Outcome::Split(children, r) => {
                             splits += 1;
+                            rays += r;
                             next.extend(children.into_iter().flatten());
                         }
                     }
@@ -423,7 +437,10 @@ impl Refiner<'_> {
             }
             frontier = next;
         }
-        accepted.par_sort_unstable_by_key(|l| (l.receiver, l.source));
+        if splits > 0 {
+            // Without a split every link was kept in place, and the input was sorted.
+            accepted.par_sort_unstable_by_key(|l| (l.receiver, l.source));
+        }
         accepted.shrink_to_fit();
         Refined {
             links: accepted,

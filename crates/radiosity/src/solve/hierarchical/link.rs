@@ -36,7 +36,15 @@ pub struct Link {
     pub bound: f32,
     /// Shadow rays (sample pairs) the visibility was estimated with; 0 before it was.
     pub rays: u16,
+    /// Some of those rays were blocked and some were not: the link straddles a shadow.
+    pub partial: bool,
 }
+
+/// How much more a partially visible link weighs in the oracle. A visible link's transfer errs
+/// by a fraction of what it carries (the factor's variation over the receiver); at a shadow
+/// boundary the hidden part of the receiver gets light it should not get at all, and re-emits it
+/// toward surfaces it cannot see: such links are refined down to ε/8.
+pub const PARTIAL_WEIGHT: f32 = 8.0;
 
 /// Bytes of one stored link.
 pub const LINK_BYTES: usize = std::mem::size_of::<Link>();
@@ -168,7 +176,7 @@ impl Visibility<'_> {
     ///   elements (area-uniform, each with its own element's normal, so clusters are *oriented*,
     ///   not isotropic), each paired with a stratified point y of the source for one shadow ray;
     ///   a sample gives Lambert's factor from x to the source's outline, or, without an outline,
-    ///   the point-to-disk factor A_s·cos·cos/(π r² + A_s/N) toward y. Unbiased over the
+    ///   A_s·cos·cos/(π r² + A_y) toward y (A_y: the area of y's element). Unbiased over the
     ///   receiver where a centre estimate is not (parts of a receiver may see a source its
     ///   centre cannot).
     ///
@@ -181,7 +189,7 @@ impl Visibility<'_> {
         s: NodeId,
         rays: u32,
         scratch: &mut Vec<Vec3>,
-    ) -> (f32, u64) {
+    ) -> (f32, u64, bool) {
         let source_element;
         let outline: Option<&[Vec3]> = match tree.leaf_element(s) {
             Some(e) => {
@@ -202,48 +210,65 @@ impl Visibility<'_> {
                 Some(es) => ray_cast::pair_rng(self.seed, 2, er.0 as u64, es.0 as u64),
                 None => ray_cast::pair_rng(self.seed, 3, r.0 as u64, s.0 as u64),
             };
-            return source.point_to_polygon(a.center, a.normal, polygon, ns.normal, &mut rng, scratch);
+            let (f, cast) = source.point_to_polygon(a.center, a.normal, polygon, ns.normal, &mut rng, scratch);
+            // Partial when the visible share of the kernel's weight is strictly between 0 and 1.
+            let open = if (a.center - polygon[0]).dot(ns.normal) > 0.0 {
+                analytic::point_to_polygon(a.center, a.normal, polygon, scratch)
+            } else {
+                0.0
+            };
+            return (f, cast, f > 0.0 && f < open * (1.0 - 1e-5));
         }
         let mut rng = ray_cast::pair_rng(self.seed, 3, r.0 as u64, s.0 as u64);
         let n = rays.max(1);
         let shift = rng.random_range(0..n);
-        let (mut sum, mut cast) = (0.0f64, 0u64);
+        let (mut sum, mut cast, mut visible) = (0.0f64, 0u64, 0u64);
         for k in 0..n {
-            let (x, nx) = self.sample(tree, mesh, r, (k as f32 + rng.random::<f32>()) / n as f32, &mut rng);
+            let (x, nx, _) = self.sample(tree, mesh, r, (k as f32 + rng.random::<f32>()) / n as f32, &mut rng);
             let ky = (k + shift) % n;
-            let (y, ny) = self.sample(tree, mesh, s, (ky as f32 + rng.random::<f32>()) / n as f32, &mut rng);
-            let d = y - x;
-            let r2 = d.length_squared();
-            let (cx, cy) = (d.dot(nx), -d.dot(ny));
-            if r2 <= 0.0 || cx <= 0.0 || cy <= 0.0 {
-                continue;
-            }
-            let f = match outline {
-                Some(polygon) if (x - polygon[0]).dot(ns.normal) > 0.0 => {
-                    analytic::point_to_polygon(x, nx, polygon, scratch)
+            let uy = (ky as f32 + rng.random::<f32>()) / n as f32;
+            let (y, ny, f) = match outline {
+                Some(polygon) => {
+                    if (x - polygon[0]).dot(ns.normal) <= 0.0 {
+                        continue;
+                    }
+                    // Lambert's factor of the part above x's horizon; it leaves that part in
+                    // `scratch`, where the shadow ray aims (aiming anywhere on the source and
+                    // skipping targets below the horizon biased receivers at an angle low).
+                    let f = analytic::point_to_polygon(x, nx, polygon, scratch);
+                    if f <= 0.0 || scratch.len() < 3 {
+                        continue;
+                    }
+                    (geometry::sample_cell(scratch, uy, rng.random()), ns.normal, f)
                 }
-                Some(_) => 0.0,
                 None => {
-                    ns.area * cx * cy / (r2 * (std::f32::consts::PI * r2 + ns.area / n as f32))
+                    let (y, ny, ay) = self.sample(tree, mesh, s, uy, &mut rng);
+                    let d = y - x;
+                    let r2 = d.length_squared();
+                    let (cx, cy) = (d.dot(nx), -d.dot(ny));
+                    if r2 <= 0.0 || cx <= 0.0 || cy <= 0.0 {
+                        continue;
+                    }
+                    // The sampled element as a disk bounds the kernel near y (regularising by the
+                    // whole node's area instead biased far links low by A_s/(πr² + A_s)).
+                    (y, ny, ns.area * cx * cy / (r2 * (std::f32::consts::PI * r2 + ay)))
                 }
             };
-            if f <= 0.0 {
-                continue;
-            }
             cast += 1;
             if self.unblocked(x + nx * self.epsilon, y + ny * self.epsilon) {
                 sum += f as f64;
+                visible += 1;
             }
         }
-        ((sum / n as f64) as f32, cast)
+        ((sum / n as f64) as f32, cast, visible > 0 && visible < cast)
     }
 
     /// The point of node `n` at area fraction `u` (then uniform in its element) and the normal there.
-    fn sample(&self, tree: &Tree, mesh: &Mesh, n: NodeId, u: f32, rng: &mut impl Rng) -> (Vec3, Vec3) {
+    fn sample(&self, tree: &Tree, mesh: &Mesh, n: NodeId, u: f32, rng: &mut impl Rng) -> (Vec3, Vec3, f32) {
         let e = &mesh.elements[tree.element_at(n, u).0 as usize];
         let polygon = mesh.element_polygon(e);
         let p = geometry::sample_cell(polygon.as_slice(), rng.random(), rng.random());
-        (p, e.normal)
+        (p, e.normal, e.area)
     }
 
     fn unblocked(&self, from: Vec3, to: Vec3) -> bool {

@@ -33,7 +33,11 @@ fn tree_is_valid_and_samples_by_area_like_a_linear_scan() {
     let mesh = testing::mesh(&scene, 0.1, 0.2);
     let tree = Tree::build(&mesh);
     tree.validate(&mesh).unwrap();
-    assert_eq!(tree.nodes.len(), 2 * mesh.elements.len() - 1, "a binary tree over n leaves");
+    assert_eq!(
+        tree.nodes.len(),
+        2 * mesh.elements.len() - 1,
+        "a binary tree over n leaves"
+    );
     // Brute force: walk the node's elements accumulating area.
     for id in [0u32, 1, 5, 17] {
         let node = tree.node(NodeId(id));
@@ -70,12 +74,15 @@ fn agrees_with_the_full_matrix_and_the_error_falls_with_epsilon() {
         let sol = solve_any(&scene, &mesh, &settings(epsilon), &Silent).unwrap();
         let err = relative_error(&mesh, &sol.radiosity, &reference);
         let h = sol.stats.hierarchy.unwrap();
-        eprintln!("ε {epsilon}: error {err:.5}, {} links, {} iterations", h.links, sol.stats.iterations);
+        eprintln!(
+            "ε {epsilon}: error {err:.5}, {} links, {} iterations",
+            h.links, sol.stats.iterations
+        );
         // A link is accepted once its bound on carried radiosity is below ε·B̄₀; at a fixed
         // distance that bound grows with the source's area, so accepted nodes have size
         // ∝ √ε, and the error of pushing a constant over them falls like their size. 0.5·√ε
-        // is that law with 3–10× margin at these five points (measured 0.10 at ε = 0.3 and
-        // 0.003 at ε = 0.003).
+        // is that law with 3–10× margin at these five points (measured 0.083 at ε = 0.3 and
+        // 0.0019 at ε = 0.003).
         assert!(err < 0.5 * (epsilon as f64).sqrt(), "ε {epsilon}: error {err}");
         assert!(err < previous, "ε {epsilon}: error {err} did not fall below {previous}");
         previous = err;
@@ -96,14 +103,28 @@ fn furnace_gives_e_over_one_minus_rho() {
     let epsilon = 0.01;
     let sol = solve_any(&scene, &mesh, &settings(epsilon), &Silent).unwrap();
     let total: f32 = mesh.elements.iter().map(|e| e.area).sum();
-    let mean = mesh.elements.iter().zip(&sol.radiosity).map(|(e, b)| b.x * e.area).sum::<f32>() / total;
-    let worst = sol.radiosity.iter().map(|b| (b.x - expected).abs() / expected).fold(0.0, f32::max);
+    let mean = mesh
+        .elements
+        .iter()
+        .zip(&sol.radiosity)
+        .map(|(e, b)| b.x * e.area)
+        .sum::<f32>()
+        / total;
+    let worst = sol
+        .radiosity
+        .iter()
+        .map(|b| (b.x - expected).abs() / expected)
+        .fold(0.0, f32::max);
     // In the furnace every B is equal, so B depends only on how well each element's inherited
     // links tile its hemisphere. Receiver-averaged transfers conserve power on average (mean
     // within ε), while an element at a node's edge inherits its node's average coverage: each
     // link errs by at most ε·B̄₀ of carried radiosity, and (1 − ρ)⁻¹ = 2.5 amplifies what a few
-    // such links add up to; 10ε bounds it (measured 5 % at ε = 0.01, 1 % at ε = 0.003).
-    assert!((mean - expected).abs() / expected < epsilon, "mean B {mean} vs {expected}");
+    // such links add up to; 10ε bounds it (measured 5.0 % at ε = 0.01, mean 0.02 %).
+    eprintln!("furnace: mean {mean} vs {expected}, worst element off by {worst}");
+    assert!(
+        (mean - expected).abs() / expected < epsilon,
+        "mean B {mean} vs {expected}"
+    );
     assert!(worst < 10.0 * epsilon, "worst element off by {worst}");
 }
 
@@ -121,13 +142,21 @@ fn closed_room_radiates_emitted_power_over_one_minus_rho() {
         // Power is lost where a coarse receiver straddles a shadow (the floor under the block,
         // the ceiling behind the lamp): its average irradiance is pushed into the hidden part,
         // which re-emits into back faces. The oracle bounds the radiosity such a link carries
-        // by ε·B̄₀, so the loss falls with ε; ε itself bounds it (measured 1.3 % at ε = 0.03,
-        // 0.8 % at 0.01, 0.4 % at 0.003).
-        assert!(err < epsilon.max(0.015), "ε {epsilon}: radiated {} vs Φ/(1 − ρ) = {expected} (err {err})", balance.radiated);
+        // by ε·B̄₀ (and partially visible links by ε·B̄₀/8), so the loss falls with ε; ε bounds
+        // it (measured 0.5 % at ε = 0.03, 0.35 % at 0.01).
+        eprintln!("closed room ε {epsilon}: power error {err}");
+        assert!(
+            err < epsilon,
+            "ε {epsilon}: radiated {} vs Φ/(1 − ρ) = {expected} (err {err})",
+            balance.radiated
+        );
         assert!(err < previous, "ε {epsilon}: the loss {err} did not fall");
         previous = err;
         // What is not radiated was absorbed: nothing escapes a closed room but that loss.
-        assert!((balance.escaped / balance.emitted).abs().max_element() < 2.0 * epsilon.max(0.015), "{balance:?}");
+        assert!(
+            (balance.escaped / balance.emitted).abs().max_element() < 2.0 * epsilon,
+            "{balance:?}"
+        );
     }
 }
 
@@ -166,7 +195,11 @@ fn stops_cleanly_when_cancelled() {
     // One gather has lit the room from the lamp: every surface facing it has direct light.
     assert!(sol.radiosity.iter().all(|b| b.is_finite()));
     let lit = sol.direct_irradiance.iter().filter(|h| h.x > 0.0).count();
-    assert!(lit > mesh.elements.len() / 2, "{lit} of {} elements lit", mesh.elements.len());
+    assert!(
+        lit > mesh.elements.len() / 2,
+        "{lit} of {} elements lit",
+        mesh.elements.len()
+    );
     // Cancelled before anything: the emission alone, no links.
     let flag = std::sync::atomic::AtomicBool::new(true);
     let sol = solve_any(&scene, &mesh, &settings(0.05), &StopFlag(&flag)).unwrap();
@@ -175,4 +208,46 @@ fn stops_cleanly_when_cancelled() {
     for (b, e) in sol.radiosity.iter().zip(&mesh.elements) {
         assert_eq!(*b, e.emission);
     }
+}
+
+/// Least-squares slope of log y against log x.
+fn log_log_slope(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    let (sx, sy) = points.iter().fold((0.0, 0.0), |(a, b), (x, y)| (a + x.ln(), b + y.ln()));
+    let (mx, my) = (sx / n, sy / n);
+    let num: f64 = points.iter().map(|(x, y)| (x.ln() - mx) * (y.ln() - my)).sum();
+    let den: f64 = points.iter().map(|(x, _)| (x.ln() - mx).powi(2)).sum();
+    num / den
+}
+
+#[test]
+fn links_grow_linearly_while_matrix_pairs_grow_quadratically() {
+    let mut links = Vec::new();
+    let mut pairs = Vec::new();
+    for size in [1_000usize, 2_000, 4_000] {
+        let desc = crate::scene::office::office(size).unwrap();
+        let scene = testing::prepare(&desc);
+        let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&scene.settings));
+        let n = mesh.elements.len() as f64;
+        let sol = solve_any(&scene, &mesh, &settings(0.05), &Silent).unwrap();
+        links.push((n, sol.stats.hierarchy.unwrap().links as f64));
+        // The full matrix's non-zero entries: element pairs that face each other (brute force).
+        let facing = mesh
+            .elements
+            .iter()
+            .map(|a| {
+                mesh.elements
+                    .iter()
+                    .filter(|b| (b.center - a.center).dot(a.normal) > 0.0 && (a.center - b.center).dot(b.normal) > 0.0)
+                    .count()
+            })
+            .sum::<usize>();
+        pairs.push((n, facing as f64));
+    }
+    let (link_slope, pair_slope) = (log_log_slope(&links), log_log_slope(&pairs));
+    // Hanrahan et al.: at a fixed ε the links per node are bounded, so the count is O(n)
+    // (sub-linear here, as more of the finer elements are never reached); the facing pairs of
+    // a fixed scene are a fixed fraction of n².
+    assert!(link_slope < 1.2, "links grow as n^{link_slope:.2}: {links:?}");
+    assert!(pair_slope > 1.8, "matrix pairs grow as n^{pair_slope:.2}: {pairs:?}");
 }

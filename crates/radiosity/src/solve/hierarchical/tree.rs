@@ -86,7 +86,8 @@ impl Tree {
         let mut runs: Vec<(usize, usize)> = Vec::new();
         let mut start = 0;
         for i in 1..=n {
-            if i == n || mesh.elements[by_surface[i] as usize].surface != mesh.elements[by_surface[start] as usize].surface
+            if i == n
+                || mesh.elements[by_surface[i] as usize].surface != mesh.elements[by_surface[start] as usize].surface
             {
                 runs.push((start, i));
                 start = i;
@@ -354,9 +355,9 @@ impl Builder<'_> {
             _ => None,
         };
         // Only a hull the elements fill is the node's outline.
-        let tiles = hull
-            .as_ref()
-            .is_some_and(|h| (crate::geometry::area(h) - self.tree.nodes[id].area).abs() <= 1e-4 * self.tree.nodes[id].area);
+        let tiles = hull.as_ref().is_some_and(|h| {
+            (crate::geometry::area(h) - self.tree.nodes[id].area).abs() <= 1e-4 * self.tree.nodes[id].area
+        });
         self.set_hull(id, if tiles { hull } else { None });
         // Leaves' polygons are the elements': only inner outlines are kept.
         for c in [a, b] {
@@ -390,7 +391,11 @@ pub fn convex_hull(points: &[Vec3], normal: Vec3) -> Option<Vec<Vec3>> {
         .map(|(i, q)| ((*q - origin).dot(u) as f64, (*q - origin).dot(v) as f64, i))
         .collect();
     p.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    let scale = p.iter().map(|q| q.0.abs().max(q.1.abs())).fold(0.0, f64::max).max(1e-30);
+    let scale = p
+        .iter()
+        .map(|q| q.0.abs().max(q.1.abs()))
+        .fold(0.0, f64::max)
+        .max(1e-30);
     let cross = |o: &(f64, f64, usize), a: &(f64, f64, usize), b: &(f64, f64, usize)| {
         (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
     };
@@ -399,8 +404,11 @@ pub fn convex_hull(points: &[Vec3], normal: Vec3) -> Option<Vec<Vec3>> {
     let mut hull: Vec<(f64, f64, usize)> = Vec::with_capacity(2 * p.len());
     for pass in 0..2 {
         let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &(f64, f64, usize)>> =
-            if pass == 0 { Box::new(p.iter()) } else { Box::new(p.iter().rev()) };
+        let iter: Box<dyn Iterator<Item = &(f64, f64, usize)>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
         for q in iter {
             while hull.len() >= start + 2 && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], q) <= straight {
                 hull.pop();
