@@ -6,6 +6,7 @@
 //! round(√(size / 4000)) cells a side (1 cell up to 9 k elements, 16 × 16 at a million), each
 //! 3 m square; the element size is then chosen by bisection on the exact uniform-meshing count
 //! of every face, so the mesh meets the target within a few percent (the tests check 25 %).
+//! The scene selects the hierarchical solver with ε = 0.1.
 
 use super::description::*;
 use crate::error::SceneError;
@@ -56,6 +57,8 @@ pub fn office(size: usize) -> Result<SceneDescription, SceneError> {
             element_size,
             patch_size: element_size * PATCH_ELEMENTS,
             solver: crate::enums::Solver::Hierarchical,
+            // Coarser than the default: a million elements in about a minute on two cores.
+            hierarchical_epsilon: 0.1,
             ..Settings::default()
         },
         materials: vec![

@@ -51,7 +51,7 @@ pub struct HierarchicalSettings {
 impl Default for HierarchicalSettings {
     fn default() -> Self {
         HierarchicalSettings {
-            epsilon: 0.02,
+            epsilon: 0.05,
             min_area: 0.0,
             tolerance: 1e-3,
         }
