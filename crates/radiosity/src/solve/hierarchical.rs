@@ -15,10 +15,13 @@
 //!
 //! Links cost O(n) (Hanrahan et al.'s argument: a bounded number per node at a fixed ε), and
 //! clusters make the start O(1) instead of O(s²) links between s surfaces. Visibility is
-//! estimated only for accepted links, with shadow rays in proportion to the link's importance;
-//! the oracle uses the unoccluded bound, so partial (or unknown) visibility never stops a
-//! refinement: conservative. All work is parallel (rayon) and every quantity is a function of
-//! (seed, link) or a sum in a fixed order: results do not depend on the thread count.
+//! estimated only for accepted links, with shadow rays in proportion to the link's importance
+//! (1 to `shadow_rays`). The oracle judges by the unoccluded bound, so no visibility estimate
+//! ever stops a refinement (conservative), and a link whose rays were partly blocked weighs
+//! [`link::PARTIAL_WEIGHT`] times more, refining shadow boundaries further. All work is
+//! parallel (rayon) and every quantity is a function of (seed, link) or a sum in a fixed order:
+//! results do not depend on the thread count. The `form_factors` method is not used: the
+//! solver always casts rays through the scene's [`crate::ray::RayCaster`].
 
 pub mod link;
 pub mod tree;
@@ -111,7 +114,7 @@ pub fn solve(
     let mut stats = SolveStats::default();
     let mut hstats = HierarchyStats::default();
     let mut ff_time = Duration::ZERO;
-    let mut node_b = pull(&tree, mesh, &b0);
+    let mut node_b = pull(&tree, &b0);
     let mut radiosity = b0.clone();
     let mut irradiance = Vec::new();
     let mut change = vec![Rgb::ZERO; n];
@@ -150,7 +153,7 @@ pub fn solve(
         }
         radiosity = b;
         irradiance = hh;
-        node_b = pull(&tree, mesh, &radiosity);
+        node_b = pull(&tree, &radiosity);
         stats.iterations += 1;
         let residual: f64 = mesh
             .elements
@@ -192,7 +195,7 @@ pub fn solve(
     }
     // Direct light: the same links gathering emission alone.
     let emission: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
-    let emission_b = pull(&tree, mesh, &emission);
+    let emission_b = pull(&tree, &emission);
     let (_, direct_irradiance) = sweep(&tree, mesh, &links, &offsets, &emission_b, sources);
 
     hstats.nodes = tree.nodes.len() as u64;
@@ -215,7 +218,7 @@ pub fn solve(
 
 /// Area-weighted radiosity of every node from the element values (children after parents,
 /// so a reverse pass sees children first).
-fn pull(tree: &Tree, mesh: &Mesh, element_b: &[Rgb]) -> Vec<Rgb> {
+fn pull(tree: &Tree, element_b: &[Rgb]) -> Vec<Rgb> {
     let mut b = vec![Rgb::ZERO; tree.nodes.len()];
     for i in (0..tree.nodes.len()).rev() {
         let node = &tree.nodes[i];
@@ -227,7 +230,6 @@ fn pull(tree: &Tree, mesh: &Mesh, element_b: &[Rgb]) -> Vec<Rgb> {
             }
         };
     }
-    let _ = mesh;
     b
 }
 
