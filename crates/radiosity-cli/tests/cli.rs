@@ -419,3 +419,50 @@ fn grid_refuses_bad_planes_and_regions_before_solving() {
         assert!(out.stdout.is_empty(), "{args:?} should fail before the solve");
     }
 }
+
+#[test]
+fn renders_the_generated_office_with_the_hierarchical_solver() {
+    let dir = temp_dir("office");
+    let out = dir.join("office.png");
+    let output = radiosity()
+        .args([
+            "render", "office", "--size", "1500", "--width", "64", "--height", "48", "--quiet", "-o",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let text = String::from_utf8_lossy(&output.stdout);
+    assert!(text.contains("hierarchical with"), "{text}");
+    assert!(text.contains("hierarchy:") && text.contains("links"), "{text}");
+    // Lit by its ceiling panels: not black.
+    assert!(mean_brightness(&out, 64, 48) > 10.0);
+    // Any scene takes the solver; a size only applies to generated scenes.
+    let cornell = radiosity()
+        .args([
+            "solve",
+            "cornell-box",
+            "--solver",
+            "hierarchical",
+            "--hierarchical-epsilon",
+            "0.2",
+            "--quiet",
+            "-o",
+        ])
+        .arg(dir.join("box.radsol"))
+        .output()
+        .unwrap();
+    assert!(cornell.status.success(), "{}", String::from_utf8_lossy(&cornell.stderr));
+    let sized = radiosity()
+        .args(["render", "cornell-box", "--size", "1000"])
+        .output()
+        .unwrap();
+    assert!(!sized.status.success());
+    assert!(String::from_utf8_lossy(&sized.stderr).contains("not generated"));
+    let bad = radiosity()
+        .args(["render", "office", "--hierarchical-epsilon=-1"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("hierarchical_epsilon"));
+}
