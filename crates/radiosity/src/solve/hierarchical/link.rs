@@ -150,6 +150,22 @@ pub fn estimate(tree: &Tree, mesh: &Mesh, r: NodeId, s: NodeId, scratch: &mut Ve
             }
         }
     }
+    // Without an exact outline the transfer is sampled with the point-to-disk kernel, whose
+    // 1/r² peak makes few samples hopeless when the nodes are about as large as their distance
+    // (a 48 m room's coarse links lost or made tens of percent of the power): such a pair must
+    // be split (Sillion 1995 separates clusters the same way).
+    // With an outline the source's size does not matter, but the receiver's still does: its
+    // centre and corners no longer bound a factor that peaks somewhere inside it.
+    let exact = !nr.is_cluster() && (tree.leaf_element(s).is_some() || tree.outline(s).is_some());
+    let receiver_size = (nr.hi - nr.lo).length();
+    let size = if exact {
+        receiver_size
+    } else {
+        receiver_size.max((ns.hi - ns.lo).length())
+    };
+    if size * size > dist2 {
+        bound = f32::INFINITY;
+    }
     Some(Estimate {
         form_factor,
         bound: bound * (nr.area / ns.area).max(1.0),

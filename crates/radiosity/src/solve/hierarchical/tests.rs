@@ -81,7 +81,7 @@ fn agrees_with_the_full_matrix_and_the_error_falls_with_epsilon() {
         // A link is accepted once its bound on carried radiosity is below ε·B̄₀; at a fixed
         // distance that bound grows with the source's area, so accepted nodes have size
         // ∝ √ε, and the error of pushing a constant over them falls like their size. 0.5·√ε
-        // is that law with 3–10× margin at these five points (measured 0.083 at ε = 0.3 and
+        // is that law with 3–10× margin at these five points (measured 0.080 at ε = 0.3 and
         // 0.0019 at ε = 0.003).
         assert!(err < 0.5 * (epsilon as f64).sqrt(), "ε {epsilon}: error {err}");
         assert!(err < previous, "ε {epsilon}: error {err} did not fall below {previous}");
