@@ -233,10 +233,10 @@ fn main() {
                 }
             }
         }
-        let epsilons: &[f32] = if size <= 20_000 {
-            &[0.3, 0.1, 0.05, 0.02]
-        } else {
-            &[0.1, 0.05]
+        let epsilons: &[f32] = match size {
+            0..=20_000 => &[0.3, 0.1, 0.05, 0.02],
+            20_001..=200_000 => &[0.1, 0.05],
+            _ => &[0.1],
         };
         for &epsilon in epsilons {
             let c = Config {
