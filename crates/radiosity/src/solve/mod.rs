@@ -2,12 +2,15 @@
 //!
 //! - [`progressive`]: progressive refinement (Cohen, Chen, Wallace & Greenberg 1988);
 //! - [`jacobi`] and [`gauss_seidel`]: iterations on the full matrix of [`matrix`].
+//!
+//! [`vertex_gather`] then evaluates the radiosity at the mesh vertices by gathering from the solution.
 
 pub mod energy;
 pub mod gauss_seidel;
 pub mod jacobi;
 pub mod matrix;
 pub mod progressive;
+pub mod vertex_gather;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
