@@ -11,7 +11,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, builder::PossibleValuesParser};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use radiosity::enums::{FormFactorMethod, Meshing, RenderMode, Shading, Solver};
+use radiosity::enums::{FormFactorMethod, Meshing, RenderMode, Shading, Solver, VertexRadiosity};
 use radiosity::export;
 use radiosity::pipeline;
 use radiosity::prepared::PreparedScene;
@@ -159,6 +159,11 @@ struct SceneArgs {
     /// (shadow outlines and contact lines as element edges); discontinuity-adaptive (both).
     #[arg(long, value_parser = PossibleValuesParser::new(Meshing::names()))]
     meshing: Option<String>,
+
+    /// Gouraud vertex radiosities (and the adaptive criterion's): average of the elements
+    /// around each vertex, or gathered at the vertex from lights and the solution.
+    #[arg(long, value_parser = PossibleValuesParser::new(VertexRadiosity::names()))]
+    vertex_radiosity: Option<String>,
 
     /// Adaptive meshing: relative threshold on the interpolation error of an element.
     #[arg(long)]
@@ -417,6 +422,9 @@ fn apply_overrides(desc: &mut SceneDescription, args: &SceneArgs) -> Result<()> 
     }
     if let Some(v) = &args.meshing {
         s.meshing = v.parse().map_err(anyhow::Error::msg)?;
+    }
+    if let Some(v) = &args.vertex_radiosity {
+        s.vertex_radiosity = v.parse().map_err(anyhow::Error::msg)?;
     }
     if let Some(v) = args.adaptive_threshold {
         s.adaptive_threshold = v;

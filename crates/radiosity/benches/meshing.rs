@@ -12,12 +12,17 @@
 //! Adaptive runs use the scene's thresholds, and "tight" runs half of them; "no segments" is
 //! the discontinuity triangulation without discontinuities (a diagnostic).
 //!
+//! Every run is displayed twice: Gouraud from vertex values averaged from the elements, and
+//! from vertex values gathered at the vertices (`solve::vertex_gather`); adaptive runs use the
+//! same vertex values in their criterion. `--gathered-reference` gathers the reference's
+//! vertices too.
+//!
 //! `cargo bench -p radiosity --bench meshing` (add `-- --quick` for a coarser reference and
 //! fewer sizes).
 
 use std::time::Instant;
 
-use radiosity::enums::{Meshing, RenderMode, Shading};
+use radiosity::enums::{Meshing, RenderMode, Shading, VertexRadiosity};
 use radiosity::mesh::discontinuity::{self, DiscontinuitySettings};
 use radiosity::pipeline::{self, ImageSettings};
 use radiosity::prepared::PreparedScene;
@@ -33,6 +38,8 @@ struct Row {
     per_level: String,
     mesh_secs: f64,
     total_secs: f64,
+    /// Seconds gathering the vertex radiosities for display (0 when averaged).
+    gather_secs: f64,
     error: f32,
 }
 
@@ -48,10 +55,11 @@ enum Variant {
 }
 
 /// Meshes, solves and renders a built-in scene.
-fn run(name: &str, meshing: Meshing, size: f32, variant: Variant) -> (LinearImage, Row) {
+fn run(name: &str, meshing: Meshing, size: f32, variant: Variant, vertex: VertexRadiosity) -> (LinearImage, Row) {
     let tight = variant == Variant::Tight;
     let mut desc = builtin(name).expect("built-in scene");
     desc.settings.meshing = meshing;
+    desc.settings.vertex_radiosity = vertex;
     desc.settings.element_size = size;
     if tight {
         desc.settings.adaptive_threshold *= 0.5;
@@ -87,8 +95,14 @@ fn run(name: &str, meshing: Meshing, size: f32, variant: Variant) -> (LinearImag
         seed: 1,
         show_mesh: false,
     };
+    let t = Instant::now();
     let image =
         pipeline::render_image(&scene, Some((&mesh, &solution)), &scene.cameras[0], &settings).expect("renders");
+    let gather_secs = if vertex == VertexRadiosity::Gather {
+        t.elapsed().as_secs_f64()
+    } else {
+        0.0
+    };
     let mut levels = Vec::new();
     for e in &mesh.elements {
         if levels.len() <= e.level as usize {
@@ -109,6 +123,7 @@ fn run(name: &str, meshing: Meshing, size: f32, variant: Variant) -> (LinearImag
         per_level: levels.iter().map(|c| c.to_string()).collect::<Vec<_>>().join("/"),
         mesh_secs: mesh_time.as_secs_f64(),
         total_secs,
+        gather_secs,
         error: 0.0,
     };
     (image, row)
@@ -121,11 +136,16 @@ fn main() {
     } else {
         (0.006, &[0.08, 0.04, 0.02, 0.012])
     };
+    let reference_vertex = if std::env::args().any(|a| a == "--gathered-reference") {
+        VertexRadiosity::Gather
+    } else {
+        VertexRadiosity::Average
+    };
     for name in ["cornell-box", "mug-in-a-box"] {
         let t = Instant::now();
-        let (reference, r) = run(name, Meshing::Uniform, reference_size, Variant::Plain);
+        let (reference, r) = run(name, Meshing::Uniform, reference_size, Variant::Plain, reference_vertex);
         println!(
-            "\n{name}: reference uniform {reference_size} m, {} elements, {:.1} s",
+            "\n{name}: reference uniform {reference_size} m ({reference_vertex} vertex radiosity), {} elements, {:.1} s",
             r.elements,
             t.elapsed().as_secs_f64()
         );
@@ -144,63 +164,88 @@ fn main() {
             (Meshing::DiscontinuityAdaptive, 0.04, Tight),
         ]);
         println!(
-            "{:<34} {:>9} {:>22} {:>8} {:>8} {:>8}",
-            "meshing, start size (m)", "elements", "per level", "mesh s", "total s", "error %"
+            "{:<34} {:>9} {:>8} {:>8} | {:>9} {:>8} {:>8} {:>8}",
+            "meshing, start size (m)", "elements", "total s", "error %", "elements", "total s", "gather s", "error %"
         );
-        let mut rows = Vec::new();
+        println!("{:<34} {:^27} | {:^36}", "", "averaged vertices", "gathered vertices");
+        let mut rows: Vec<(Meshing, Row, Row)> = Vec::new();
         for (meshing, size, variant) in configs {
-            let (image, mut row) = run(name, meshing, size, variant);
-            row.error = image.mean_relative_error(&reference);
+            let (image, mut a) = run(name, meshing, size, variant, VertexRadiosity::Average);
+            a.error = image.mean_relative_error(&reference);
+            let (image, mut g) = run(name, meshing, size, variant, VertexRadiosity::Gather);
+            g.error = image.mean_relative_error(&reference);
             println!(
-                "{:<34} {:>9} {:>22} {:>8.3} {:>8.2} {:>8.2}",
-                row.label,
-                row.elements,
-                row.per_level,
-                row.mesh_secs,
-                row.total_secs,
-                100.0 * row.error
+                "{:<34} {:>9} {:>8.2} {:>8.2} | {:>9} {:>8.2} {:>8.2} {:>8.2}   mesh s {:.2} / {:.2}, levels {} / {}",
+                a.label,
+                a.elements,
+                a.total_secs,
+                100.0 * a.error,
+                g.elements,
+                g.total_secs,
+                g.gather_secs,
+                100.0 * g.error,
+                a.mesh_secs,
+                g.mesh_secs,
+                a.per_level,
+                g.per_level,
             );
-            rows.push((meshing, row));
+            rows.push((meshing, a, g));
         }
         // The goal: discontinuity + adaptive at the error of a fine uniform mesh with at most a
         // fifth of its elements. The uniform element count for the same error is interpolated
-        // log-linearly between the two uniform runs that bracket it (error ~ elements^-k).
-        let mut uniform: Vec<&Row> = rows
-            .iter()
-            .filter(|(m, _)| *m == Meshing::Uniform)
-            .map(|(_, r)| r)
-            .collect();
-        uniform.sort_by_key(|r| r.elements);
-        for (_, da) in rows.iter().filter(|(m, _)| *m == Meshing::DiscontinuityAdaptive) {
-            let bracket = uniform
-                .windows(2)
-                .find(|w| w[0].error >= da.error && da.error >= w[1].error);
-            match bracket {
-                Some(w) => {
-                    let (e0, e1) = (w[0].error.ln() as f64, w[1].error.ln() as f64);
-                    let (n0, n1) = ((w[0].elements as f64).ln(), (w[1].elements as f64).ln());
-                    let t = if e0 == e1 {
-                        0.0
-                    } else {
-                        (da.error.ln() as f64 - e0) / (e1 - e0)
-                    };
-                    let needed = (n0 + t * (n1 - n0)).exp();
-                    println!(
-                        "{}: {:.2} % with {} elements; uniform needs ≈ {:.0} for that error: {:.2}× the elements (goal ≤ 0.2×)",
-                        da.label,
-                        100.0 * da.error,
-                        da.elements,
-                        needed,
-                        da.elements as f64 / needed
-                    );
-                }
-                None => println!(
-                    "{}: {:.2} % with {} elements, outside the uniform runs' error range",
-                    da.label,
-                    100.0 * da.error,
-                    da.elements
-                ),
+        // log-linearly between the two uniform runs that bracket it (error ~ elements^-k):
+        // against uniform meshes displayed the same way, and against averaged uniform meshes
+        // (the display the goal was first measured with).
+        let uniform = |gathered: bool| {
+            let mut u: Vec<&Row> = rows
+                .iter()
+                .filter(|(m, _, _)| *m == Meshing::Uniform)
+                .map(|(_, a, g)| if gathered { g } else { a })
+                .collect();
+            u.sort_by_key(|r| r.elements);
+            u
+        };
+        for (_, a, g) in rows.iter().filter(|(m, _, _)| *m == Meshing::DiscontinuityAdaptive) {
+            for (da, versus, what) in [
+                (a, uniform(false), "averaged vs averaged uniform"),
+                (g, uniform(true), "gathered vs gathered uniform"),
+                (g, uniform(false), "gathered vs averaged uniform"),
+            ] {
+                print_equal_error(da, &versus, what);
             }
         }
+    }
+}
+
+/// Prints how many elements a uniform mesh needs for `da`'s error, interpolated.
+fn print_equal_error(da: &Row, uniform: &[&Row], what: &str) {
+    let bracket = uniform
+        .windows(2)
+        .find(|w| w[0].error >= da.error && da.error >= w[1].error);
+    match bracket {
+        Some(w) => {
+            let (e0, e1) = (w[0].error.ln() as f64, w[1].error.ln() as f64);
+            let (n0, n1) = ((w[0].elements as f64).ln(), (w[1].elements as f64).ln());
+            let t = if e0 == e1 {
+                0.0
+            } else {
+                (da.error.ln() as f64 - e0) / (e1 - e0)
+            };
+            let needed = (n0 + t * (n1 - n0)).exp();
+            println!(
+                "{} ({what}): {:.2} % with {} elements; uniform needs ≈ {:.0}: {:.2}× the elements (goal ≤ 0.2×)",
+                da.label,
+                100.0 * da.error,
+                da.elements,
+                needed,
+                da.elements as f64 / needed
+            );
+        }
+        None => println!(
+            "{} ({what}): {:.2} % with {} elements, outside the uniform runs' error range",
+            da.label,
+            100.0 * da.error,
+            da.elements
+        ),
     }
 }

@@ -92,6 +92,16 @@ named_enum! {
 }
 
 named_enum! {
+    /// Where the vertex radiosities of Gouraud display come from.
+    pub enum VertexRadiosity {
+        /// Inverse-square-distance average of the elements around each vertex.
+        Average => ("average", "average of the elements around each vertex (weighted by inverse square distance)"),
+        /// Gathered at each vertex from the solution (Wallace et al. 1989).
+        Gather => ("gather", "gathered at each vertex from lights and the solution's patches with shadow rays (Wallace et al. 1989)"),
+    }
+}
+
+named_enum! {
     /// How element radiosities are shown on screen.
     pub enum Shading {
         /// One colour per element.

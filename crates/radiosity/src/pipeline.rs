@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use crate::enums::Meshing;
+use crate::enums::{Meshing, Shading, VertexRadiosity};
 use crate::error::SolveError;
 use crate::form_factor::FormFactorSettings;
 use crate::mesh::Mesh;
@@ -12,7 +12,7 @@ use crate::mesh::discontinuity::{self, DiscontinuitySettings};
 use crate::mesh::uniform::{self, UniformSettings};
 use crate::prepared::{Camera, PreparedScene};
 use crate::scene::Settings;
-use crate::solve::{self, EnergyBalance, Progress, Solution, SolveSettings};
+use crate::solve::{self, EnergyBalance, Progress, Solution, SolveSettings, vertex_gather};
 
 /// Default cap on the full form-factor matrix, bytes (8 GiB).
 pub const DEFAULT_MATRIX_MEMORY_LIMIT: u64 = 8 << 30;
@@ -91,7 +91,18 @@ pub fn mesh_and_solve(
         let values: Vec<_> = (0..refining.mesh.elements.len())
             .map(|e| solution.display_radiosity(&refining.mesh, e, true))
             .collect();
-        let marked = refining.elements_to_refine(&values, &adaptive);
+        // With gathered vertex values the criterion compares the element's own value (its
+        // centre's, gathered by the solve's ray-cast kernel) with the Gouraud interpolation of
+        // the gathered corners there.
+        let vertex = match scene.settings.vertex_radiosity {
+            VertexRadiosity::Average => refining.mesh.vertex_average(&values),
+            VertexRadiosity::Gather => {
+                let gathered =
+                    vertex_gather::gather(scene, &refining.mesh, &solution, &vertex_gather::settings_for(scene));
+                vertex_gather::display_values(&refining.mesh, &solution, &gathered, true)
+            }
+        };
+        let marked = refining.elements_to_refine_with(&values, &vertex, &adaptive);
         let split = refining.refine(&marked);
         mesh_time += t.elapsed();
         if split == 0 {
@@ -256,7 +267,20 @@ fn render_modes(
     Ok(match s.mode {
         RenderMode::Radiosity => {
             let (mesh, solution) = need()?;
-            let display = DisplayMesh::new(mesh, solution, s.ambient);
+            let display = if scene.settings.vertex_radiosity == VertexRadiosity::Gather && s.shading == Shading::Gouraud
+            {
+                let gathered = vertex_gather::gather(scene, mesh, solution, &vertex_gather::settings_for(scene));
+                let values = (0..mesh.elements.len())
+                    .map(|e| solution.display_radiosity(mesh, e, s.ambient))
+                    .collect();
+                DisplayMesh::with_vertex_values(
+                    mesh,
+                    values,
+                    vertex_gather::display_values(mesh, solution, &gathered, s.ambient),
+                )
+            } else {
+                DisplayMesh::new(mesh, solution, s.ambient)
+            };
             let image = display.render(
                 camera,
                 &DisplaySettings {

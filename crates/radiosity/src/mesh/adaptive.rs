@@ -113,7 +113,11 @@ impl AdaptiveMesh {
 
     /// Marks the elements to split given per-element displayed radiosity (W/m²).
     pub fn elements_to_refine(&self, values: &[Rgb], s: &AdaptiveSettings) -> Vec<bool> {
-        let vertex = self.mesh.vertex_average(values);
+        self.elements_to_refine_with(values, &self.mesh.vertex_average(values), s)
+    }
+
+    /// [`Self::elements_to_refine`] with given Gouraud vertex values (averaged or gathered).
+    pub fn elements_to_refine_with(&self, values: &[Rgb], vertex: &[Rgb], s: &AdaptiveSettings) -> Vec<bool> {
         self.mesh
             .elements
             .iter()

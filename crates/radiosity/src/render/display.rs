@@ -83,6 +83,16 @@ impl<'a> DisplayMesh<'a> {
         }
     }
 
+    /// Builds the structure with given Gouraud vertex values (e.g. gathered ones,
+    /// [`crate::solve::vertex_gather`]) instead of the elements' average; one per mesh vertex.
+    pub fn with_vertex_values(mesh: &'a Mesh, element_values: Vec<Rgb>, vertex_values: Vec<Rgb>) -> Self {
+        assert_eq!(vertex_values.len(), mesh.vertices.len(), "one value per mesh vertex");
+        DisplayMesh {
+            vertex_values,
+            ..Self::from_values(mesh, element_values)
+        }
+    }
+
     /// The mesh the field lives on.
     pub fn mesh(&self) -> &Mesh {
         self.mesh

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::enums::{FormFactorMethod, Meshing, Shading, Solver};
+use crate::enums::{FormFactorMethod, Meshing, Shading, Solver, VertexRadiosity};
 
 /// A whole scene: materials, objects, cameras and settings.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -94,6 +94,8 @@ pub struct Settings {
     /// Seed of every random choice (shadow-ray jitter); same seed, same image.
     pub seed: u64,
     pub shading: Shading,
+    /// Gouraud vertex values (and the adaptive criterion's): averaged or gathered.
+    pub vertex_radiosity: VertexRadiosity,
 }
 
 impl Default for Settings {
@@ -114,6 +116,7 @@ impl Default for Settings {
             hemicube_resolution: 128,
             seed: 1,
             shading: Shading::Gouraud,
+            vertex_radiosity: VertexRadiosity::Average,
         }
     }
 }

@@ -53,14 +53,14 @@ impl Default for VertexGatherSettings {
 
 /// Gathered radiosity per mesh vertex.
 #[derive(Clone, Debug, PartialEq)]
-pub struct VertexRadiosity {
+pub struct GatheredVertices {
     /// B at each vertex of [`Mesh::vertices`], W/m² (zero for vertices no element uses).
     pub radiosity: Vec<Rgb>,
     /// Shadow rays cast.
     pub rays: u64,
 }
 
-impl VertexRadiosity {
+impl GatheredVertices {
     /// Checks one finite, non-negative value per vertex of `mesh`.
     pub fn validate(&self, mesh: &Mesh) -> Result<(), String> {
         if self.radiosity.len() != mesh.vertices.len() {
@@ -99,7 +99,7 @@ pub fn gather(
     mesh: &Mesh,
     solution: &Solution,
     settings: &VertexGatherSettings,
-) -> VertexRadiosity {
+) -> GatheredVertices {
     let strata = |rays: u32| (rays.max(1) as f32).sqrt().round().max(1.0) as u32;
     let epsilon = 1e-5 * scene.scale();
     let indirect = Source {
@@ -174,9 +174,31 @@ pub fn gather(
             (at.emission + at.reflectance * h, rays)
         })
         .collect();
-    VertexRadiosity {
+    GatheredVertices {
         rays: results.iter().map(|r| r.1).sum(),
         radiosity: results.into_iter().map(|r| r.0).collect(),
+    }
+}
+
+/// The values Gouraud display interpolates: the gathered B per vertex, plus ρ(v)·ambient with
+/// `ambient` (as [`Solution::display_radiosity`] adds to elements).
+pub fn display_values(mesh: &Mesh, solution: &Solution, gathered: &GatheredVertices, ambient: bool) -> Vec<Rgb> {
+    (0..mesh.vertices.len())
+        .map(|v| {
+            let b = gathered.radiosity[v];
+            match (ambient, mesh.elements_around(VertexId(v as u32)).first()) {
+                (true, Some(e)) => b + mesh.elements[e.0 as usize].reflectance * solution.ambient,
+                _ => b,
+            }
+        })
+        .collect()
+}
+
+/// The gather settings of a scene's settings: its seed, the default ray counts.
+pub fn settings_for(scene: &PreparedScene) -> VertexGatherSettings {
+    VertexGatherSettings {
+        seed: scene.settings.seed,
+        ..Default::default()
     }
 }
 
