@@ -530,7 +530,11 @@ fn render(args: RenderArgs) -> Result<()> {
     let (scene, solved, stem) = match &args.solution {
         Some(path) => {
             refuse_solve_options(&args.scene, "a saved solution")?;
-            let (scene, solved) = load_solution(path, args.scene.backend()?)?;
+            let (mut scene, solved) = load_solution(path, args.scene.backend()?)?;
+            // How vertex values are displayed does not change the saved solve.
+            if let Some(v) = &args.scene.vertex_radiosity {
+                scene.settings.vertex_radiosity = v.parse().map_err(anyhow::Error::msg)?;
+            }
             let stem = path
                 .file_stem()
                 .and_then(|s| s.to_str())

@@ -255,6 +255,45 @@ fn discontinuity_meshing_renders_with_the_mesh_overlay() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+#[test]
+fn vertex_radiosity_flag_switches_gouraud_values_and_rejects_unknown_names() {
+    let dir = temp_dir("vertex-radiosity");
+    let mut images = Vec::new();
+    for mode in ["average", "gather"] {
+        let out = dir.join(format!("{mode}.png"));
+        let status = radiosity()
+            .args([
+                "render",
+                "cornell-box",
+                "--element-size",
+                "0.1",
+                "--vertex-radiosity",
+                mode,
+            ])
+            .args(["--width", "48", "--height", "48", "--quiet", "-o"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+        images.push(image::open(&out).unwrap().to_rgb8());
+    }
+    // Gathered vertex values differ from averaged ones (most at borders and corners).
+    let differing = images[0]
+        .pixels()
+        .zip(images[1].pixels())
+        .filter(|(p, q)| p != q)
+        .count();
+    assert!(differing > 100, "{differing} pixels differ");
+    let status = radiosity()
+        .args(["render", "cornell-box", "--vertex-radiosity", "nearest", "-o"])
+        .arg(dir.join("x.png"))
+        .output()
+        .unwrap();
+    assert!(!status.status.success());
+    assert!(String::from_utf8_lossy(&status.stderr).contains("gather"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// A 4 m × 3 m room lit by a 1000 cd point light: a photometric scene.
 const OFFICE: &str = r#"
 [settings]

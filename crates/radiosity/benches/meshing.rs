@@ -15,7 +15,7 @@
 //! Every run is displayed twice: Gouraud from vertex values averaged from the elements, and
 //! from vertex values gathered at the vertices (`solve::vertex_gather`); adaptive runs use the
 //! same vertex values in their criterion. `--gathered-reference` gathers the reference's
-//! vertices too.
+//! vertices too; `--only NAME` runs one scene.
 //!
 //! `cargo bench -p radiosity --bench meshing` (add `-- --quick` for a coarser reference and
 //! fewer sizes).
@@ -141,7 +141,11 @@ fn main() {
     } else {
         VertexRadiosity::Average
     };
+    let only = std::env::args().skip_while(|a| a != "--only").nth(1);
     for name in ["cornell-box", "mug-in-a-box"] {
+        if only.as_deref().is_some_and(|o| o != name) {
+            continue;
+        }
         let t = Instant::now();
         let (reference, r) = run(name, Meshing::Uniform, reference_size, Variant::Plain, reference_vertex);
         println!(

@@ -33,6 +33,9 @@ pub struct VertexGatherSettings {
     /// Shadow rays per (vertex, emitting source) pair, rounded to a square: direct light
     /// makes the penumbrae, so it gets more.
     pub emitter_rays: u32,
+    /// Shadow rays per (vertex, element of a near non-emitting patch) pair: each element is a
+    /// small share of what the vertex gathers and their noise averages out over many.
+    pub element_rays: u32,
     /// A patch whose centre is closer to the vertex than this many patch diameters is
     /// gathered element by element.
     pub near_factor: f32,
@@ -45,7 +48,8 @@ impl Default for VertexGatherSettings {
         VertexGatherSettings {
             rays: 16,
             emitter_rays: 64,
-            near_factor: 1.5,
+            element_rays: 4,
+            near_factor: 1.0,
             seed: 1,
         }
     }
@@ -111,6 +115,10 @@ pub fn gather(
         strata: strata(settings.emitter_rays),
         ..indirect
     };
+    let near = Source {
+        strata: strata(settings.element_rays),
+        ..indirect
+    };
     let patches: Vec<PatchSource> = mesh
         .patches
         .iter()
@@ -157,6 +165,7 @@ pub fn gather(
                     rays += r;
                     continue;
                 }
+                let source = if ps.emits { &direct } else { &near };
                 for j in p.elements.clone() {
                     let b = solution.radiosity[j as usize];
                     if b.max_element() <= 0.0 {

@@ -210,10 +210,10 @@ fn patch_sources_far_away_agree_with_gathering_every_element() {
     let mean = |v: &[Rgb]| v.iter().map(|b| b.x as f64).sum::<f64>() / v.len() as f64;
     let scale = mean(&brute.radiosity) as f32;
     for (v, (f, b)) in fast.radiosity.iter().zip(&brute.radiosity).enumerate() {
-        // A patch ≥ 1.5 diameters away subtends a small solid angle over which the radiosity
+        // A patch ≥ 1 diameter away subtends a small solid angle over which the radiosity
         // of a closed diffuse room varies slowly; the difference is that variation times ρ and
         // the patch's share of the factor, plus shadow-ray noise of the two estimates (16
-        // rays): a few per cent of the mean radiosity at most.
+        // to 4 rays per element): a few per cent of the mean radiosity at most.
         assert!(
             (f.x - b.x).abs() < 0.05 * scale,
             "vertex {v}: {} vs brute force {}",
