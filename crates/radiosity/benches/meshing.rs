@@ -3,7 +3,9 @@
 //! Cornell box and the mug in a box.
 //!
 //! The reference is a very fine uniform mesh of the same scene, solved by the same solver and
-//! form-factor engine and displayed the same way (Gouraud, 2×2 supersampling): the comparison
+//! form-factor engine and displayed by Gouraud shading (2×2 supersampling) with averaged or,
+//! with `--gathered-reference`, gathered vertex values (the gathered one has no border bias;
+//! an averaged reference penalises gathered candidates for its own bias): the comparison
 //! then measures the meshing error alone, free of Monte Carlo noise and of light paths that
 //! radiosity does not model (the mug's specular highlight), which a path-traced reference
 //! would mix in. It is computed once per scene and run. The error is the mean relative
