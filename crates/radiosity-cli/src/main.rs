@@ -674,7 +674,20 @@ fn export(args: ExportArgs) -> Result<()> {
         None => scene.settings.shading,
     };
     let t = Instant::now();
-    let baked = export::BakedMesh::new(
+    let vertex_radiosity = match &args.scene.vertex_radiosity {
+        Some(v) => v.parse().map_err(anyhow::Error::msg)?,
+        None => scene.settings.vertex_radiosity,
+    };
+    let gathered = (vertex_radiosity == VertexRadiosity::Gather && shading == Shading::Gouraud).then(|| {
+        let g = radiosity::solve::vertex_gather::gather(
+            &scene,
+            &mesh,
+            &solution,
+            &radiosity::solve::vertex_gather::settings_for(&scene),
+        );
+        radiosity::solve::vertex_gather::display_values(&mesh, &solution, &g, !args.no_ambient)
+    });
+    let baked = export::BakedMesh::with_vertex_values(
         &mesh,
         &solution,
         &export::BakeSettings {
@@ -682,6 +695,7 @@ fn export(args: ExportArgs) -> Result<()> {
             ambient: !args.no_ambient,
             exposure,
         },
+        gathered.as_deref(),
     );
     let baked = if args.lightmap {
         if !(args.texels_per_metre.is_finite() && args.texels_per_metre > 0.0 && args.texels_per_metre <= 10_000.0) {

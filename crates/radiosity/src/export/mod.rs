@@ -76,6 +76,17 @@ pub struct BakedMesh {
 impl BakedMesh {
     /// Bakes a solution on its mesh.
     pub fn new(mesh: &Mesh, solution: &Solution, settings: &BakeSettings) -> Self {
+        Self::with_vertex_values(mesh, solution, settings, None)
+    }
+
+    /// Bakes a solution with given Gouraud vertex values (one per mesh vertex, e.g. gathered
+    /// ones from [`crate::solve::vertex_gather::display_values`]) instead of the elements' average.
+    pub fn with_vertex_values(
+        mesh: &Mesh,
+        solution: &Solution,
+        settings: &BakeSettings,
+        vertex_values: Option<&[Rgb]>,
+    ) -> Self {
         let element_values: Vec<Rgb> = (0..mesh.elements.len())
             .map(|e| solution.display_radiosity(mesh, e, settings.ambient))
             .collect();
@@ -83,7 +94,10 @@ impl BakedMesh {
         let mut surfaces = Vec::new();
         match settings.shading {
             Shading::Gouraud => {
-                let vertex_values = vertex_average(mesh, &element_values);
+                let vertex_values = match vertex_values {
+                    Some(v) if v.len() == mesh.vertices.len() => v.to_vec(),
+                    _ => vertex_average(mesh, &element_values),
+                };
                 // Keep the vertices some element uses, in mesh order.
                 let mut new_index = vec![u32::MAX; mesh.vertices.len()];
                 for e in &mesh.elements {

@@ -78,6 +78,41 @@ fn point_light_over_a_plane_gathers_the_closed_form_at_every_vertex_including_bo
 }
 
 #[test]
+fn exports_bake_the_gathered_values_when_given() {
+    let half = 1.0;
+    let desc = testing::floor_scene(
+        MaterialDesc::diffuse("floor", [RHO; 3], [0.0; 3]),
+        half,
+        vec![],
+        vec![],
+        vec![testing::point_light(LIGHT, [POWER; 3])],
+    );
+    let (scene, mesh, solution) = solve(&desc, 0.2, 0.5);
+    let gathered = gather(&scene, &mesh, &solution, &VertexGatherSettings::default());
+    let values = display_values(&mesh, &solution, &gathered, false);
+    let settings = crate::export::BakeSettings {
+        ambient: false,
+        ..Default::default()
+    };
+    let baked = crate::export::BakedMesh::with_vertex_values(&mesh, &solution, &settings, Some(&values));
+    let averaged = crate::export::BakedMesh::new(&mesh, &solution, &settings);
+    let worst = |b: &crate::export::BakedMesh| {
+        b.positions
+            .iter()
+            .zip(&b.radiosity)
+            .map(|(p, r)| {
+                let exact = closed_form(Vec3::from(*p));
+                (r.x - exact).abs() / exact
+            })
+            .fold(0.0f32, f32::max)
+    };
+    // As in the display test: the gathered values are the closed form to 1e-3; averaged ones
+    // are off by per cent at the border.
+    assert!(worst(&baked) < 1e-3, "baked gathered: {}", worst(&baked));
+    assert!(worst(&averaged) > 0.01, "baked averaged: {}", worst(&averaged));
+}
+
+#[test]
 fn furnace_box_vertices_gather_the_analytic_radiosity() {
     let (rho, emission) = (0.5, 1.0);
     let (scene, mesh, solution) = solve(&testing::furnace_box(1.0, rho, emission), 0.25, 0.5);
