@@ -11,7 +11,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, builder::PossibleValuesParser};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use radiosity::enums::{FormFactorMethod, Meshing, RenderMode, Shading, Solver};
+use radiosity::enums::{FormFactorMethod, Meshing, RenderMode, Shading, Solver, VertexRadiosity};
 use radiosity::export;
 use radiosity::pipeline;
 use radiosity::prepared::PreparedScene;
@@ -167,6 +167,11 @@ struct SceneArgs {
     /// (shadow outlines and contact lines as element edges); discontinuity-adaptive (both).
     #[arg(long, value_parser = PossibleValuesParser::new(Meshing::names()))]
     meshing: Option<String>,
+
+    /// Gouraud vertex radiosities (and the adaptive criterion's): average of the elements
+    /// around each vertex, or gathered at the vertex from lights and the solution.
+    #[arg(long, value_parser = PossibleValuesParser::new(VertexRadiosity::names()))]
+    vertex_radiosity: Option<String>,
 
     /// Adaptive meshing: relative threshold on the interpolation error of an element.
     #[arg(long)]
@@ -450,6 +455,9 @@ fn apply_overrides(desc: &mut SceneDescription, args: &SceneArgs) -> Result<()> 
     if let Some(v) = &args.meshing {
         s.meshing = v.parse().map_err(anyhow::Error::msg)?;
     }
+    if let Some(v) = &args.vertex_radiosity {
+        s.vertex_radiosity = v.parse().map_err(anyhow::Error::msg)?;
+    }
     if let Some(v) = args.adaptive_threshold {
         s.adaptive_threshold = v;
     }
@@ -563,7 +571,11 @@ fn render(args: RenderArgs) -> Result<()> {
     let (scene, solved, stem) = match &args.solution {
         Some(path) => {
             refuse_solve_options(&args.scene, "a saved solution")?;
-            let (scene, solved) = load_solution(path, args.scene.backend()?)?;
+            let (mut scene, solved) = load_solution(path, args.scene.backend()?)?;
+            // How vertex values are displayed does not change the saved solve.
+            if let Some(v) = &args.scene.vertex_radiosity {
+                scene.settings.vertex_radiosity = v.parse().map_err(anyhow::Error::msg)?;
+            }
             let stem = path
                 .file_stem()
                 .and_then(|s| s.to_str())
@@ -703,7 +715,20 @@ fn export(args: ExportArgs) -> Result<()> {
         None => scene.settings.shading,
     };
     let t = Instant::now();
-    let baked = export::BakedMesh::new(
+    let vertex_radiosity = match &args.scene.vertex_radiosity {
+        Some(v) => v.parse().map_err(anyhow::Error::msg)?,
+        None => scene.settings.vertex_radiosity,
+    };
+    let gathered = (vertex_radiosity == VertexRadiosity::Gather && shading == Shading::Gouraud).then(|| {
+        let g = radiosity::solve::vertex_gather::gather(
+            &scene,
+            &mesh,
+            &solution,
+            &radiosity::solve::vertex_gather::settings_for(&scene),
+        );
+        radiosity::solve::vertex_gather::display_values(&mesh, &solution, &g, !args.no_ambient)
+    });
+    let baked = export::BakedMesh::with_vertex_values(
         &mesh,
         &solution,
         &export::BakeSettings {
@@ -711,6 +736,7 @@ fn export(args: ExportArgs) -> Result<()> {
             ambient: !args.no_ambient,
             exposure,
         },
+        gathered.as_deref(),
     );
     let baked = if args.lightmap {
         if !(args.texels_per_metre.is_finite() && args.texels_per_metre > 0.0 && args.texels_per_metre <= 10_000.0) {

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::enums::{FormFactorMethod, Meshing, Shading, Solver};
+use crate::enums::{FormFactorMethod, Meshing, Shading, Solver, VertexRadiosity};
 
 /// A whole scene: materials, objects, cameras and settings.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -102,6 +102,8 @@ pub struct Settings {
     /// Hierarchical solver: stop when no element's radiosity changes by more than this fraction
     /// of the mean radiosity in an iteration.
     pub hierarchical_tolerance: f32,
+    /// Gouraud vertex values (and the adaptive criterion's): averaged or gathered.
+    pub vertex_radiosity: VertexRadiosity,
 }
 
 impl Default for Settings {
@@ -125,6 +127,7 @@ impl Default for Settings {
             hierarchical_epsilon: crate::solve::hierarchical::HierarchicalSettings::default().epsilon,
             hierarchical_min_area: 0.0,
             hierarchical_tolerance: crate::solve::hierarchical::HierarchicalSettings::default().tolerance,
+            vertex_radiosity: VertexRadiosity::Average,
         }
     }
 }
