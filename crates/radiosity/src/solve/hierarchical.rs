@@ -72,6 +72,9 @@ pub struct HierarchyStats {
     pub refinements: u64,
 }
 
+/// Seed offset of the independent visibility stream.
+const INDEPENDENT_STREAM: u64 = 0x5851_F42D_4C95_7F2D;
+
 /// Candidates per parallel batch of refinement (bounds the batch's transient memory).
 const BATCH: usize = 1 << 18;
 
@@ -83,6 +86,17 @@ pub fn solve(
     settings: &SolveSettings,
     progress: &dyn Progress,
 ) -> Solution {
+    solve_with_links(scene, mesh, sources, settings, progress).0
+}
+
+/// [`solve`], also returning the final links (sorted by (receiver, source)) for diagnostics.
+pub(crate) fn solve_with_links(
+    scene: &PreparedScene,
+    mesh: &Mesh,
+    sources: &Sources,
+    settings: &SolveSettings,
+    progress: &dyn Progress,
+) -> (Solution, Vec<Link>) {
     let start = Instant::now();
     let tree = Tree::build(mesh);
     let h = settings.hierarchical;
@@ -104,6 +118,11 @@ pub fn solve(
             caster: scene.caster.as_ref(),
             epsilon: 1e-5 * scene.scale(),
             seed: settings.form_factors.seed,
+        },
+        independent: Visibility {
+            caster: scene.caster.as_ref(),
+            epsilon: 1e-5 * scene.scale(),
+            seed: settings.form_factors.seed ^ INDEPENDENT_STREAM,
         },
         threshold: (h.epsilon as f64 * mean_b0) as f32,
         min_area: h.min_area,
@@ -205,7 +224,7 @@ pub fn solve(
     stats.solve_time = start.elapsed().saturating_sub(ff_time);
     stats.form_factor_bytes = hstats.bytes;
     stats.hierarchy = Some(hstats);
-    Solution {
+    let solution = Solution {
         ambient: ambient_term(mesh, &change),
         radiosity,
         irradiance,
@@ -213,7 +232,8 @@ pub fn solve(
         light_power: sources.light_power,
         unshot: change,
         stats,
-    }
+    };
+    (solution, links)
 }
 
 /// Area-weighted radiosity of every node from the element values (children after parents,
@@ -306,6 +326,9 @@ struct Refiner<'a> {
     tree: &'a Tree,
     mesh: &'a Mesh,
     visibility: Visibility<'a>,
+    /// The same kernel on an independent random stream, for transfers of links whose own rays
+    /// decided that they are kept.
+    independent: Visibility<'a>,
     /// ε times the mean initial radiosity, W/m².
     threshold: f32,
     min_area: f32,
@@ -392,16 +415,26 @@ impl Refiner<'_> {
             return Outcome::Keep(*l, 0);
         }
         // New, or more important than when its visibility was estimated: (re)cast.
-        let (transfer, rays, partial) = self.visibility.transfer(self.tree, self.mesh, r, s, want, scratch);
-        let link = Link {
+        let (transfer, mut rays, partial) = self.visibility.transfer(self.tree, self.mesh, r, s, want, scratch);
+        let mut link = Link {
             transfer,
             rays: want as u16,
             partial,
             ..*l
         };
-        if partial && !stop && self.importance(&link, node_b) > 1.0 && (self.splittable(r) || self.splittable(s)) {
+        let may_split = !stop && (self.splittable(r) || self.splittable(s));
+        if partial && may_split && self.importance(&link, node_b) > 1.0 {
             // It straddles a shadow: refine it now rather than next iteration.
             return self.decide(&link, node_b, stop, scratch).with_rays(rays);
+        }
+        let decided = Link { partial: true, ..link };
+        if may_split && want >= 2 && self.importance(&decided, node_b) > 1.0 {
+            // Its rays decided to keep it: only all-visible or all-blocked samples survive, which
+            // biases kept transfers toward 0 or full visibility (toward 0 in a cluttered room,
+            // where most far links are mostly blocked). The transfer comes from independent rays.
+            let (independent, more, _) = self.independent.transfer(self.tree, self.mesh, r, s, want, scratch);
+            link.transfer = independent;
+            rays += more;
         }
         Outcome::Keep(link, rays)
     }

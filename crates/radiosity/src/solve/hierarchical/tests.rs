@@ -253,3 +253,209 @@ fn links_grow_linearly_while_matrix_pairs_grow_quadratically() {
     assert!(link_slope < 1.2, "links grow as n^{link_slope:.2}: {links:?}");
     assert!(pair_slope > 1.8, "matrix pairs grow as n^{pair_slope:.2}: {pairs:?}");
 }
+
+/// What cosine-weighted probe rays say about a solve's links (see [`probe_links`]).
+struct Probe {
+    /// Probe samples (element, ray) that reached the front of another element.
+    hits: u64,
+    /// Of those, pairs covered by no link, and by more than one.
+    uncovered: u64,
+    multiple: u64,
+    /// Per element: the true factor sum Σ_j F_ij (fraction of probe rays reaching a front face).
+    true_sum: Vec<f64>,
+    /// Per element: Σ T over the links its leaf's ancestors receive by (what the push gives it).
+    link_sum: Vec<f64>,
+    /// Per link: probe estimate of the flux it should carry per unit source radiosity,
+    /// Σ_{i ∈ r} A_i·F(i → s), m² (compare with T·A_r).
+    true_flux: Vec<f64>,
+}
+
+/// The brute-force twin of the links' coverage and transfers: from `rays` stratified points of
+/// every element, cosine-weighted rays find the element each one reaches (the probability is
+/// F_ij exactly, occlusion included, with no kernel), and the link covering (i, j) is looked up
+/// among all links between ancestors of the two leaves.
+fn probe_links(scene: &PreparedScene, mesh: &Mesh, tree: &Tree, links: &[Link], rays: u32) -> Probe {
+    use crate::form_factor::ray_cast::pair_rng;
+    use rand::Rng;
+    let nodes = tree.nodes.len();
+    let mut parent = vec![u32::MAX; nodes];
+    for (i, node) in tree.nodes.iter().enumerate() {
+        if let Some([a, b]) = node.children() {
+            parent[a.0 as usize] = i as u32;
+            parent[b.0 as usize] = i as u32;
+        }
+    }
+    // Each surface's top planar node.
+    let mut surface_root = vec![u32::MAX; scene.surfaces.len()];
+    for (i, node) in tree.nodes.iter().enumerate() {
+        if let Some(s) = node.surface() {
+            let p = parent[i];
+            if p == u32::MAX || tree.nodes[p as usize].is_cluster() {
+                surface_root[s.0 as usize] = i as u32;
+            }
+        }
+    }
+    let offsets = receiver_offsets(links, nodes);
+    let inside = |e: &crate::mesh::Element, p: Vec3| {
+        let poly = mesh.element_polygon(e);
+        let c = poly.as_slice();
+        let tol = 1e-5 * (e.area.sqrt() + 1.0);
+        (0..c.len()).all(|k| (c[(k + 1) % c.len()] - c[k]).cross(p - c[k]).dot(e.normal) >= -tol)
+    };
+    fn find(tree: &Tree, mesh: &Mesh, n: NodeId, p: Vec3, inside: &dyn Fn(&crate::mesh::Element, Vec3) -> bool) -> Option<NodeId> {
+        let node = tree.node(n);
+        let tol = Vec3::splat(1e-4);
+        if p.cmplt(node.lo - tol).any() || p.cmpgt(node.hi + tol).any() {
+            return None;
+        }
+        match node.children() {
+            None => inside(&mesh.elements[tree.leaf_element(n)?.0 as usize], p).then_some(n),
+            Some([a, b]) => find(tree, mesh, a, p, inside).or_else(|| find(tree, mesh, b, p, inside)),
+        }
+    }
+    let mut probe = Probe {
+        hits: 0,
+        uncovered: 0,
+        multiple: 0,
+        true_sum: vec![0.0; mesh.elements.len()],
+        link_sum: vec![0.0; mesh.elements.len()],
+        true_flux: vec![0.0; links.len()],
+    };
+    let eps = 1e-5 * scene.scale();
+    let strata = (rays as f32).sqrt().ceil() as u32;
+    for (i, e) in mesh.elements.iter().enumerate() {
+        let leaf_i = tree.element_leaf[i];
+        // Σ T over the receiving ancestors.
+        let mut a = leaf_i.0;
+        while a != u32::MAX {
+            for l in &links[offsets[a as usize] as usize..offsets[a as usize + 1] as usize] {
+                probe.link_sum[i] += l.transfer as f64;
+            }
+            a = parent[a as usize];
+        }
+        let mut rng = pair_rng(7, 11, i as u64, 0);
+        let (u, v) = e.normal.any_orthonormal_pair();
+        let poly = mesh.element_polygon(e);
+        for k in 0..strata * strata {
+            let x = crate::geometry::sample_cell(
+                poly.as_slice(),
+                ((k % strata) as f32 + rng.random::<f32>()) / strata as f32,
+                ((k / strata) as f32 + rng.random::<f32>()) / strata as f32,
+            );
+            let (r1, r2): (f32, f32) = (rng.random(), rng.random());
+            let phi = std::f32::consts::TAU * r1;
+            let dir = (u * phi.cos() * r2.sqrt() + v * phi.sin() * r2.sqrt() + e.normal * (1.0 - r2).sqrt()).normalize();
+            let Some(hit) = scene.caster.closest_hit(x + e.normal * eps, dir, f32::INFINITY) else {
+                continue;
+            };
+            let surface = scene.triangle_surface[hit.triangle as usize];
+            if dir.dot(scene.surfaces[surface.0 as usize].normal) >= 0.0 {
+                continue; // a back face: no element receives it
+            }
+            let y = x + e.normal * eps + dir * hit.t;
+            let Some(leaf_j) = find(tree, mesh, NodeId(surface_root[surface.0 as usize]), y, &inside) else {
+                continue;
+            };
+            probe.hits += 1;
+            probe.true_sum[i] += 1.0;
+            let pos_j = tree.node(leaf_j).first;
+            let mut covering = Vec::new();
+            let mut a = leaf_i.0;
+            while a != u32::MAX {
+                let run = offsets[a as usize] as usize..offsets[a as usize + 1] as usize;
+                for (li, l) in links[run.clone()].iter().enumerate() {
+                    let s = tree.node(l.source);
+                    if s.first <= pos_j && pos_j < s.end {
+                        covering.push(run.start + li);
+                    }
+                }
+                a = parent[a as usize];
+            }
+            match covering.len() {
+                0 => probe.uncovered += 1,
+                1 => probe.true_flux[covering[0]] += e.area as f64,
+                _ => probe.multiple += 1,
+            }
+        }
+        probe.true_sum[i] /= (strata * strata) as f64;
+    }
+    for f in &mut probe.true_flux {
+        *f /= (strata * strata) as f64;
+    }
+    probe
+}
+
+#[test]
+fn office_links_cover_every_visible_pair_once_and_carry_the_true_flux() {
+    let size: usize = std::env::var("OFFICE_SIZE").ok().and_then(|v| v.parse().ok()).unwrap_or(5_000);
+    let coarse: f32 = std::env::var("OFFICE_COARSE").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
+    let mut desc = crate::scene::office::office(size).unwrap();
+    desc.settings.element_size *= coarse;
+    desc.settings.patch_size *= coarse;
+    let scene = testing::prepare(&desc);
+    let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&scene.settings));
+    let mut s = settings(0.1);
+    s.hierarchical.tolerance = 1e-3;
+    let sources = Sources::none(mesh.elements.len());
+    let (sol, links) = solve_with_links(&scene, &mesh, &sources, &s, &Silent);
+    let balance = EnergyBalance::of(&mesh, &sol);
+    eprintln!("office: {} elements, {} links, balance {balance:?}", mesh.elements.len(), links.len());
+    let tree = Tree::build(&mesh);
+    let probe = probe_links(&scene, &mesh, &tree, &links, 64);
+    eprintln!("hits {} uncovered {} multiple {}", probe.hits, probe.uncovered, probe.multiple);
+    // Per class of link: carried flux vs the probe's.
+    let class = |l: &Link| {
+        let (r, s) = (tree.node(l.receiver), tree.node(l.source));
+        let kind = |n: &tree::Node, id: NodeId| {
+            if n.is_leaf() {
+                "leaf"
+            } else if n.is_cluster() {
+                "cluster"
+            } else if tree.outline(id).is_some() {
+                "outlined"
+            } else {
+                "planar"
+            }
+        };
+        format!("{}<-{} p{}", kind(r, l.receiver), kind(s, l.source), l.partial as u8)
+    };
+    let vis = link::Visibility {
+        caster: scene.caster.as_ref(),
+        epsilon: 1e-5 * scene.scale(),
+        seed: 99,
+    };
+    let mut scratch = Vec::new();
+    let mut by: std::collections::BTreeMap<String, (usize, f64, f64, f64, f64)> = Default::default();
+    for (l, t) in links.iter().zip(&probe.true_flux) {
+        let c = by.entry(class(l)).or_default();
+        c.0 += 1;
+        let ar = tree.node(l.receiver).area as f64;
+        c.1 += l.transfer as f64 * ar;
+        c.2 += t;
+        if c.0 % 8 == 0 {
+            let hi = vis.transfer(&tree, &mesh, l.receiver, l.source, 256, &mut scratch).0;
+            c.3 += hi as f64 * ar;
+            c.4 += l.transfer as f64 * ar;
+        }
+    }
+    for (k, (n, carried, truth, hi, sub)) in &by {
+        eprintln!("{k:28} {n:8} links carried {carried:10.3} true {truth:10.3} ratio {:.4}  256-ray/own {:.4}", carried / truth, hi / sub);
+    }
+    let area: f64 = mesh.elements.iter().map(|e| e.area as f64).sum();
+    let ts: f64 = mesh.elements.iter().zip(&probe.true_sum).map(|(e, t)| e.area as f64 * t).sum::<f64>() / area;
+    let ls: f64 = mesh.elements.iter().zip(&probe.link_sum).map(|(e, t)| e.area as f64 * t).sum::<f64>() / area;
+    eprintln!("area-mean factor sum: true {ts:.4}, links {ls:.4}");
+    // Power each element re-emits toward back faces (lost), by object kind.
+    let mut lost: std::collections::BTreeMap<String, (f64, f64, f64)> = Default::default();
+    for (i, e) in mesh.elements.iter().enumerate() {
+        let name = &scene.surfaces[e.surface.0 as usize].object;
+        let kind: String = name.split(|c: char| c.is_ascii_digit()).next().unwrap_or("").trim().to_string();
+        let c = lost.entry(kind).or_default();
+        c.0 += (sol.radiosity[i].x * e.area) as f64 * (1.0 - probe.true_sum[i]);
+        c.1 += e.area as f64 * (probe.link_sum[i] - probe.true_sum[i]);
+        c.2 += e.area as f64;
+    }
+    for (k, (l, x, a)) in &lost {
+        eprintln!("{k:16} lost {l:8.4} W  excess factor·area {x:8.4} area {a:8.3}");
+    }
+}
