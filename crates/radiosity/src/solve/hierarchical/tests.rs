@@ -302,7 +302,13 @@ fn probe_links(scene: &PreparedScene, mesh: &Mesh, tree: &Tree, links: &[Link], 
         let tol = 1e-5 * (e.area.sqrt() + 1.0);
         (0..c.len()).all(|k| (c[(k + 1) % c.len()] - c[k]).cross(p - c[k]).dot(e.normal) >= -tol)
     };
-    fn find(tree: &Tree, mesh: &Mesh, n: NodeId, p: Vec3, inside: &dyn Fn(&crate::mesh::Element, Vec3) -> bool) -> Option<NodeId> {
+    fn find(
+        tree: &Tree,
+        mesh: &Mesh,
+        n: NodeId,
+        p: Vec3,
+        inside: &dyn Fn(&crate::mesh::Element, Vec3) -> bool,
+    ) -> Option<NodeId> {
         let node = tree.node(n);
         let tol = Vec3::splat(1e-4);
         if p.cmplt(node.lo - tol).any() || p.cmpgt(node.hi + tol).any() {
@@ -344,7 +350,8 @@ fn probe_links(scene: &PreparedScene, mesh: &Mesh, tree: &Tree, links: &[Link], 
             );
             let (r1, r2): (f32, f32) = (rng.random(), rng.random());
             let phi = std::f32::consts::TAU * r1;
-            let dir = (u * phi.cos() * r2.sqrt() + v * phi.sin() * r2.sqrt() + e.normal * (1.0 - r2).sqrt()).normalize();
+            let dir =
+                (u * phi.cos() * r2.sqrt() + v * phi.sin() * r2.sqrt() + e.normal * (1.0 - r2).sqrt()).normalize();
             let Some(hit) = scene.caster.closest_hit(x + e.normal * eps, dir, f32::INFINITY) else {
                 continue;
             };
@@ -385,77 +392,90 @@ fn probe_links(scene: &PreparedScene, mesh: &Mesh, tree: &Tree, links: &[Link], 
     probe
 }
 
+/// Kind of a link end, for the diagnostic's table.
+fn kind(tree: &Tree, id: NodeId) -> &'static str {
+    let n = tree.node(id);
+    if n.is_leaf() {
+        "leaf"
+    } else if n.is_cluster() {
+        "cluster"
+    } else if tree.outline(id).is_some() {
+        "outlined"
+    } else {
+        "planar"
+    }
+}
+
 #[test]
-fn office_links_cover_every_visible_pair_once_and_carry_the_true_flux() {
-    let size: usize = std::env::var("OFFICE_SIZE").ok().and_then(|v| v.parse().ok()).unwrap_or(5_000);
-    let coarse: f32 = std::env::var("OFFICE_COARSE").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
-    let mut desc = crate::scene::office::office(size).unwrap();
-    desc.settings.element_size *= coarse;
-    desc.settings.patch_size *= coarse;
+fn office_links_cover_visible_pairs_once_and_carry_the_probed_flux() {
+    // A 15 m office (5 × 5 desk cells) meshed coarsely: far, cluttered links like the large
+    // offices', at a test's cost.
+    let mut desc = crate::scene::office::office(100_000).unwrap();
+    desc.settings.element_size *= 4.0;
+    desc.settings.patch_size *= 4.0;
     let scene = testing::prepare(&desc);
     let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&scene.settings));
     let mut s = settings(0.1);
     s.hierarchical.tolerance = 1e-3;
     let sources = Sources::none(mesh.elements.len());
-    let (sol, links) = solve_with_links(&scene, &mesh, &sources, &s, &Silent);
-    let balance = EnergyBalance::of(&mesh, &sol);
-    eprintln!("office: {} elements, {} links, balance {balance:?}", mesh.elements.len(), links.len());
+    let (_, links) = solve_with_links(&scene, &mesh, &sources, &s, &Silent);
     let tree = Tree::build(&mesh);
     let probe = probe_links(&scene, &mesh, &tree, &links, 64);
-    eprintln!("hits {} uncovered {} multiple {}", probe.hits, probe.uncovered, probe.multiple);
-    // Per class of link: carried flux vs the probe's.
-    let class = |l: &Link| {
-        let (r, s) = (tree.node(l.receiver), tree.node(l.source));
-        let kind = |n: &tree::Node, id: NodeId| {
-            if n.is_leaf() {
-                "leaf"
-            } else if n.is_cluster() {
-                "cluster"
-            } else if tree.outline(id).is_some() {
-                "outlined"
-            } else {
-                "planar"
-            }
-        };
-        format!("{}<-{} p{}", kind(r, l.receiver), kind(s, l.source), l.partial as u8)
-    };
-    let vis = link::Visibility {
-        caster: scene.caster.as_ref(),
-        epsilon: 1e-5 * scene.scale(),
-        seed: 99,
-    };
-    let mut scratch = Vec::new();
-    let mut by: std::collections::BTreeMap<String, (usize, f64, f64, f64, f64)> = Default::default();
-    for (l, t) in links.iter().zip(&probe.true_flux) {
-        let c = by.entry(class(l)).or_default();
+    eprintln!(
+        "office: {} elements, {} links; {} probe hits, {} uncovered, {} covered twice",
+        mesh.elements.len(),
+        links.len(),
+        probe.hits,
+        probe.uncovered,
+        probe.multiple
+    );
+    // Every pair that sees each other is covered by exactly one link between ancestors.
+    // (Facing tests reject with a 1e-6·scale tolerance, so a grazing pair may be missed:
+    // 1e-4 of the hits allows that and nothing systematic.)
+    assert_eq!(probe.multiple, 0, "pairs covered twice");
+    assert!(
+        probe.uncovered as f64 <= 1e-4 * probe.hits as f64,
+        "{} pairs uncovered",
+        probe.uncovered
+    );
+    // Flux per unit source radiosity, T·A_r, against the probe's, per kind of link.
+    let mut by: std::collections::BTreeMap<String, (usize, f64, f64)> = Default::default();
+    let (mut sampled, mut sampled_true) = (0.0f64, 0.0f64);
+    for (l, truth) in links.iter().zip(&probe.true_flux) {
+        let key = format!("{}<-{}", kind(&tree, l.receiver), kind(&tree, l.source));
+        let carried = l.transfer as f64 * tree.node(l.receiver).area as f64;
+        let c = by.entry(key).or_default();
         c.0 += 1;
-        let ar = tree.node(l.receiver).area as f64;
-        c.1 += l.transfer as f64 * ar;
-        c.2 += t;
-        if c.0 % 8 == 0 {
-            let hi = vis.transfer(&tree, &mesh, l.receiver, l.source, 256, &mut scratch).0;
-            c.3 += hi as f64 * ar;
-            c.4 += l.transfer as f64 * ar;
+        c.1 += carried;
+        c.2 += truth;
+        if tree.node(l.receiver).is_cluster() || tree.node(l.source).is_cluster() {
+            sampled += carried;
+            sampled_true += truth;
         }
     }
-    for (k, (n, carried, truth, hi, sub)) in &by {
-        eprintln!("{k:28} {n:8} links carried {carried:10.3} true {truth:10.3} ratio {:.4}  256-ray/own {:.4}", carried / truth, hi / sub);
+    for (k, (n, carried, truth)) in &by {
+        eprintln!(
+            "{k:18} {n:8} links: carried {carried:10.3} m², probed {truth:10.3} m², ratio {:.4}",
+            carried / truth
+        );
     }
-    let area: f64 = mesh.elements.iter().map(|e| e.area as f64).sum();
-    let ts: f64 = mesh.elements.iter().zip(&probe.true_sum).map(|(e, t)| e.area as f64 * t).sum::<f64>() / area;
-    let ls: f64 = mesh.elements.iter().zip(&probe.link_sum).map(|(e, t)| e.area as f64 * t).sum::<f64>() / area;
-    eprintln!("area-mean factor sum: true {ts:.4}, links {ls:.4}");
-    // Power each element re-emits toward back faces (lost), by object kind.
-    let mut lost: std::collections::BTreeMap<String, (f64, f64, f64)> = Default::default();
-    for (i, e) in mesh.elements.iter().enumerate() {
-        let name = &scene.surfaces[e.surface.0 as usize].object;
-        let kind: String = name.split(|c: char| c.is_ascii_digit()).next().unwrap_or("").trim().to_string();
-        let c = lost.entry(kind).or_default();
-        c.0 += (sol.radiosity[i].x * e.area) as f64 * (1.0 - probe.true_sum[i]);
-        c.1 += e.area as f64 * (probe.link_sum[i] - probe.true_sum[i]);
-        c.2 += e.area as f64;
-    }
-    for (k, (l, x, a)) in &lost {
-        eprintln!("{k:16} lost {l:8.4} W  excess factor·area {x:8.4} area {a:8.3}");
-    }
+    let ratio = sampled / sampled_true;
+    eprintln!("links with a cluster: carried / probed = {ratio:.4}");
+    // Links with a cluster at either end are Monte Carlo averages of one to a few samples each;
+    // summed over tens of thousands of links (and ~10⁶ probe rays) their statistical error is
+    // well under 1 %, and the kernels' own biases (the sampled element's area regularising
+    // 1/r², area-uniform aim on an outline) measured within 2 %: 4 % leaves room for both.
+    // When the rays that decided to keep a link were also its transfer, these links carried
+    // 0.94 of the probed flux here (cluster ← cluster 0.84).
+    assert!(
+        (ratio - 1.0).abs() < 0.04,
+        "links with a cluster carry {ratio:.4} of the probed flux"
+    );
+    let (carried, truth) = by.values().fold((0.0, 0.0), |(a, b), v| (a + v.1, b + v.2));
+    // All links together (most are element or outline pairs with exact kernels): 3 %.
+    assert!(
+        (carried / truth - 1.0).abs() < 0.03,
+        "links carry {:.4} of the probed flux",
+        carried / truth
+    );
 }
