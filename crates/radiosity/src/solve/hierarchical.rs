@@ -18,7 +18,9 @@
 //! estimated only for accepted links, with shadow rays in proportion to the link's importance
 //! (1 to `shadow_rays`). The oracle judges by the unoccluded bound, so no visibility estimate
 //! ever stops a refinement (conservative), and a link whose rays were partly blocked weighs
-//! [`link::PARTIAL_WEIGHT`] times more, refining shadow boundaries further. All work is
+//! [`link::PARTIAL_WEIGHT`] times more, refining shadow boundaries further. The transfer of a
+//! link those rays kept comes from independent rays: kept only when not partial, the deciding
+//! rays' own estimate is biased toward all-blocked or all-visible. All work is
 //! parallel (rayon) and every quantity is a function of (seed, link) or a sum in a fixed order:
 //! results do not depend on the thread count. The `form_factors` method is not used: the
 //! solver always casts rays through the scene's [`crate::ray::RayCaster`].
