@@ -253,3 +253,229 @@ fn links_grow_linearly_while_matrix_pairs_grow_quadratically() {
     assert!(link_slope < 1.2, "links grow as n^{link_slope:.2}: {links:?}");
     assert!(pair_slope > 1.8, "matrix pairs grow as n^{pair_slope:.2}: {pairs:?}");
 }
+
+/// What cosine-weighted probe rays say about a solve's links (see [`probe_links`]).
+struct Probe {
+    /// Probe samples (element, ray) that reached the front of another element.
+    hits: u64,
+    /// Of those, pairs covered by no link, and by more than one.
+    uncovered: u64,
+    multiple: u64,
+    /// Per element: the true factor sum Σ_j F_ij (fraction of probe rays reaching a front face).
+    true_sum: Vec<f64>,
+    /// Per element: Σ T over the links its leaf's ancestors receive by (what the push gives it).
+    link_sum: Vec<f64>,
+    /// Per link: probe estimate of the flux it should carry per unit source radiosity,
+    /// Σ_{i ∈ r} A_i·F(i → s), m² (compare with T·A_r).
+    true_flux: Vec<f64>,
+}
+
+/// The brute-force twin of the links' coverage and transfers: from `rays` stratified points of
+/// every element, cosine-weighted rays find the element each one reaches (the probability is
+/// F_ij exactly, occlusion included, with no kernel), and the link covering (i, j) is looked up
+/// among all links between ancestors of the two leaves.
+fn probe_links(scene: &PreparedScene, mesh: &Mesh, tree: &Tree, links: &[Link], rays: u32) -> Probe {
+    use crate::form_factor::ray_cast::pair_rng;
+    use rand::Rng;
+    let nodes = tree.nodes.len();
+    let mut parent = vec![u32::MAX; nodes];
+    for (i, node) in tree.nodes.iter().enumerate() {
+        if let Some([a, b]) = node.children() {
+            parent[a.0 as usize] = i as u32;
+            parent[b.0 as usize] = i as u32;
+        }
+    }
+    // Each surface's top planar node.
+    let mut surface_root = vec![u32::MAX; scene.surfaces.len()];
+    for (i, node) in tree.nodes.iter().enumerate() {
+        if let Some(s) = node.surface() {
+            let p = parent[i];
+            if p == u32::MAX || tree.nodes[p as usize].is_cluster() {
+                surface_root[s.0 as usize] = i as u32;
+            }
+        }
+    }
+    let offsets = receiver_offsets(links, nodes);
+    let inside = |e: &crate::mesh::Element, p: Vec3| {
+        let poly = mesh.element_polygon(e);
+        let c = poly.as_slice();
+        let tol = 1e-5 * (e.area.sqrt() + 1.0);
+        (0..c.len()).all(|k| (c[(k + 1) % c.len()] - c[k]).cross(p - c[k]).dot(e.normal) >= -tol)
+    };
+    fn find(
+        tree: &Tree,
+        mesh: &Mesh,
+        n: NodeId,
+        p: Vec3,
+        inside: &dyn Fn(&crate::mesh::Element, Vec3) -> bool,
+    ) -> Option<NodeId> {
+        let node = tree.node(n);
+        let tol = Vec3::splat(1e-4);
+        if p.cmplt(node.lo - tol).any() || p.cmpgt(node.hi + tol).any() {
+            return None;
+        }
+        match node.children() {
+            None => inside(&mesh.elements[tree.leaf_element(n)?.0 as usize], p).then_some(n),
+            Some([a, b]) => find(tree, mesh, a, p, inside).or_else(|| find(tree, mesh, b, p, inside)),
+        }
+    }
+    let mut probe = Probe {
+        hits: 0,
+        uncovered: 0,
+        multiple: 0,
+        true_sum: vec![0.0; mesh.elements.len()],
+        link_sum: vec![0.0; mesh.elements.len()],
+        true_flux: vec![0.0; links.len()],
+    };
+    let eps = 1e-5 * scene.scale();
+    let strata = (rays as f32).sqrt().ceil() as u32;
+    for (i, e) in mesh.elements.iter().enumerate() {
+        let leaf_i = tree.element_leaf[i];
+        // Σ T over the receiving ancestors.
+        let mut a = leaf_i.0;
+        while a != u32::MAX {
+            for l in &links[offsets[a as usize] as usize..offsets[a as usize + 1] as usize] {
+                probe.link_sum[i] += l.transfer as f64;
+            }
+            a = parent[a as usize];
+        }
+        let mut rng = pair_rng(7, 11, i as u64, 0);
+        let (u, v) = e.normal.any_orthonormal_pair();
+        let poly = mesh.element_polygon(e);
+        for k in 0..strata * strata {
+            let x = crate::geometry::sample_cell(
+                poly.as_slice(),
+                ((k % strata) as f32 + rng.random::<f32>()) / strata as f32,
+                ((k / strata) as f32 + rng.random::<f32>()) / strata as f32,
+            );
+            let (r1, r2): (f32, f32) = (rng.random(), rng.random());
+            let phi = std::f32::consts::TAU * r1;
+            let dir =
+                (u * phi.cos() * r2.sqrt() + v * phi.sin() * r2.sqrt() + e.normal * (1.0 - r2).sqrt()).normalize();
+            let Some(hit) = scene.caster.closest_hit(x + e.normal * eps, dir, f32::INFINITY) else {
+                continue;
+            };
+            let surface = scene.triangle_surface[hit.triangle as usize];
+            if dir.dot(scene.surfaces[surface.0 as usize].normal) >= 0.0 {
+                continue; // a back face: no element receives it
+            }
+            let y = x + e.normal * eps + dir * hit.t;
+            let Some(leaf_j) = find(tree, mesh, NodeId(surface_root[surface.0 as usize]), y, &inside) else {
+                continue;
+            };
+            probe.hits += 1;
+            probe.true_sum[i] += 1.0;
+            let pos_j = tree.node(leaf_j).first;
+            let mut covering = Vec::new();
+            let mut a = leaf_i.0;
+            while a != u32::MAX {
+                let run = offsets[a as usize] as usize..offsets[a as usize + 1] as usize;
+                for (li, l) in links[run.clone()].iter().enumerate() {
+                    let s = tree.node(l.source);
+                    if s.first <= pos_j && pos_j < s.end {
+                        covering.push(run.start + li);
+                    }
+                }
+                a = parent[a as usize];
+            }
+            match covering.len() {
+                0 => probe.uncovered += 1,
+                1 => probe.true_flux[covering[0]] += e.area as f64,
+                _ => probe.multiple += 1,
+            }
+        }
+        probe.true_sum[i] /= (strata * strata) as f64;
+    }
+    for f in &mut probe.true_flux {
+        *f /= (strata * strata) as f64;
+    }
+    probe
+}
+
+/// Kind of a link end, for the diagnostic's table.
+fn kind(tree: &Tree, id: NodeId) -> &'static str {
+    let n = tree.node(id);
+    if n.is_leaf() {
+        "leaf"
+    } else if n.is_cluster() {
+        "cluster"
+    } else if tree.outline(id).is_some() {
+        "outlined"
+    } else {
+        "planar"
+    }
+}
+
+#[test]
+fn office_links_cover_visible_pairs_once_and_carry_the_probed_flux() {
+    // A 15 m office (5 × 5 desk cells) meshed coarsely: far, cluttered links like the large
+    // offices', at a test's cost.
+    let mut desc = crate::scene::office::office(100_000).unwrap();
+    desc.settings.element_size *= 4.0;
+    desc.settings.patch_size *= 4.0;
+    let scene = testing::prepare(&desc);
+    let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&scene.settings));
+    let mut s = settings(0.1);
+    s.hierarchical.tolerance = 1e-3;
+    let sources = Sources::none(mesh.elements.len());
+    let (_, links) = solve_with_links(&scene, &mesh, &sources, &s, &Silent);
+    let tree = Tree::build(&mesh);
+    let probe = probe_links(&scene, &mesh, &tree, &links, 64);
+    eprintln!(
+        "office: {} elements, {} links; {} probe hits, {} uncovered, {} covered twice",
+        mesh.elements.len(),
+        links.len(),
+        probe.hits,
+        probe.uncovered,
+        probe.multiple
+    );
+    // Every pair that sees each other is covered by exactly one link between ancestors.
+    // (Facing tests reject with a 1e-6·scale tolerance, so a grazing pair may be missed:
+    // 1e-4 of the hits allows that and nothing systematic.)
+    assert_eq!(probe.multiple, 0, "pairs covered twice");
+    assert!(
+        probe.uncovered as f64 <= 1e-4 * probe.hits as f64,
+        "{} pairs uncovered",
+        probe.uncovered
+    );
+    // Flux per unit source radiosity, T·A_r, against the probe's, per kind of link.
+    let mut by: std::collections::BTreeMap<String, (usize, f64, f64)> = Default::default();
+    let (mut sampled, mut sampled_true) = (0.0f64, 0.0f64);
+    for (l, truth) in links.iter().zip(&probe.true_flux) {
+        let key = format!("{}<-{}", kind(&tree, l.receiver), kind(&tree, l.source));
+        let carried = l.transfer as f64 * tree.node(l.receiver).area as f64;
+        let c = by.entry(key).or_default();
+        c.0 += 1;
+        c.1 += carried;
+        c.2 += truth;
+        if tree.node(l.receiver).is_cluster() || tree.node(l.source).is_cluster() {
+            sampled += carried;
+            sampled_true += truth;
+        }
+    }
+    for (k, (n, carried, truth)) in &by {
+        eprintln!(
+            "{k:18} {n:8} links: carried {carried:10.3} m², probed {truth:10.3} m², ratio {:.4}",
+            carried / truth
+        );
+    }
+    let ratio = sampled / sampled_true;
+    eprintln!("links with a cluster: carried / probed = {ratio:.4}");
+    // Links with a cluster at either end are Monte Carlo averages of one to a few samples each;
+    // summed over tens of thousands of links (and ~10⁶ probe rays) their statistical error is
+    // well under 1 %, and the kernels' own biases (the sampled element's area regularising
+    // 1/r², area-uniform aim on an outline) measured within 2 %: 4 % leaves room for both.
+    // When the rays that decided to keep a link were also its transfer, these links carried
+    // 0.94 of the probed flux here (cluster ← cluster 0.84).
+    assert!(
+        (ratio - 1.0).abs() < 0.04,
+        "links with a cluster carry {ratio:.4} of the probed flux"
+    );
+    let (carried, truth) = by.values().fold((0.0, 0.0), |(a, b), v| (a + v.1, b + v.2));
+    // All links together (most are element or outline pairs with exact kernels): 3 %.
+    assert!(
+        (carried / truth - 1.0).abs() < 0.03,
+        "links carry {:.4} of the probed flux",
+        carried / truth
+    );
+}
