@@ -397,7 +397,7 @@ fn run() -> Result<()> {
         Some(Command::Grid(args)) => grid(*args),
         None => match Cli::parse_from(["radiosity", "render"]).command {
             Some(Command::Render(args)) => render(*args),
-            _ => unreachable!("`render` parses as the render command"),
+            _ => bail!("internal error: the default `render` command did not parse"),
         },
     }
 }
@@ -422,63 +422,43 @@ fn load_scene(spec: &str, size: Option<usize>) -> Result<(SceneDescription, Stri
 
 fn apply_overrides(desc: &mut SceneDescription, args: &SceneArgs) -> Result<()> {
     let s = &mut desc.settings;
-    if let Some(v) = &args.solver {
-        s.solver = v.parse().map_err(anyhow::Error::msg)?;
+    // Options named like the settings they override: numbers copied, names parsed.
+    macro_rules! copy {
+        ($($field:ident),+) => {
+            $(if let Some(v) = args.$field {
+                s.$field = v;
+            })+
+        };
     }
-    if let Some(v) = &args.form_factors {
-        s.form_factors = v.parse().map_err(anyhow::Error::msg)?;
+    macro_rules! parse {
+        ($($field:ident),+) => {
+            $(if let Some(v) = &args.$field {
+                s.$field = v.parse().map_err(anyhow::Error::msg)?;
+            })+
+        };
     }
+    parse!(solver, form_factors, meshing, vertex_radiosity);
     if let Some(v) = args.element_size {
         s.element_size = v;
         if args.patch_size.is_none() {
             s.patch_size = s.patch_size.max(v);
         }
     }
-    if let Some(v) = args.patch_size {
-        s.patch_size = v;
-    }
-    if let Some(v) = args.threshold {
-        s.threshold = v;
-    }
-    if let Some(v) = args.max_iterations {
-        s.max_iterations = v;
-    }
-    if let Some(v) = args.shadow_rays {
-        s.shadow_rays = v;
-    }
-    if let Some(v) = args.hemicube_resolution {
-        s.hemicube_resolution = v;
-    }
-    if let Some(v) = args.seed {
-        s.seed = v;
-    }
-    if let Some(v) = &args.meshing {
-        s.meshing = v.parse().map_err(anyhow::Error::msg)?;
-    }
-    if let Some(v) = &args.vertex_radiosity {
-        s.vertex_radiosity = v.parse().map_err(anyhow::Error::msg)?;
-    }
-    if let Some(v) = args.adaptive_threshold {
-        s.adaptive_threshold = v;
-    }
-    if let Some(v) = args.adaptive_absolute {
-        s.adaptive_absolute = v;
-    }
-    if let Some(v) = args.min_element_size {
-        s.min_element_size = v;
-    }
-    if let Some(v) = args.max_subdivisions {
-        s.max_subdivisions = v;
-    }
-    if let Some(v) = args.hierarchical_epsilon {
-        s.hierarchical_epsilon = v;
-    }
-    if let Some(v) = args.hierarchical_min_area {
-        s.hierarchical_min_area = v;
-    }
-    if let Some(v) = args.hierarchical_tolerance {
-        s.hierarchical_tolerance = v;
-    }
+    copy!(
+        patch_size,
+        threshold,
+        max_iterations,
+        shadow_rays,
+        hemicube_resolution,
+        seed,
+        adaptive_threshold,
+        adaptive_absolute,
+        min_element_size,
+        max_subdivisions,
+        hierarchical_epsilon,
+        hierarchical_min_area,
+        hierarchical_tolerance
+    );
     // The overridden settings go through the same checks as a scene file's.
     scene::load::check_description(desc).context("invalid option")?;
     Ok(())

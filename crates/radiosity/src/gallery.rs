@@ -189,6 +189,30 @@ impl Gallery<'_> {
         self.save(section, title, &image, exposure, about, t.elapsed().as_secs_f64())?;
         Ok(image)
     }
+
+    /// The path-traced reference (auto exposure), then each `(mode, title)` at the reference's
+    /// exposure, Gouraud shaded. Returns the reference and that exposure.
+    fn modes_against_path(
+        &mut self,
+        section: &'static str,
+        solved: &Solved,
+        reference_title: &str,
+        modes: &[(RenderMode, &str)],
+    ) -> Result<(LinearImage, Exposure), GalleryError> {
+        let path = self.mode(
+            section,
+            reference_title,
+            solved,
+            RenderMode::Path,
+            Shading::Gouraud,
+            Exposure::Auto,
+        )?;
+        let ev = Exposure::Ev(path.exposure_scale(Exposure::Auto).log2());
+        for &(mode, title) in modes {
+            self.mode(section, title, solved, mode, Shading::Gouraud, ev)?;
+        }
+        Ok((path, ev))
+    }
 }
 
 /// Renders the gallery into `dir` (created if missing) and writes `dir/index.html`.
@@ -281,45 +305,33 @@ pub fn build(dir: &Path, settings: &GallerySettings, log: &mut dyn FnMut(&str)) 
     )?;
 
     // Every mode of one view.
-    let path = g.mode(
+    let (path, ev) = g.modes_against_path(
         "Render modes",
-        "cornell: path traced reference",
         &cornell,
-        RenderMode::Path,
-        Shading::Gouraud,
-        Exposure::Auto,
+        "cornell: path traced reference",
+        &[
+            (RenderMode::Radiosity, "cornell: radiosity displayed"),
+            (RenderMode::Indirect, "cornell: radiosity indirect + traced direct"),
+            (RenderMode::Gather, "cornell: final gather"),
+            (RenderMode::Whitted, "cornell: whitted"),
+        ],
     )?;
-    let ev = Exposure::Ev(path.exposure_scale(Exposure::Auto).log2());
-    for (mode, title) in [
-        (RenderMode::Radiosity, "cornell: radiosity displayed"),
-        (RenderMode::Indirect, "cornell: radiosity indirect + traced direct"),
-        (RenderMode::Gather, "cornell: final gather"),
-        (RenderMode::Whitted, "cornell: whitted"),
-    ] {
-        g.mode("Render modes", title, &cornell, mode, Shading::Gouraud, ev)?;
-    }
 
     // The lecture's meshing problems and their fixes, each against the path-traced reference.
     meshing(&mut g, &path, ev)?;
 
     // Radiosity vs ray tracing with a mirror and a glass ball.
     let specular = solve_builtin("cornell-specular", Some(0.04), Solver::Progressive)?;
-    let path = g.mode(
+    g.modes_against_path(
         "Radiosity vs ray tracing",
-        "specular: path traced",
         &specular,
-        RenderMode::Path,
-        Shading::Gouraud,
-        Exposure::Auto,
+        "specular: path traced",
+        &[
+            (RenderMode::Radiosity, "specular: radiosity only"),
+            (RenderMode::Whitted, "specular: ray tracing only"),
+            (RenderMode::Indirect, "specular: two-pass radiosity + ray tracing"),
+        ],
     )?;
-    let ev = Exposure::Ev(path.exposure_scale(Exposure::Auto).log2());
-    for (mode, title) in [
-        (RenderMode::Radiosity, "specular: radiosity only"),
-        (RenderMode::Whitted, "specular: ray tracing only"),
-        (RenderMode::Indirect, "specular: two-pass radiosity + ray tracing"),
-    ] {
-        g.mode("Radiosity vs ray tracing", title, &specular, mode, Shading::Gouraud, ev)?;
-    }
 
     let html = index_html(&g.entries);
     let index = dir.join("index.html");

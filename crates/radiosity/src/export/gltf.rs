@@ -78,7 +78,17 @@ pub fn to_glb(baked: &BakedMesh) -> Result<Vec<u8>, ExportError> {
     let mut position = vec3(0);
     position["min"] = json!(lo);
     position["max"] = json!(hi);
-    let doc = json!({
+    let mut accessors = vec![
+        position,
+        vec3(1),
+        vec3(2),
+        vec3(3),
+        json!({ "bufferView": 4, "componentType": UNSIGNED_INT, "count": indices.len(), "type": "SCALAR" }),
+    ];
+    if baked.texcoords.is_some() {
+        accessors.push(json!({ "bufferView": 5, "componentType": FLOAT, "count": n, "type": "VEC2" }));
+    }
+    let mut doc = json!({
         "asset": {
             "version": "2.0",
             "generator": concat!("radiosity ", env!("CARGO_PKG_VERSION")),
@@ -108,23 +118,12 @@ pub fn to_glb(baked: &BakedMesh) -> Result<Vec<u8>, ExportError> {
             "pbrMetallicRoughness": { "baseColorFactor": [1.0, 1.0, 1.0, 1.0], "metallicFactor": 0.0, "roughnessFactor": 1.0 },
             "extensions": { "KHR_materials_unlit": {} },
         }],
-        "accessors": [
-            position,
-            vec3(1),
-            vec3(2),
-            vec3(3),
-            { "bufferView": 4, "componentType": UNSIGNED_INT, "count": indices.len(), "type": "SCALAR" },
-        ],
+        "accessors": accessors,
         "bufferViews": views,
         "buffers": [{ "byteLength": bin.len() }],
     });
-    let mut doc = doc;
     if baked.texcoords.is_some() {
         doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = json!(5);
-        doc["accessors"]
-            .as_array_mut()
-            .expect("accessors is an array")
-            .push(json!({ "bufferView": 5, "componentType": FLOAT, "count": n, "type": "VEC2" }));
         doc["asset"]["extras"]["texcoord_0"] =
             json!("lightmap atlas coordinates (the .lightmap.exr beside this file: linear radiance B/pi, W/(m^2 sr))");
     }

@@ -437,7 +437,7 @@ impl Context<'_> {
         }
         let points: Vec<Vec3> = self
             .elements(&positions, buffers, 12)?
-            .map(|e| Vec3::from_array([0, 4, 8].map(|o| f32::from_le_bytes(e[o..o + 4].try_into().unwrap()))))
+            .map(|e| Vec3::from_array([0, 4, 8].map(|o| f32::from_le_bytes([e[o], e[o + 1], e[o + 2], e[o + 3]]))))
             .map(|p| world.transform_point3(p))
             .collect();
         let indices: Vec<u32> = match primitive.indices() {

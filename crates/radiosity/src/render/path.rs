@@ -144,22 +144,18 @@ impl<'a> PathTracer<'a> {
         passes: u32,
         mut callback: impl FnMut(u32, &Estimate),
     ) -> Estimate {
-        let mut total: Option<Estimate> = None;
-        for pass in 0..passes.max(1) {
-            let s = PathSettings {
-                seed: settings.seed.wrapping_add(pass as u64),
-                ..*settings
-            };
-            let e = self.render(camera, width, height, &s);
-            total = Some(match total {
-                None => e,
-                Some(t) => combine(&t, &e),
-            });
-            if let Some(t) = &total {
-                callback(pass, t);
-            }
+        let pass_settings = |pass: u32| PathSettings {
+            seed: settings.seed.wrapping_add(pass as u64),
+            ..*settings
+        };
+        let mut total = self.render(camera, width, height, &pass_settings(0));
+        callback(0, &total);
+        for pass in 1..passes {
+            let e = self.render(camera, width, height, &pass_settings(pass));
+            total = combine(&total, &e);
+            callback(pass, &total);
         }
-        total.unwrap_or_else(|| unreachable!("at least one pass"))
+        total
     }
 
     /// Radiance arriving at `origin` from `direction` (toward the scene), W/(m²·sr), one random

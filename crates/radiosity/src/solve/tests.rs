@@ -25,19 +25,7 @@ fn furnace_gives_e_over_one_minus_rho_with_every_solver() {
         for solver in SOLVERS {
             let s = testing::solve_settings(solver, method, 1e-6);
             let sol = solve(&scene, &mesh, &s, &Silent).unwrap();
-            let total_area: f32 = mesh.elements.iter().map(|e| e.area).sum();
-            let mean = mesh
-                .elements
-                .iter()
-                .zip(&sol.radiosity)
-                .map(|(e, b)| b.x * e.area)
-                .sum::<f32>()
-                / total_area;
-            let worst = sol
-                .radiosity
-                .iter()
-                .map(|b| (b.x - expected).abs() / expected)
-                .fold(0.0, f32::max);
+            let (mean, worst) = testing::furnace_mean_and_worst(&mesh, &sol.radiosity, expected);
             // Power: hemicube delta factors are normalised to sum to 1 and ray-cast rows of a
             // convex box sum to 1, so no power is lost or made; 0.1 % covers f32 accumulation.
             assert!(

@@ -172,3 +172,21 @@ pub fn mesh(scene: &PreparedScene, element_size: f32, patch_size: f32) -> crate:
     m.validate().unwrap_or_else(|e| panic!("test mesh is invalid: {e}"));
     m
 }
+
+/// Furnace statistics of a solution's red channel against the uniform radiosity `expected`:
+/// the area-weighted mean B (W/m²) and the worst element's relative error.
+pub fn furnace_mean_and_worst(mesh: &crate::mesh::Mesh, radiosity: &[crate::color::Rgb], expected: f32) -> (f32, f32) {
+    let total: f32 = mesh.elements.iter().map(|e| e.area).sum();
+    let mean = mesh
+        .elements
+        .iter()
+        .zip(radiosity)
+        .map(|(e, b)| b.x * e.area)
+        .sum::<f32>()
+        / total;
+    let worst = radiosity
+        .iter()
+        .map(|b| (b.x - expected).abs() / expected)
+        .fold(0.0, f32::max);
+    (mean, worst)
+}

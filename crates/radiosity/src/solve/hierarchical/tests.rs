@@ -102,19 +102,7 @@ fn furnace_gives_e_over_one_minus_rho() {
     let expected = e / (1.0 - rho);
     let epsilon = 0.01;
     let sol = solve_any(&scene, &mesh, &settings(epsilon), &Silent).unwrap();
-    let total: f32 = mesh.elements.iter().map(|e| e.area).sum();
-    let mean = mesh
-        .elements
-        .iter()
-        .zip(&sol.radiosity)
-        .map(|(e, b)| b.x * e.area)
-        .sum::<f32>()
-        / total;
-    let worst = sol
-        .radiosity
-        .iter()
-        .map(|b| (b.x - expected).abs() / expected)
-        .fold(0.0, f32::max);
+    let (mean, worst) = testing::furnace_mean_and_worst(&mesh, &sol.radiosity, expected);
     // In the furnace every B is equal, so B depends only on how well each element's inherited
     // links tile its hemisphere. Receiver-averaged transfers conserve power on average (mean
     // within ε), while an element at a node's edge inherits its node's average coverage: each

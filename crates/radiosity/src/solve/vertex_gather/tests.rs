@@ -45,16 +45,21 @@ fn floor_errors(mesh: &Mesh, values: &[Rgb], half: f32) -> (f32, f32) {
     (border, interior)
 }
 
-#[test]
-fn point_light_over_a_plane_gathers_the_closed_form_at_every_vertex_including_borders() {
-    let half = 1.0;
-    let desc = testing::floor_scene(
+/// The floor of half-width `half` m lit by the point lamp alone.
+fn lamp_over_floor(half: f32) -> SceneDescription {
+    testing::floor_scene(
         MaterialDesc::diffuse("floor", [RHO; 3], [0.0; 3]),
         half,
         vec![],
         vec![],
         vec![testing::point_light(LIGHT, [POWER; 3])],
-    );
+    )
+}
+
+#[test]
+fn point_light_over_a_plane_gathers_the_closed_form_at_every_vertex_including_borders() {
+    let half = 1.0;
+    let desc = lamp_over_floor(half);
     let (scene, mesh, solution) = solve(&desc, 0.1, 0.5);
     let gathered = gather(&scene, &mesh, &solution, &VertexGatherSettings::default());
     gathered.validate(&mesh).unwrap();
@@ -80,13 +85,7 @@ fn point_light_over_a_plane_gathers_the_closed_form_at_every_vertex_including_bo
 #[test]
 fn exports_bake_the_gathered_values_when_given() {
     let half = 1.0;
-    let desc = testing::floor_scene(
-        MaterialDesc::diffuse("floor", [RHO; 3], [0.0; 3]),
-        half,
-        vec![],
-        vec![],
-        vec![testing::point_light(LIGHT, [POWER; 3])],
-    );
+    let desc = lamp_over_floor(half);
     let (scene, mesh, solution) = solve(&desc, 0.2, 0.5);
     let gathered = gather(&scene, &mesh, &solution, &VertexGatherSettings::default());
     let values = display_values(&mesh, &solution, &gathered, false);
