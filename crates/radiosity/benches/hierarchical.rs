@@ -7,11 +7,13 @@
 //! runs in a child process, so its peak memory (VmHWM: resident high-water mark of the whole
 //! process, mesh and scene included) is its own.
 //!
-//! Error: Σ|B − B_ref|·A / Σ B_ref·A over the elements of the same mesh. The reference is the
-//! full-matrix Gauss–Seidel solve where it fits (1k elements) and otherwise a hierarchical solve
-//! at ε = 0.002; the 1k row of that reference against the matrix says how far it can be trusted.
-//! Progressive refinement is run to decreasing unshot thresholds, and "× vs progressive" compares
-//! each hierarchical run with the cheapest progressive run whose error is no larger.
+//! Error: Σ|B − B_ref|·A / Σ B_ref·A over the elements of the same mesh. The reference, up to
+//! 20k elements, is the system every solver here approximates: the full element-to-element
+//! matrix (4 shadow rays per pair, its own random stream) solved by Gauss–Seidel. Progressive
+//! refinement runs to decreasing unshot thresholds with 1, 4 and 16 shadow rays per pair, and
+//! "× vs progressive" compares each hierarchical run with the cheapest progressive run, at any
+//! ray count, whose error is no larger. (An earlier version used 16 rays for progressive only
+//! and a hierarchical reference, which flattered the hierarchical solver.)
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -32,6 +34,8 @@ struct Config {
     size: usize,
     solver: Solver,
     knob: f32,
+    /// Shadow rays per pair (progressive, matrix) or most per link (hierarchical).
+    rays: u32,
     /// Write the solution as this size's reference instead of comparing against it.
     reference: bool,
 }
@@ -69,6 +73,11 @@ fn child(c: &Config) {
     match c.solver {
         Solver::Hierarchical => settings.hierarchical.epsilon = c.knob,
         _ => settings.threshold = c.knob,
+    }
+    settings.form_factors.shadow_rays = c.rays;
+    if c.reference {
+        // Its own random stream: no candidate shares the reference's visibility samples.
+        settings.form_factors.seed ^= 0x9E37_79B9_7F4A_7C15;
     }
     settings.max_iterations = 1_000_000;
     settings.matrix_memory_limit = 12 << 30;
@@ -124,6 +133,7 @@ fn run(c: &Config) -> Option<Outcome> {
             &c.size.to_string(),
             c.solver.name(),
             &c.knob.to_string(),
+            &c.rays.to_string(),
             if c.reference { "ref" } else { "cmp" },
         ])
         .output()
@@ -148,7 +158,8 @@ fn main() {
             size: args[i + 1].parse().expect("size"),
             solver: args[i + 2].parse().expect("solver"),
             knob: args[i + 3].parse().expect("knob"),
-            reference: args[i + 4] == "ref",
+            rays: args[i + 4].parse().expect("rays"),
+            reference: args[i + 5] == "ref",
         };
         child(&c);
         return;
@@ -164,15 +175,16 @@ fn main() {
         rayon::current_num_threads()
     );
     println!(
-        "{:>9} {:>13} {:>8} {:>9} {:>9} {:>10} {:>6} {:>8} {:>15}",
-        "elements", "solver", "knob", "time s", "peak MiB", "links", "iters", "error %", "× vs progressive"
+        "{:>9} {:>13} {:>8} {:>5} {:>9} {:>9} {:>10} {:>6} {:>8} {:>15}",
+        "elements", "solver", "knob", "rays", "time s", "peak MiB", "links", "iters", "error %", "× vs progressive"
     );
     let print = |c: &Config, o: &Outcome, ratio: &str| {
         println!(
-            "{:>9} {:>13} {:>8} {:>9.2} {:>9.0} {:>10} {:>6} {:>8} {:>15}",
+            "{:>9} {:>13} {:>8} {:>5} {:>9.2} {:>9.0} {:>10} {:>6} {:>8} {:>15}",
             o.elements,
             c.solver.name(),
             c.knob,
+            c.rays,
             o.seconds,
             o.peak_mib,
             o.links,
@@ -184,86 +196,76 @@ fn main() {
     };
     for &size in &sizes {
         let _ = std::fs::remove_file(reference_path(size));
-        // References: the full matrix at 1k, a fine hierarchical solve up to 10k, none above.
-        let matrix_fits = size <= 2_000;
-        if size <= 20_000 {
-            let reference = if matrix_fits {
-                Config {
-                    size,
-                    solver: Solver::GaussSeidel,
-                    knob: 1e-5,
-                    reference: true,
-                }
-            } else {
-                Config {
-                    size,
-                    solver: Solver::Hierarchical,
-                    knob: 0.002,
-                    reference: true,
-                }
+        // The reference is the system both solvers approximate: the full element matrix, solved
+        // by Gauss–Seidel (n² floats: 1.6 GB at 20k elements), on its own random stream.
+        let with_reference = size <= 20_000;
+        if with_reference {
+            let reference = Config {
+                size,
+                solver: Solver::GaussSeidel,
+                knob: 1e-5,
+                rays: 4,
+                reference: true,
             };
             if let Some(o) = run(&reference) {
                 print(&reference, &o, "reference");
             }
-            if matrix_fits {
-                let fine = Config {
-                    size,
-                    solver: Solver::Hierarchical,
-                    knob: 0.002,
-                    reference: false,
-                };
-                if let Some(o) = run(&fine) {
-                    print(&fine, &o, "");
-                }
-            }
         }
-        // Progressive to decreasing thresholds where a shot is cheap enough.
+        // Progressive to decreasing thresholds, with 1, 4 and 16 shadow rays per pair: the
+        // comparison takes whichever is cheapest for an error.
         let mut progressive: Vec<Outcome> = Vec::new();
-        if size <= 20_000 {
-            for threshold in [0.1f32, 0.03, 0.01, 0.003, 0.001] {
-                let c = Config {
-                    size,
-                    solver: Solver::Progressive,
-                    knob: threshold,
-                    reference: false,
-                };
-                if let Some(o) = run(&c) {
-                    print(&c, &o, "");
-                    progressive.push(o);
+        if with_reference {
+            for rays in [1, 4, 16] {
+                for threshold in [0.1f32, 0.03, 0.01, 0.003] {
+                    let c = Config {
+                        size,
+                        solver: Solver::Progressive,
+                        knob: threshold,
+                        rays,
+                        reference: false,
+                    };
+                    if let Some(o) = run(&c) {
+                        print(&c, &o, "");
+                        progressive.push(o);
+                    }
                 }
             }
         }
         let epsilons: &[f32] = match size {
-            0..=20_000 => &[0.3, 0.1, 0.05, 0.02],
+            0..=20_000 => &[0.3, 0.1, 0.05, 0.02, 0.01],
             20_001..=200_000 => &[0.1, 0.05],
             _ => &[0.1],
         };
-        for &epsilon in epsilons {
-            let c = Config {
-                size,
-                solver: Solver::Hierarchical,
-                knob: epsilon,
-                reference: false,
-            };
-            if let Some(o) = run(&c) {
-                let ratio = o
-                    .error
-                    .and_then(|e| {
-                        progressive
-                            .iter()
-                            .filter(|p| p.error.is_some_and(|pe| pe <= e))
-                            .map(|p| p.seconds)
-                            .reduce(f64::min)
-                    })
-                    .map_or(
-                        if progressive.is_empty() {
-                            "-".into()
-                        } else {
-                            "none as good".into()
-                        },
-                        |t| format!("{:.1}×", t / o.seconds),
-                    );
-                print(&c, &o, &ratio);
+        let ray_counts: &[u32] = if with_reference { &[4, 16] } else { &[16] };
+        for &rays in ray_counts {
+            for &epsilon in epsilons {
+                let c = Config {
+                    size,
+                    solver: Solver::Hierarchical,
+                    knob: epsilon,
+                    rays,
+                    reference: false,
+                };
+                if let Some(o) = run(&c) {
+                    let ratio = o
+                        .error
+                        .and_then(|e| {
+                            progressive
+                                .iter()
+                                .filter(|p| p.error.is_some_and(|pe| pe <= e))
+                                .map(|p| p.seconds)
+                                .reduce(f64::min)
+                        })
+                        .map_or(
+                            if progressive.is_empty() {
+                                "-".into()
+                            } else {
+                                "none as good".into()
+                            },
+                            |t| format!("{:.2}×", t / o.seconds),
+                        );
+                    print(&c, &o, &ratio);
+                }
             }
         }
     }
