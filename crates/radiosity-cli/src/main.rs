@@ -699,15 +699,17 @@ fn export(args: ExportArgs) -> Result<()> {
         Some(v) => v.parse().map_err(anyhow::Error::msg)?,
         None => scene.settings.vertex_radiosity,
     };
-    let gathered = (vertex_radiosity == VertexRadiosity::Gather && shading == Shading::Gouraud).then(|| {
-        let g = radiosity::solve::vertex_gather::gather(
-            &scene,
-            &mesh,
-            &solution,
-            &radiosity::solve::vertex_gather::settings_for(&scene),
-        );
-        radiosity::solve::vertex_gather::display_values(&mesh, &solution, &g, !args.no_ambient)
-    });
+    let gathered = ((vertex_radiosity == VertexRadiosity::Gather && shading == Shading::Gouraud)
+        || shading == Shading::Quadratic)
+        .then(|| {
+            let g = radiosity::solve::vertex_gather::gather(
+                &scene,
+                &mesh,
+                &solution,
+                &radiosity::solve::vertex_gather::settings_for(&scene),
+            );
+            radiosity::solve::vertex_gather::display_values(&mesh, &solution, &g, !args.no_ambient)
+        });
     let baked = export::BakedMesh::with_vertex_values(
         &mesh,
         &solution,

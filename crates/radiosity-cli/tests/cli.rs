@@ -175,7 +175,7 @@ fn gallery_writes_every_picture_and_an_index() {
         .collect();
     // Ambient comparison (3), mug pair (2), bounces (8), flat/Gouraud (2), modes (5), meshing (8),
     // specular (4).
-    assert_eq!(images.len(), 32, "{images:?}");
+    assert_eq!(images.len(), 33, "{images:?}");
     for img in images {
         assert!(dir.join(img).exists(), "{img}");
     }

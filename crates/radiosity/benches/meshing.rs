@@ -14,10 +14,12 @@
 //! Adaptive runs use the scene's thresholds, and "tight" runs half of them; "no segments" is
 //! the discontinuity triangulation without discontinuities (a diagnostic).
 //!
-//! Every run is displayed twice: Gouraud from vertex values averaged from the elements, and
-//! from vertex values gathered at the vertices (`solve::vertex_gather`); adaptive runs use the
-//! same vertex values in their criterion. `--gathered-reference` gathers the reference's
-//! vertices too; `--only NAME` runs one scene.
+//! Every run is displayed three ways: Gouraud from vertex values averaged from the elements,
+//! Gouraud from vertex values gathered at the vertices (`solve::vertex_gather`), and quadratic
+//! elements (`mesh::quadratic`: gathered at corners, edge midpoints and centres); adaptive runs
+//! use the same values in their criterion. `--gathered-reference` or `--quadratic-reference`
+//! displays the reference that way too; `--only NAME` runs one scene. `--threshold F` sets the
+//! unshot fraction every solve runs to (default 0.005).
 //!
 //! `cargo bench -p radiosity --bench meshing` (add `-- --quick` for a coarser reference and
 //! fewer sizes).
@@ -56,18 +58,49 @@ enum Variant {
     NoSegments,
 }
 
+/// How a run is displayed (and what its adaptive criterion uses).
+#[derive(Clone, Copy, PartialEq)]
+enum Display {
+    /// Gouraud from vertex values averaged from the elements.
+    Averaged,
+    /// Gouraud from vertex values gathered at the vertices.
+    Gathered,
+    /// Quadratic elements: gathered at corners, edge midpoints and centres.
+    Quadratic,
+}
+
+impl Display {
+    const ALL: [Display; 3] = [Display::Averaged, Display::Gathered, Display::Quadratic];
+
+    fn name(self) -> &'static str {
+        match self {
+            Display::Averaged => "averaged Gouraud",
+            Display::Gathered => "gathered Gouraud",
+            Display::Quadratic => "quadratic",
+        }
+    }
+}
+
 /// Meshes, solves and renders a built-in scene.
-fn run(name: &str, meshing: Meshing, size: f32, variant: Variant, vertex: VertexRadiosity) -> (LinearImage, Row) {
+fn run(name: &str, meshing: Meshing, size: f32, variant: Variant, display: Display) -> (LinearImage, Row) {
     let tight = variant == Variant::Tight;
     let mut desc = builtin(name).expect("built-in scene");
     desc.settings.meshing = meshing;
-    desc.settings.vertex_radiosity = vertex;
+    desc.settings.vertex_radiosity = match display {
+        Display::Averaged => VertexRadiosity::Average,
+        _ => VertexRadiosity::Gather,
+    };
+    let shading = match display {
+        Display::Quadratic => Shading::Quadratic,
+        _ => Shading::Gouraud,
+    };
+    desc.settings.shading = shading;
     desc.settings.element_size = size;
     if tight {
         desc.settings.adaptive_threshold *= 0.5;
         desc.settings.adaptive_absolute *= 0.5;
     }
-    desc.settings.threshold = 0.005;
+    desc.settings.threshold = threshold();
     let t = Instant::now();
     let scene = PreparedScene::new(&desc).expect("built-in scene prepares");
     let solve_settings = pipeline::solve_settings(&scene.settings);
@@ -91,7 +124,7 @@ fn run(name: &str, meshing: Meshing, size: f32, variant: Variant, vertex: Vertex
         height: WIDTH,
         supersampling: 2,
         path_samples: 1,
-        shading: Shading::Gouraud,
+        shading,
         ambient: false,
         gather_rays: 0,
         seed: 1,
@@ -100,7 +133,7 @@ fn run(name: &str, meshing: Meshing, size: f32, variant: Variant, vertex: Vertex
     let t = Instant::now();
     let image =
         pipeline::render_image(&scene, Some((&mesh, &solution)), &scene.cameras[0], &settings).expect("renders");
-    let gather_secs = if vertex == VertexRadiosity::Gather {
+    let gather_secs = if display != Display::Averaged {
         t.elapsed().as_secs_f64()
     } else {
         0.0
@@ -138,10 +171,12 @@ fn main() {
     } else {
         (0.006, &[0.08, 0.04, 0.02, 0.012])
     };
-    let reference_vertex = if std::env::args().any(|a| a == "--gathered-reference") {
-        VertexRadiosity::Gather
+    let reference_display = if std::env::args().any(|a| a == "--quadratic-reference") {
+        Display::Quadratic
+    } else if std::env::args().any(|a| a == "--gathered-reference") {
+        Display::Gathered
     } else {
-        VertexRadiosity::Average
+        Display::Averaged
     };
     let only = std::env::args().skip_while(|a| a != "--only").nth(1);
     for name in ["cornell-box", "mug-in-a-box"] {
@@ -149,9 +184,16 @@ fn main() {
             continue;
         }
         let t = Instant::now();
-        let (reference, r) = run(name, Meshing::Uniform, reference_size, Variant::Plain, reference_vertex);
+        let (reference, r) = run(
+            name,
+            Meshing::Uniform,
+            reference_size,
+            Variant::Plain,
+            reference_display,
+        );
         println!(
-            "\n{name}: reference uniform {reference_size} m ({reference_vertex} vertex radiosity), {} elements, {:.1} s",
+            "\n{name}: reference uniform {reference_size} m ({} display), {} elements, {:.1} s",
+            reference_display.name(),
             r.elements,
             t.elapsed().as_secs_f64()
         );
@@ -169,58 +211,78 @@ fn main() {
             (Meshing::DiscontinuityAdaptive, 0.04, Plain),
             (Meshing::DiscontinuityAdaptive, 0.04, Tight),
         ]);
-        println!(
-            "{:<34} {:>9} {:>8} {:>8} | {:>9} {:>8} {:>8} {:>8}",
-            "meshing, start size (m)", "elements", "total s", "error %", "elements", "total s", "gather s", "error %"
-        );
-        println!("{:<34} {:^27} | {:^36}", "", "averaged vertices", "gathered vertices");
-        let mut rows: Vec<(Meshing, Row, Row)> = Vec::new();
-        for (meshing, size, variant) in configs {
-            let (image, mut a) = run(name, meshing, size, variant, VertexRadiosity::Average);
-            a.error = image.mean_relative_error(&reference);
-            let (image, mut g) = run(name, meshing, size, variant, VertexRadiosity::Gather);
-            g.error = image.mean_relative_error(&reference);
-            println!(
-                "{:<34} {:>9} {:>8.2} {:>8.2} | {:>9} {:>8.2} {:>8.2} {:>8.2}   mesh s {:.2} / {:.2}, levels {} / {}",
-                a.label,
-                a.elements,
-                a.total_secs,
-                100.0 * a.error,
-                g.elements,
-                g.total_secs,
-                g.gather_secs,
-                100.0 * g.error,
-                a.mesh_secs,
-                g.mesh_secs,
-                a.per_level,
-                g.per_level,
+        print!("{:<34}", "meshing, start size (m)");
+        for d in Display::ALL {
+            print!(" | {:^35}", d.name());
+        }
+        println!();
+        print!("{:<34}", "");
+        for _ in Display::ALL {
+            print!(
+                " | {:>9} {:>8} {:>8} {:>7}",
+                "elements", "total s", "gather s", "error %"
             );
-            rows.push((meshing, a, g));
+        }
+        println!();
+        let mut rows: Vec<(Meshing, Vec<Row>)> = Vec::new();
+        for (meshing, size, variant) in configs {
+            let mut row = Vec::new();
+            let mut line = String::new();
+            for d in Display::ALL {
+                let (image, mut r) = run(name, meshing, size, variant, d);
+                r.error = image.mean_relative_error(&reference);
+                if line.is_empty() {
+                    line = format!("{:<34}", r.label);
+                }
+                line += &format!(
+                    " | {:>9} {:>8.2} {:>8.2} {:>7.2}",
+                    r.elements,
+                    r.total_secs,
+                    r.gather_secs,
+                    100.0 * r.error
+                );
+                row.push(r);
+            }
+            let levels: Vec<&str> = row.iter().map(|r| r.per_level.as_str()).collect();
+            let mesh_secs: Vec<String> = row.iter().map(|r| format!("{:.2}", r.mesh_secs)).collect();
+            println!(
+                "{line}   levels {}, mesh s {}",
+                levels.join(" / "),
+                mesh_secs.join(" / ")
+            );
+            rows.push((meshing, row));
         }
         // The goal: discontinuity + adaptive at the error of a fine uniform mesh with at most a
         // fifth of its elements. The uniform element count for the same error is interpolated
-        // log-linearly between the two uniform runs that bracket it (error ~ elements^-k):
-        // against uniform meshes displayed the same way, and against averaged uniform meshes
-        // (the display the goal was first measured with).
-        let uniform = |gathered: bool| {
+        // log-linearly between the two uniform runs that bracket it (error ~ elements^-k).
+        let uniform = |d: usize| {
             let mut u: Vec<&Row> = rows
                 .iter()
-                .filter(|(m, _, _)| *m == Meshing::Uniform)
-                .map(|(_, a, g)| if gathered { g } else { a })
+                .filter(|(m, _)| *m == Meshing::Uniform)
+                .map(|(_, r)| &r[d])
                 .collect();
             u.sort_by_key(|r| r.elements);
             u
         };
-        for (_, a, g) in rows.iter().filter(|(m, _, _)| *m == Meshing::DiscontinuityAdaptive) {
-            for (da, versus, what) in [
-                (a, uniform(false), "averaged vs averaged uniform"),
-                (g, uniform(true), "gathered vs gathered uniform"),
-                (g, uniform(false), "gathered vs averaged uniform"),
-            ] {
-                print_equal_error(da, &versus, what);
+        for (_, r) in rows.iter().filter(|(m, _)| *m == Meshing::DiscontinuityAdaptive) {
+            for (candidate, versus) in [(0, 0), (1, 1), (2, 1), (2, 2)] {
+                let what = format!(
+                    "{} vs uniform {}",
+                    Display::ALL[candidate].name(),
+                    Display::ALL[versus].name()
+                );
+                print_equal_error(&r[candidate], &uniform(versus), &what);
             }
         }
     }
+}
+
+/// The unshot fraction every solve runs to.
+fn threshold() -> f32 {
+    std::env::args()
+        .skip_while(|a| a != "--threshold")
+        .nth(1)
+        .map_or(0.005, |t| t.parse().expect("--threshold F"))
 }
 
 /// Prints how many elements a uniform mesh needs for `da`'s error, interpolated.

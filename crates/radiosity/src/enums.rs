@@ -110,6 +110,11 @@ named_enum! {
         Flat => ("flat", "one colour per element"),
         /// Vertex radiosities interpolated over each element.
         Gouraud => ("gouraud", "vertex radiosities interpolated over each element (Gouraud 1971)"),
+        /// Radiosity gathered at corners, edge midpoints and centres, interpolated quadratically.
+        Quadratic => (
+            "quadratic",
+            "radiosity gathered at element corners, edge midpoints and centres, interpolated quadratically (Lischinski et al. 1992)"
+        ),
     }
 }
 

@@ -340,8 +340,8 @@ pub fn build(dir: &Path, settings: &GallerySettings, log: &mut dyn FnMut(&str)) 
 }
 
 /// Uniform coarse (blocky shadows, missing features; Mach bands with Gouraud), uniform fine,
-/// adaptive, discontinuity and discontinuity + adaptive meshing of the Cornell box, labelled
-/// with element count, time and error.
+/// adaptive, discontinuity and discontinuity + adaptive meshing of the Cornell box (the last
+/// also with quadratic elements), labelled with element count, time and error.
 fn meshing(g: &mut Gallery, reference: &LinearImage, ev: Exposure) -> Result<(), GalleryError> {
     use crate::enums::Meshing;
     const SECTION: &str = "Meshing problems and fixes";
@@ -396,10 +396,19 @@ fn meshing(g: &mut Gallery, reference: &LinearImage, ev: Exposure) -> Result<(),
             Shading::Gouraud,
             true,
         ),
+        (
+            "meshing: discontinuity + adaptive with quadratic elements (Lischinski et al. 1992)",
+            0.1,
+            Meshing::DiscontinuityAdaptive,
+            Shading::Quadratic,
+            false,
+        ),
     ] {
         let mut desc = builtin("cornell-box")?;
         desc.settings.element_size = size;
         desc.settings.meshing = meshing;
+        // Quadratic elements also change what adaptive refinement checks.
+        desc.settings.shading = shading;
         desc.settings.threshold = 0.005;
         let t = Instant::now();
         let scene = PreparedScene::new(&desc)?;

@@ -3,12 +3,14 @@
 
 use std::time::{Duration, Instant};
 
+use crate::color::{Rgb, luminance};
 use crate::enums::{Meshing, Shading, VertexRadiosity};
 use crate::error::SolveError;
 use crate::form_factor::FormFactorSettings;
 use crate::mesh::Mesh;
 use crate::mesh::adaptive::{AdaptiveMesh, AdaptiveSettings};
 use crate::mesh::discontinuity::{self, DiscontinuitySettings};
+use crate::mesh::quadratic::QuadraticNodes;
 use crate::mesh::uniform::{self, UniformSettings};
 use crate::prepared::{Camera, PreparedScene};
 use crate::scene::Settings;
@@ -96,18 +98,48 @@ pub fn mesh_and_solve(
         let values: Vec<_> = (0..refining.mesh.elements.len())
             .map(|e| solution.display_radiosity(&refining.mesh, e, true))
             .collect();
-        // With gathered vertex values the criterion compares the element's own value (its
-        // centre's, gathered by the solve's ray-cast kernel) with the Gouraud interpolation of
-        // the gathered corners there.
-        let vertex = match scene.settings.vertex_radiosity {
-            VertexRadiosity::Average => refining.mesh.vertex_average(&values),
-            VertexRadiosity::Gather => {
-                let gathered =
-                    vertex_gather::gather(scene, &refining.mesh, &solution, &vertex_gather::settings_for(scene));
-                vertex_gather::display_values(&refining.mesh, &solution, &gathered, true)
+        let gather = vertex_gather::settings_for(scene);
+        let marked = if scene.settings.shading == Shading::Quadratic {
+            // Quadratic elements: the value gathered at each centre against the quadratic
+            // prediction there from the element's other nodes.
+            let mesh = &refining.mesh;
+            let nodes = QuadraticNodes::with_checks(mesh);
+            let gathered = vertex_gather::gather_nodes(scene, mesh, &solution, &gather, &nodes);
+            let node_values = vertex_gather::node_display_values(mesh, &solution, &gathered, &nodes, true);
+            let mut pairs: Vec<(Rgb, Rgb)> = (0..mesh.elements.len())
+                .map(|e| {
+                    (
+                        node_values[nodes.centre_node(e)],
+                        nodes.centre_prediction(mesh, &node_values, e),
+                    )
+                })
+                .collect();
+            // Each element is judged by its worst check point.
+            for &(e, node) in &nodes.checks {
+                let (e, node) = (e as usize, node as usize);
+                let pair = (
+                    node_values[node],
+                    nodes.interpolate(mesh, &node_values, e, nodes.positions[node]),
+                );
+                let gap = |(a, b): (Rgb, Rgb)| (luminance(a) - luminance(b)).abs();
+                if gap(pair) > gap(pairs[e]) {
+                    pairs[e] = pair;
+                }
             }
+            let (observed, predicted): (Vec<Rgb>, Vec<Rgb>) = pairs.into_iter().unzip();
+            refining.elements_to_refine_by(&observed, &predicted, &adaptive)
+        } else {
+            // The element's own value (its centre's, from the solve's ray-cast kernel) against
+            // the Gouraud interpolation of the (averaged or gathered) corners there.
+            let vertex = match scene.settings.vertex_radiosity {
+                VertexRadiosity::Average => refining.mesh.vertex_average(&values),
+                VertexRadiosity::Gather => {
+                    let gathered = vertex_gather::gather(scene, &refining.mesh, &solution, &gather);
+                    vertex_gather::display_values(&refining.mesh, &solution, &gathered, true)
+                }
+            };
+            refining.elements_to_refine_with(&values, &vertex, &adaptive)
         };
-        let marked = refining.elements_to_refine_with(&values, &vertex, &adaptive);
         let split = refining.refine(&marked);
         mesh_time += t.elapsed();
         if split == 0 {
@@ -283,19 +315,28 @@ fn render_modes(
     Ok(match s.mode {
         RenderMode::Radiosity => {
             let (mesh, solution) = need()?;
-            let display = if scene.settings.vertex_radiosity == VertexRadiosity::Gather && s.shading == Shading::Gouraud
-            {
-                let gathered = vertex_gather::gather(scene, mesh, solution, &vertex_gather::settings_for(scene));
-                let values = (0..mesh.elements.len())
+            let values = || {
+                (0..mesh.elements.len())
                     .map(|e| solution.display_radiosity(mesh, e, s.ambient))
-                    .collect();
-                DisplayMesh::with_vertex_values(
-                    mesh,
-                    values,
-                    vertex_gather::display_values(mesh, solution, &gathered, s.ambient),
-                )
-            } else {
-                DisplayMesh::new(mesh, solution, s.ambient)
+                    .collect()
+            };
+            let gather = vertex_gather::settings_for(scene);
+            let display = match s.shading {
+                Shading::Quadratic => {
+                    let nodes = QuadraticNodes::new(mesh);
+                    let gathered = vertex_gather::gather_nodes(scene, mesh, solution, &gather, &nodes);
+                    let node_values = vertex_gather::node_display_values(mesh, solution, &gathered, &nodes, s.ambient);
+                    DisplayMesh::with_quadratic(mesh, values(), nodes, node_values)
+                }
+                Shading::Gouraud if scene.settings.vertex_radiosity == VertexRadiosity::Gather => {
+                    let gathered = vertex_gather::gather(scene, mesh, solution, &gather);
+                    DisplayMesh::with_vertex_values(
+                        mesh,
+                        values(),
+                        vertex_gather::display_values(mesh, solution, &gathered, s.ambient),
+                    )
+                }
+                _ => DisplayMesh::new(mesh, solution, s.ambient),
             };
             let image = display.render(
                 camera,

@@ -93,7 +93,8 @@ impl BakedMesh {
         let (mut positions, mut normals, mut radiosity, mut faces) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut surfaces = Vec::new();
         match settings.shading {
-            Shading::Gouraud => {
+            // Vertex colours are linear over triangles: quadratic shading exports its vertex nodes.
+            Shading::Gouraud | Shading::Quadratic => {
                 let vertex_values = match vertex_values {
                     Some(v) if v.len() == mesh.vertices.len() => v.to_vec(),
                     _ => vertex_average(mesh, &element_values),
@@ -214,6 +215,8 @@ impl BakedMesh {
                 Shading::Gouraud =>
                     "Gouraud vertex (average of the adjacent elements', weighted by 1/distance² to their centres)",
                 Shading::Flat => "flat (per-element)",
+                Shading::Quadratic =>
+                    "gathered vertex (the corner nodes of quadratic elements, linear in between here)",
             },
             if self.ambient {
                 " including the ambient term"

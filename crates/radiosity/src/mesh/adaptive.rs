@@ -118,6 +118,22 @@ impl AdaptiveMesh {
 
     /// [`Self::elements_to_refine`] with given Gouraud vertex values (averaged or gathered).
     pub fn elements_to_refine_with(&self, values: &[Rgb], vertex: &[Rgb], s: &AdaptiveSettings) -> Vec<bool> {
+        let interpolated: Vec<Rgb> = self
+            .mesh
+            .elements
+            .iter()
+            .map(|e| {
+                let corners = e.corner_ids();
+                corners.iter().map(|v| vertex[v.0 as usize]).sum::<Rgb>() / corners.len() as f32
+            })
+            .collect();
+        self.elements_to_refine_by(values, &interpolated, s)
+    }
+
+    /// Marks the elements whose `observed` value (W/m², e.g. at the centre) and the value the
+    /// display `predicted` there differ by more than both thresholds (in luminance), among
+    /// those above the size and level limits.
+    pub fn elements_to_refine_by(&self, observed: &[Rgb], predicted: &[Rgb], s: &AdaptiveSettings) -> Vec<bool> {
         self.mesh
             .elements
             .iter()
@@ -126,19 +142,13 @@ impl AdaptiveMesh {
                 if e.level >= s.max_level || longest_edge(&self.mesh, e) < 2.0 * s.min_element_size {
                     return false;
                 }
-                // How far Gouraud interpolation of the vertex values strays from the element's
-                // own radiosity at its centre: the display error the split would reduce.
-                let corners = e.corner_ids();
-                let interpolated =
-                    corners.iter().map(|v| luminance(vertex[v.0 as usize])).sum::<f32>() / corners.len() as f32;
-                let own = luminance(values[i]);
-                let diff = (own - interpolated).abs();
-                diff > s.absolute_threshold && diff > s.relative_threshold * own.max(interpolated)
+                let (own, shown) = (luminance(observed[i]), luminance(predicted[i]));
+                let diff = (own - shown).abs();
+                diff > s.absolute_threshold && diff > s.relative_threshold * own.max(shown)
             })
             .collect()
     }
 
-    /// Splits the marked elements and those 2:1 balance requires; returns how many were split.
     pub fn refine(&mut self, marked: &[bool]) -> usize {
         let mut split = marked.to_vec();
         self.balance(&mut split);
@@ -413,6 +423,79 @@ mod tests {
             adaptive[0].0 < uniform[2].0 && adaptive[0].1 < uniform[2].1,
             "{adaptive:?} vs {uniform:?}"
         );
+    }
+
+    /// Like [`plate_error`] with gathered values: Gouraud over gathered vertices, or quadratic
+    /// elements over gathered nodes.
+    fn gathered_plate_error(
+        scene: &crate::prepared::PreparedScene,
+        mesh: &Mesh,
+        solution: &crate::solve::Solution,
+        shading: crate::enums::Shading,
+    ) -> f32 {
+        use crate::mesh::quadratic::QuadraticNodes;
+        use crate::solve::vertex_gather;
+        let lamp = scene.surfaces.iter().find(|s| s.object == "lamp").unwrap();
+        let settings = vertex_gather::settings_for(scene);
+        let values: Vec<Rgb> = (0..mesh.elements.len())
+            .map(|e| solution.display_radiosity(mesh, e, false))
+            .collect();
+        let display = if shading == crate::enums::Shading::Quadratic {
+            let nodes = QuadraticNodes::new(mesh);
+            let gathered = vertex_gather::gather_nodes(scene, mesh, solution, &settings, &nodes);
+            let node_values = vertex_gather::node_display_values(mesh, solution, &gathered, &nodes, false);
+            DisplayMesh::with_quadratic(mesh, values, nodes, node_values)
+        } else {
+            let gathered = vertex_gather::gather(scene, mesh, solution, &settings);
+            let vertex = vertex_gather::display_values(mesh, solution, &gathered, false);
+            DisplayMesh::with_vertex_values(mesh, values, vertex)
+        };
+        let (mut err, mut total) = (0.0f64, 0.0f64);
+        let k = 60;
+        for i in 0..k {
+            for j in 0..k {
+                let p = Vec3::new(
+                    -0.5 + (i as f32 + 0.5) / k as f32,
+                    0.0,
+                    -0.5 + (j as f32 + 0.5) / k as f32,
+                );
+                let exact = 0.5 * 100.0 * analytic::point_to_polygon(p, Vec3::Y, &lamp.vertices, &mut Vec::new());
+                let hit = display.hit(p - Vec3::Y, Vec3::Y, 2.0).unwrap();
+                err += (display.value(&hit, shading).x - exact).abs() as f64;
+                total += exact as f64;
+            }
+        }
+        (err / total) as f32
+    }
+
+    #[test]
+    fn adaptive_quadratic_elements_reach_a_smaller_error_with_fewer_elements_than_gouraud() {
+        use crate::enums::{Shading, VertexRadiosity};
+        let run = |shading: Shading| {
+            let mut desc = plates();
+            desc.settings.element_size = 0.2;
+            desc.settings.patch_size = 0.2;
+            desc.settings.meshing = Meshing::Adaptive;
+            desc.settings.adaptive_threshold = 0.05;
+            desc.settings.adaptive_absolute = 0.1;
+            desc.settings.min_element_size = 0.002;
+            desc.settings.max_subdivisions = 4;
+            desc.settings.vertex_radiosity = VertexRadiosity::Gather;
+            desc.settings.shading = shading;
+            let scene = testing::prepare(&desc);
+            let s = testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-4);
+            let (mesh, solution, _) = crate::pipeline::mesh_and_solve(&scene, &s, &crate::solve::Silent).unwrap();
+            mesh.validate().unwrap();
+            let floor = mesh.elements.iter().filter(|e| e.emission == Rgb::ZERO).count();
+            (gathered_plate_error(&scene, &mesh, &solution, shading), floor)
+        };
+        let (gouraud, quadratic) = (run(Shading::Gouraud), run(Shading::Quadratic));
+        eprintln!("(error, floor elements): gouraud {gouraud:?}, quadratic {quadratic:?}");
+        // The same thresholds on each display's own error estimate: quadratic elements meet them
+        // with fewer splits, and their display is still more accurate (third- against
+        // second-order interpolation of the smooth lamp field). Both against the analytic field.
+        assert!(quadratic.1 < gouraud.1, "{quadratic:?} vs {gouraud:?}");
+        assert!(quadratic.0 < gouraud.0, "{quadratic:?} vs {gouraud:?}");
     }
 
     #[test]

@@ -4,6 +4,7 @@
 
 pub mod adaptive;
 pub mod discontinuity;
+pub mod quadratic;
 pub mod uniform;
 
 use std::ops::Range;

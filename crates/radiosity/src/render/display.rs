@@ -12,6 +12,7 @@ use crate::color::Rgb;
 use crate::enums::Shading;
 use crate::geometry;
 use crate::mesh::Mesh;
+use crate::mesh::quadratic::QuadraticNodes;
 use crate::prepared::Camera;
 use crate::ray::{self, RayCaster, Triangle};
 use crate::solve::Solution;
@@ -35,6 +36,8 @@ pub struct DisplayMesh<'a> {
     triangle_element: Vec<u32>,
     element_values: Vec<Rgb>,
     vertex_values: Vec<Rgb>,
+    /// Quadratic elements' nodes and their values, for [`Shading::Quadratic`].
+    quadratic: Option<(QuadraticNodes, Vec<Rgb>)>,
 }
 
 /// A ray's closest element.
@@ -80,6 +83,7 @@ impl<'a> DisplayMesh<'a> {
             triangle_element,
             element_values,
             vertex_values,
+            quadratic: None,
         }
     }
 
@@ -90,6 +94,22 @@ impl<'a> DisplayMesh<'a> {
         DisplayMesh {
             vertex_values,
             ..Self::from_values(mesh, element_values)
+        }
+    }
+
+    /// Builds the structure with quadratic elements: `node_values` has one value per node of
+    /// `nodes` (vertex nodes first, which Gouraud shading then uses too).
+    pub fn with_quadratic(
+        mesh: &'a Mesh,
+        element_values: Vec<Rgb>,
+        nodes: QuadraticNodes,
+        node_values: Vec<Rgb>,
+    ) -> Self {
+        assert_eq!(node_values.len(), nodes.len(), "one value per node");
+        let vertex_values = node_values[..mesh.vertices.len()].to_vec();
+        DisplayMesh {
+            quadratic: Some((nodes, node_values)),
+            ..Self::with_vertex_values(mesh, element_values, vertex_values)
         }
     }
 
@@ -120,6 +140,10 @@ impl<'a> DisplayMesh<'a> {
         match shading {
             Shading::Flat => self.element_values[hit.element],
             Shading::Gouraud => self.interpolate(hit.element, hit.point),
+            Shading::Quadratic => match &self.quadratic {
+                Some((nodes, values)) => nodes.interpolate(self.mesh, values, hit.element, hit.point),
+                None => self.interpolate(hit.element, hit.point),
+            },
         }
     }
 
@@ -145,7 +169,10 @@ impl<'a> DisplayMesh<'a> {
     pub fn field_value(&self, field: &Field, hit: &ElementHit, shading: Shading) -> Rgb {
         match shading {
             Shading::Flat => field.element_values[hit.element],
-            Shading::Gouraud => self.interpolate_values(&field.vertex_values, hit.element, hit.point),
+            // A field has vertex values only: quadratic shading shows it by Gouraud.
+            Shading::Gouraud | Shading::Quadratic => {
+                self.interpolate_values(&field.vertex_values, hit.element, hit.point)
+            }
         }
     }
 

@@ -22,6 +22,7 @@ use super::Solution;
 use crate::color::Rgb;
 use crate::form_factor::point_light;
 use crate::form_factor::ray_cast::{Source, pair_rng};
+use crate::mesh::quadratic::QuadraticNodes;
 use crate::mesh::{Mesh, VertexId};
 use crate::prepared::PreparedScene;
 
@@ -104,88 +105,157 @@ pub fn gather(
     solution: &Solution,
     settings: &VertexGatherSettings,
 ) -> GatheredVertices {
-    let strata = |rays: u32| (rays.max(1) as f32).sqrt().round().max(1.0) as u32;
-    let epsilon = 1e-5 * scene.scale();
-    let indirect = Source {
-        caster: scene.caster.as_ref(),
-        strata: strata(settings.rays),
-        epsilon,
-    };
-    let direct = Source {
-        strata: strata(settings.emitter_rays),
-        ..indirect
-    };
-    let near = Source {
-        strata: strata(settings.element_rays),
-        ..indirect
-    };
-    let patches: Vec<PatchSource> = mesh
-        .patches
-        .iter()
-        .map(|p| {
-            let (mut sum, mut area) = (Rgb::ZERO, 0.0f32);
-            for e in p.elements.clone() {
-                let a = mesh.elements[e as usize].area;
-                sum += solution.radiosity[e as usize] * a;
-                area += a;
-            }
-            PatchSource {
-                radiosity: if area > 0.0 { sum / area } else { Rgb::ZERO },
-                diameter: 2.0 * p.polygon.iter().map(|c| (*c - p.center).length()).fold(0.0, f32::max),
-                emits: p.emission.max_element() > 0.0,
-            }
-        })
-        .collect();
+    let gatherer = Gatherer::new(scene, mesh, solution, settings);
     let results: Vec<(Rgb, u64)> = (0..mesh.vertices.len())
         .into_par_iter()
         .with_min_len(16)
-        .map_init(Vec::new, |scratch, v| {
-            let Some(at) = gather_point(mesh, VertexId(v as u32)) else {
-                return (Rgb::ZERO, 0);
-            };
-            let mut rays = 0u64;
-            let mut h: Rgb = scene
-                .lights
-                .iter()
-                .map(|l| point_light::irradiance(l, at.point, at.normal, scene.caster.as_ref(), epsilon))
-                .sum();
-            rays += scene.lights.len() as u64;
-            for (pi, (p, ps)) in mesh.patches.iter().zip(&patches).enumerate() {
-                if p.surface == at.surface {
-                    continue; // a planar surface sends nothing to its own points
-                }
-                let source = if ps.emits { &direct } else { &indirect };
-                if (p.center - at.point).length() >= settings.near_factor * ps.diameter {
-                    if ps.radiosity.max_element() <= 0.0 {
-                        continue;
-                    }
-                    let mut rng = pair_rng(settings.seed, 7, v as u64, pi as u64);
-                    let (f, r) = source.point_to_polygon(at.point, at.normal, &p.polygon, p.normal, &mut rng, scratch);
-                    h += ps.radiosity * f;
-                    rays += r;
-                    continue;
-                }
-                let source = if ps.emits { &direct } else { &near };
-                for j in p.elements.clone() {
-                    let b = solution.radiosity[j as usize];
-                    if b.max_element() <= 0.0 {
-                        continue;
-                    }
-                    let e = &mesh.elements[j as usize];
-                    let polygon = mesh.element_polygon(e);
-                    let mut rng = pair_rng(settings.seed, 8, v as u64, j as u64);
-                    let (f, r) =
-                        source.point_to_polygon(at.point, at.normal, polygon.as_slice(), e.normal, &mut rng, scratch);
-                    h += b * f;
-                    rays += r;
-                }
-            }
-            (at.emission + at.reflectance * h, rays)
+        .map_init(Vec::new, |scratch, v| match gather_point(mesh, VertexId(v as u32)) {
+            Some(at) => gatherer.at(&at, v as u64, scratch),
+            None => (Rgb::ZERO, 0),
         })
         .collect();
     GatheredVertices {
         rays: results.iter().map(|r| r.1).sum(),
         radiosity: results.into_iter().map(|r| r.0).collect(),
+    }
+}
+
+/// Gathers the radiosity at every node of the quadratic elements `nodes` over `mesh` (vertex
+/// nodes exactly as [`gather`] does; the others on their own element's side). One value per
+/// node, W/m², and the shadow rays cast.
+pub fn gather_nodes(
+    scene: &PreparedScene,
+    mesh: &Mesh,
+    solution: &Solution,
+    settings: &VertexGatherSettings,
+    nodes: &QuadraticNodes,
+) -> GatheredVertices {
+    let gatherer = Gatherer::new(scene, mesh, solution, settings);
+    let results: Vec<(Rgb, u64)> = (0..nodes.len())
+        .into_par_iter()
+        .with_min_len(16)
+        .map_init(Vec::new, |scratch, n| {
+            let at = match nodes.owner[n] {
+                u32::MAX => gather_point(mesh, VertexId(n as u32)),
+                e => Some(element_gather_point(mesh, e as usize, nodes.positions[n])),
+            };
+            match at {
+                Some(at) => gatherer.at(&at, n as u64, scratch),
+                None => (Rgb::ZERO, 0),
+            }
+        })
+        .collect();
+    GatheredVertices {
+        rays: results.iter().map(|r| r.1).sum(),
+        radiosity: results.into_iter().map(|r| r.0).collect(),
+    }
+}
+
+/// The sources of one gather: the solution's patches (and their elements near a point), the
+/// point lights, and the three ray budgets.
+struct Gatherer<'a> {
+    scene: &'a PreparedScene,
+    mesh: &'a Mesh,
+    solution: &'a Solution,
+    settings: &'a VertexGatherSettings,
+    patches: Vec<PatchSource>,
+    indirect: Source<'a>,
+    direct: Source<'a>,
+    near: Source<'a>,
+    epsilon: f32,
+}
+
+impl<'a> Gatherer<'a> {
+    fn new(
+        scene: &'a PreparedScene,
+        mesh: &'a Mesh,
+        solution: &'a Solution,
+        settings: &'a VertexGatherSettings,
+    ) -> Self {
+        let strata = |rays: u32| (rays.max(1) as f32).sqrt().round().max(1.0) as u32;
+        let epsilon = 1e-5 * scene.scale();
+        let indirect = Source {
+            caster: scene.caster.as_ref(),
+            strata: strata(settings.rays),
+            epsilon,
+        };
+        let patches = mesh
+            .patches
+            .iter()
+            .map(|p| {
+                let (mut sum, mut area) = (Rgb::ZERO, 0.0f32);
+                for e in p.elements.clone() {
+                    let a = mesh.elements[e as usize].area;
+                    sum += solution.radiosity[e as usize] * a;
+                    area += a;
+                }
+                PatchSource {
+                    radiosity: if area > 0.0 { sum / area } else { Rgb::ZERO },
+                    diameter: 2.0 * p.polygon.iter().map(|c| (*c - p.center).length()).fold(0.0, f32::max),
+                    emits: p.emission.max_element() > 0.0,
+                }
+            })
+            .collect();
+        Gatherer {
+            scene,
+            mesh,
+            solution,
+            settings,
+            patches,
+            direct: Source {
+                strata: strata(settings.emitter_rays),
+                ..indirect
+            },
+            near: Source {
+                strata: strata(settings.element_rays),
+                ..indirect
+            },
+            indirect,
+            epsilon,
+        }
+    }
+
+    /// B at one gathering point and the rays cast; `key` seeds its generators.
+    fn at(&self, at: &GatherPoint, key: u64, scratch: &mut Vec<Vec3>) -> (Rgb, u64) {
+        let (scene, mesh, settings) = (self.scene, self.mesh, self.settings);
+        let mut rays = 0u64;
+        let mut h: Rgb = scene
+            .lights
+            .iter()
+            .map(|l| point_light::irradiance(l, at.point, at.normal, scene.caster.as_ref(), self.epsilon))
+            .sum();
+        rays += scene.lights.len() as u64;
+        for (pi, (p, ps)) in mesh.patches.iter().zip(&self.patches).enumerate() {
+            if p.surface == at.surface {
+                continue; // a planar surface sends nothing to its own points
+            }
+            let source = if ps.emits { &self.direct } else { &self.indirect };
+            if (p.center - at.point).length() >= settings.near_factor * ps.diameter {
+                if ps.radiosity.max_element() <= 0.0 {
+                    continue;
+                }
+                let mut rng = pair_rng(settings.seed, 7, key, pi as u64);
+                let (f, r) = source.point_to_polygon(at.point, at.normal, &p.polygon, p.normal, &mut rng, scratch);
+                h += ps.radiosity * f;
+                rays += r;
+                continue;
+            }
+            let source = if ps.emits { &self.direct } else { &self.near };
+            for j in p.elements.clone() {
+                let b = self.solution.radiosity[j as usize];
+                if b.max_element() <= 0.0 {
+                    continue;
+                }
+                let e = &mesh.elements[j as usize];
+                let polygon = mesh.element_polygon(e);
+                let mut rng = pair_rng(settings.seed, 8, key, j as u64);
+                let (f, r) =
+                    source.point_to_polygon(at.point, at.normal, polygon.as_slice(), e.normal, &mut rng, scratch);
+                h += b * f;
+                rays += r;
+            }
+        }
+        (at.emission + at.reflectance * h, rays)
     }
 }
 
@@ -199,6 +269,25 @@ pub fn display_values(mesh: &Mesh, solution: &Solution, gathered: &GatheredVerti
                 (true, Some(e)) => b + mesh.elements[e.0 as usize].reflectance * solution.ambient,
                 _ => b,
             }
+        })
+        .collect()
+}
+
+/// [`display_values`] for the nodes of quadratic elements: the gathered B per node, plus
+/// ρ·ambient (the node's element's ρ) with `ambient`.
+pub fn node_display_values(
+    mesh: &Mesh,
+    solution: &Solution,
+    gathered: &GatheredVertices,
+    nodes: &QuadraticNodes,
+    ambient: bool,
+) -> Vec<Rgb> {
+    let vertices = display_values(mesh, solution, gathered, ambient);
+    (0..nodes.len())
+        .map(|n| match (n < vertices.len(), nodes.owner[n]) {
+            (true, _) => vertices[n],
+            (false, e) if ambient => gathered.radiosity[n] + mesh.elements[e as usize].reflectance * solution.ambient,
+            (false, _) => gathered.radiosity[n],
         })
         .collect()
 }
@@ -242,6 +331,18 @@ pub fn gather_point(mesh: &Mesh, v: VertexId) -> Option<GatherPoint> {
         reflectance: first.reflectance,
         emission: first.emission,
     })
+}
+
+/// The gathering point of a node at `point` of element `e`, moved a tiny step toward its centre.
+pub fn element_gather_point(mesh: &Mesh, e: usize, point: Vec3) -> GatherPoint {
+    let element = &mesh.elements[e];
+    GatherPoint {
+        point: point + (element.center - point) * INSET,
+        normal: element.normal,
+        surface: element.surface,
+        reflectance: element.reflectance,
+        emission: element.emission,
+    }
 }
 
 #[cfg(test)]

@@ -1,7 +1,8 @@
 use glam::Vec3;
 
 use super::*;
-use crate::enums::{FormFactorMethod, Meshing, Solver};
+use crate::enums::{FormFactorMethod, Meshing, Shading, Solver};
+use crate::mesh::quadratic::QuadraticNodes;
 use crate::scene::{BoxFaces, MaterialDesc, SceneDescription, Shape};
 use crate::testing;
 
@@ -256,4 +257,49 @@ fn patch_sources_far_away_agree_with_gathering_every_element() {
         );
     }
     assert!(brute.rays > fast.rays);
+}
+
+#[test]
+fn quadratic_elements_show_the_lamp_on_a_coarse_mesh_far_better_than_gouraud() {
+    let half = 1.0;
+    let desc = lamp_over_floor(half);
+    let (scene, mesh, solution) = solve(&desc, 0.25, 0.5);
+    let settings = VertexGatherSettings::default();
+    let nodes = QuadraticNodes::new(&mesh);
+    let gathered = gather_nodes(&scene, &mesh, &solution, &settings, &nodes);
+    assert_eq!(gathered.radiosity.len(), nodes.len());
+    // Every node, not only the vertices, gathers the closed form (same bound as the vertices).
+    let node_error = nodes
+        .positions
+        .iter()
+        .zip(&gathered.radiosity)
+        .map(|(p, b)| (b.x - closed_form(*p)).abs() / closed_form(*p))
+        .fold(0.0f32, f32::max);
+    assert!(node_error < 1e-3, "node error {node_error}");
+    let element_values: Vec<Rgb> = (0..mesh.elements.len())
+        .map(|e| solution.display_radiosity(&mesh, e, false))
+        .collect();
+    let values = node_display_values(&mesh, &solution, &gathered, &nodes, false);
+    let display = crate::render::DisplayMesh::with_quadratic(&mesh, element_values, nodes, values);
+    // Mean relative error over a 50 × 50 grid of the floor, against ρ·I·cosθ/r².
+    let error = |shading| {
+        let (mut sum, k) = (0.0f64, 50);
+        for i in 0..k {
+            for j in 0..k {
+                let p = Vec3::new(
+                    -half + 2.0 * half * (i as f32 + 0.5) / k as f32,
+                    0.0,
+                    -half + 2.0 * half * (j as f32 + 0.5) / k as f32,
+                );
+                let hit = display.hit(p + Vec3::Y, -Vec3::Y, 2.0).unwrap();
+                sum += ((display.value(&hit, shading).x - closed_form(p)).abs() / closed_form(p)) as f64;
+            }
+        }
+        (sum / (k * k) as f64) as f32
+    };
+    let (gouraud, quadratic) = (error(Shading::Gouraud), error(Shading::Quadratic));
+    // The lamp is 0.8 m up over 0.25 m elements: linear interpolation of cosθ/r² errs by a few
+    // per cent (h²·f''/8); quadratic interpolation by the third-order term, an order less.
+    assert!(gouraud > 0.005, "gouraud {gouraud}");
+    assert!(quadratic < 0.2 * gouraud, "quadratic {quadratic} vs gouraud {gouraud}");
 }
