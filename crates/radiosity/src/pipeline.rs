@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use crate::color::{Rgb, luminance};
+use crate::color::Rgb;
 use crate::enums::{Meshing, Shading, VertexRadiosity};
 use crate::error::SolveError;
 use crate::form_factor::FormFactorSettings;
@@ -103,30 +103,17 @@ pub fn mesh_and_solve(
             // Quadratic elements: the value gathered at each centre against the quadratic
             // prediction there from the element's other nodes.
             let mesh = &refining.mesh;
-            let nodes = QuadraticNodes::with_checks(mesh);
+            let nodes = QuadraticNodes::new(mesh);
             let gathered = vertex_gather::gather_nodes(scene, mesh, &solution, &gather, &nodes);
             let node_values = vertex_gather::node_display_values(mesh, &solution, &gathered, &nodes, true);
-            let mut pairs: Vec<(Rgb, Rgb)> = (0..mesh.elements.len())
+            let (observed, predicted): (Vec<Rgb>, Vec<Rgb>) = (0..mesh.elements.len())
                 .map(|e| {
                     (
                         node_values[nodes.centre_node(e)],
                         nodes.centre_prediction(mesh, &node_values, e),
                     )
                 })
-                .collect();
-            // Each element is judged by its worst check point.
-            for &(e, node) in &nodes.checks {
-                let (e, node) = (e as usize, node as usize);
-                let pair = (
-                    node_values[node],
-                    nodes.interpolate(mesh, &node_values, e, nodes.positions[node]),
-                );
-                let gap = |(a, b): (Rgb, Rgb)| (luminance(a) - luminance(b)).abs();
-                if gap(pair) > gap(pairs[e]) {
-                    pairs[e] = pair;
-                }
-            }
-            let (observed, predicted): (Vec<Rgb>, Vec<Rgb>) = pairs.into_iter().unzip();
+                .unzip();
             refining.elements_to_refine_by(&observed, &predicted, &adaptive)
         } else {
             // The element's own value (its centre's, from the solve's ray-cast kernel) against

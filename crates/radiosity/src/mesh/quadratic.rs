@@ -45,8 +45,6 @@ pub struct QuadraticNodes {
     /// Per outline position k of each fan element: the node halfway from the centre to o_k
     /// (`u32::MAX` for elements that are not fans).
     spokes: Vec<u32>,
-    /// Check points (element, node) that no display needs: see [`Self::with_checks`].
-    pub checks: Vec<(u32, u32)>,
 }
 
 impl QuadraticNodes {
@@ -91,33 +89,7 @@ impl QuadraticNodes {
             ring_start,
             ring,
             spokes,
-            checks: Vec::new(),
         }
-    }
-
-    /// [`Self::new`] plus check points for adaptive refinement: halfway from the centre to the
-    /// midpoint of every outline edge that no other element shares (a surface border, a
-    /// contact line, a crease). Radiosity often changes steeply along such edges (the foot of
-    /// a wall, a cup on a table), where the centre alone does not see the interpolation fail.
-    pub fn with_checks(mesh: &Mesh) -> Self {
-        let mut nodes = Self::new(mesh);
-        let mut uses: HashMap<u32, u32> = HashMap::new();
-        for node in &nodes.ring {
-            *uses.entry(*node).or_default() += 1;
-        }
-        for e in 0..mesh.elements.len() {
-            let centre = nodes.positions[nodes.centre[e] as usize];
-            let ring: Vec<u32> = nodes.ring(e).to_vec();
-            for node in ring {
-                if uses.get(&node) == Some(&1) {
-                    let p = 0.5 * (centre + nodes.positions[node as usize]);
-                    nodes.positions.push(p);
-                    nodes.owner.push(e as u32);
-                    nodes.checks.push((e as u32, nodes.positions.len() as u32 - 1));
-                }
-            }
-        }
-        nodes
     }
 
     /// Number of nodes (vertices included).
