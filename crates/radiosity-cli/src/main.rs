@@ -564,7 +564,11 @@ fn render(args: RenderArgs) -> Result<()> {
             (scene, Some(solved), stem)
         }
         None => {
-            let (_, scene, stem) = prepare_scene(&args.scene)?;
+            let (_, mut scene, stem) = prepare_scene(&args.scene)?;
+            // Quadratic shading also changes what adaptive refinement checks.
+            if let Some(v) = &args.shading {
+                scene.settings.shading = v.parse().map_err(anyhow::Error::msg)?;
+            }
             let solved = if mode.needs_solution() || args.show_mesh {
                 Some(solve_scene(&scene, &stem, &args.scene)?)
             } else {

@@ -294,6 +294,53 @@ fn vertex_radiosity_flag_switches_gouraud_values_and_rejects_unknown_names() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+#[test]
+fn quadratic_shading_renders_and_refines_adaptively() {
+    let dir = temp_dir("quadratic");
+    let run = |shading: &str| {
+        let out = dir.join(format!("{shading}.png"));
+        let output = radiosity()
+            .args([
+                "render",
+                "cornell-box",
+                "--element-size",
+                "0.12",
+                "--meshing",
+                "adaptive",
+                "--vertex-radiosity",
+                "gather",
+                "--shading",
+                shading,
+            ])
+            .args(["--width", "48", "--height", "48", "-o"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+        let stdout = String::from_utf8_lossy(&output.stdout).to_string();
+        (image::open(&out).unwrap().to_rgb8(), stdout)
+    };
+    let (gouraud, gouraud_out) = run("gouraud");
+    let (quadratic, quadratic_out) = run("quadratic");
+    assert!(quadratic_out.contains("quadratic shading"), "{quadratic_out}");
+    // Same start mesh, different criterion: the summaries' element counts differ, and so do
+    // the images.
+    let elements = |s: &str| {
+        s.lines()
+            .find(|l| l.starts_with("mesh:"))
+            .and_then(|l| l.split_whitespace().nth(1).map(str::to_string))
+            .unwrap_or_default()
+    };
+    assert_ne!(
+        elements(&gouraud_out),
+        elements(&quadratic_out),
+        "{gouraud_out}\n{quadratic_out}"
+    );
+    let differing = gouraud.pixels().zip(quadratic.pixels()).filter(|(p, q)| p != q).count();
+    assert!(differing > 100, "{differing} pixels differ");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// A 4 m × 3 m room lit by a 1000 cd point light: a photometric scene.
 const OFFICE: &str = r#"
 [settings]
