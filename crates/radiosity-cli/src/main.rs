@@ -351,8 +351,8 @@ struct ExportArgs {
     #[arg(long)]
     no_ambient: bool,
 
-    /// Also bake a lightmap atlas (OUTPUT with `.lightmap.exr`: linear radiance B/π) and put its
-    /// coordinates in the .glb as TEXCOORD_0.
+    /// Also bake a lightmap atlas (OUTPUT with `.lightmap.exr`: linear radiance B/π, as
+    /// `--shading` displays it) and put its coordinates in the .glb as TEXCOORD_0.
     #[arg(long)]
     lightmap: bool,
 
@@ -677,7 +677,7 @@ fn export(args: ExportArgs) -> Result<()> {
         );
         return Ok(());
     }
-    let (scene, (mesh, solution)) = if Path::new(spec).extension().is_some_and(|e| e == "radsol") {
+    let (mut scene, (mesh, solution)) = if Path::new(spec).extension().is_some_and(|e| e == "radsol") {
         refuse_solve_options(&args.scene, "a saved solution")?;
         load_solution(Path::new(spec), args.scene.backend()?)?
     } else {
@@ -703,6 +703,8 @@ fn export(args: ExportArgs) -> Result<()> {
         Some(v) => v.parse().map_err(anyhow::Error::msg)?,
         None => scene.settings.vertex_radiosity,
     };
+    // How vertex values are made does not change the solve (a saved one included).
+    scene.settings.vertex_radiosity = vertex_radiosity;
     let gathered = ((vertex_radiosity == VertexRadiosity::Gather && shading == Shading::Gouraud)
         || shading == Shading::Quadratic)
         .then(|| {
@@ -732,7 +734,9 @@ fn export(args: ExportArgs) -> Result<()> {
             texels_per_metre: args.texels_per_metre,
             ..Default::default()
         };
-        let map = export::lightmap::Lightmap::bake(&scene, &mesh, &solution, &settings, !args.no_ambient);
+        // Texels show what the display shows: flat, Gouraud (averaged or gathered) or quadratic.
+        let display = pipeline::display_mesh(&scene, &mesh, &solution, shading, !args.no_ambient);
+        let map = export::lightmap::Lightmap::bake_display(&scene, &mesh, &display, shading, &settings);
         let path = args.output.with_extension("lightmap.exr");
         map.image.save(&path, Exposure::Auto)?;
         say!(

@@ -13,6 +13,7 @@ use crate::mesh::discontinuity::{self, DiscontinuitySettings};
 use crate::mesh::quadratic::QuadraticNodes;
 use crate::mesh::uniform::{self, UniformSettings};
 use crate::prepared::{Camera, PreparedScene};
+use crate::render::DisplayMesh;
 use crate::scene::Settings;
 use crate::solve::{self, EnergyBalance, Progress, Solution, SolveSettings, vertex_gather};
 
@@ -135,6 +136,40 @@ pub fn mesh_and_solve(
         solution = solve::solve(scene, &refining.mesh, solve, progress)?;
     }
     Ok((refining.mesh, solution, mesh_time))
+}
+
+/// The display structure of a solution for `shading`: quadratic elements over gathered nodes,
+/// Gouraud over gathered vertices (with `vertex_radiosity = "gather"`), or over averaged ones.
+pub fn display_mesh<'a>(
+    scene: &PreparedScene,
+    mesh: &'a Mesh,
+    solution: &Solution,
+    shading: Shading,
+    ambient: bool,
+) -> DisplayMesh<'a> {
+    let values = || {
+        (0..mesh.elements.len())
+            .map(|e| solution.display_radiosity(mesh, e, ambient))
+            .collect()
+    };
+    let gather = vertex_gather::settings_for(scene);
+    match shading {
+        Shading::Quadratic => {
+            let nodes = QuadraticNodes::new(mesh);
+            let gathered = vertex_gather::gather_nodes(scene, mesh, solution, &gather, &nodes);
+            let node_values = vertex_gather::node_display_values(mesh, solution, &gathered, &nodes, ambient);
+            DisplayMesh::with_quadratic(mesh, values(), nodes, node_values)
+        }
+        Shading::Gouraud if scene.settings.vertex_radiosity == VertexRadiosity::Gather => {
+            let gathered = vertex_gather::gather(scene, mesh, solution, &gather);
+            DisplayMesh::with_vertex_values(
+                mesh,
+                values(),
+                vertex_gather::display_values(mesh, solution, &gathered, ambient),
+            )
+        }
+        _ => DisplayMesh::new(mesh, solution, ambient),
+    }
 }
 
 /// A camera that frames the whole scene from its −z side, for scenes without cameras.
@@ -285,7 +320,7 @@ fn render_modes(
     s: &ImageSettings,
 ) -> Result<(crate::render::LinearImage, Option<f32>), RenderError> {
     use crate::enums::RenderMode;
-    use crate::render::{DisplayMesh, DisplaySettings, gather, indirect, two_pass::TwoPassSettings};
+    use crate::render::{DisplaySettings, gather, indirect, two_pass::TwoPassSettings};
     let two_pass = TwoPassSettings {
         samples_per_pixel: s.supersampling.max(1).pow(2),
         gather_rays: s.gather_rays,
@@ -302,29 +337,7 @@ fn render_modes(
     Ok(match s.mode {
         RenderMode::Radiosity => {
             let (mesh, solution) = need()?;
-            let values = || {
-                (0..mesh.elements.len())
-                    .map(|e| solution.display_radiosity(mesh, e, s.ambient))
-                    .collect()
-            };
-            let gather = vertex_gather::settings_for(scene);
-            let display = match s.shading {
-                Shading::Quadratic => {
-                    let nodes = QuadraticNodes::new(mesh);
-                    let gathered = vertex_gather::gather_nodes(scene, mesh, solution, &gather, &nodes);
-                    let node_values = vertex_gather::node_display_values(mesh, solution, &gathered, &nodes, s.ambient);
-                    DisplayMesh::with_quadratic(mesh, values(), nodes, node_values)
-                }
-                Shading::Gouraud if scene.settings.vertex_radiosity == VertexRadiosity::Gather => {
-                    let gathered = vertex_gather::gather(scene, mesh, solution, &gather);
-                    DisplayMesh::with_vertex_values(
-                        mesh,
-                        values(),
-                        vertex_gather::display_values(mesh, solution, &gathered, s.ambient),
-                    )
-                }
-                _ => DisplayMesh::new(mesh, solution, s.ambient),
-            };
+            let display = display_mesh(scene, mesh, solution, s.shading, s.ambient);
             let image = display.render(
                 camera,
                 &DisplaySettings {

@@ -83,13 +83,28 @@ pub struct Lightmap {
 }
 
 impl Lightmap {
-    /// Bakes the displayed radiosity (Gouraud, with the ambient term if asked) of every surface.
+    /// Bakes the displayed radiosity (Gouraud over averaged vertices, with the ambient term if
+    /// asked) of every surface.
     pub fn bake(
         scene: &PreparedScene,
         mesh: &Mesh,
         solution: &Solution,
         settings: &LightmapSettings,
         ambient: bool,
+    ) -> Self {
+        let display = DisplayMesh::new(mesh, solution, ambient);
+        Self::bake_display(scene, mesh, &display, Shading::Gouraud, settings)
+    }
+
+    /// Bakes what `display` shows with `shading` (e.g. gathered vertices or quadratic elements,
+    /// `pipeline::display_mesh`) on every surface: each texel is the displayed value at its
+    /// centre, so a quadratic field is baked as such, not linearly.
+    pub fn bake_display(
+        scene: &PreparedScene,
+        mesh: &Mesh,
+        display: &DisplayMesh,
+        shading: Shading,
+        settings: &LightmapSettings,
     ) -> Self {
         let mut charts: Vec<Chart> = scene
             .surfaces
@@ -142,10 +157,6 @@ impl Lightmap {
         }
         let height = (y + shelf).max(1);
 
-        let values: Vec<Rgb> = (0..mesh.elements.len())
-            .map(|e| solution.display_radiosity(mesh, e, ambient))
-            .collect();
-        let display = DisplayMesh::from_values(mesh, values);
         let mut image = LinearImage::new(width, height);
         let mut covered = vec![false; (width * height) as usize];
         let offset = 1e-3 * scene.scale();
@@ -163,7 +174,7 @@ impl Lightmap {
                         continue;
                     }
                     let k = ((c.y + j) * width + c.x + i) as usize;
-                    image.pixels[k] = display.value(&hit, Shading::Gouraud) / std::f32::consts::PI;
+                    image.pixels[k] = display.value(&hit, shading) / std::f32::consts::PI;
                     covered[k] = true;
                 }
             }
@@ -277,5 +288,59 @@ mod tests {
                 "element {i}: {got} vs {expected}"
             );
         }
+    }
+
+    #[test]
+    fn lightmap_bakes_quadratic_elements_as_displayed() {
+        let desc = crate::scene::builtin::builtin("cornell-box").unwrap();
+        let scene = crate::testing::prepare(&desc);
+        let mesh = crate::testing::mesh(&scene, 0.12, 0.24);
+        let s = crate::testing::solve_settings(
+            crate::enums::Solver::Progressive,
+            crate::enums::FormFactorMethod::RayCast,
+            1e-2,
+        );
+        let solution = crate::solve::solve(&scene, &mesh, &s, &crate::solve::Silent).unwrap();
+        let display = crate::pipeline::display_mesh(&scene, &mesh, &solution, Shading::Quadratic, false);
+        let map = Lightmap::bake_display(
+            &scene,
+            &mesh,
+            &display,
+            Shading::Quadratic,
+            &LightmapSettings::default(),
+        );
+        // At points inside every element the atlas gives the quadratic display's value (not the
+        // Gouraud one): 128 texels/m on 12 cm elements sample the quadratic densely, so bilinear
+        // lookup is within 2 % of the brightest value, and the test point is off any texel centre.
+        let peak = map.image.pixels.iter().map(|p| p.max_element()).fold(0.0, f32::max);
+        let (mut to_quadratic, mut to_gouraud, mut checked) = (0.0f64, 0.0f64, 0);
+        for (i, e) in mesh.elements.iter().enumerate() {
+            let p = e.center + 0.3 * (mesh.vertices[e.corners[0].0 as usize] - e.center);
+            // Skip the ceiling above the light, 0.5 mm behind it.
+            let Some(hit) = display
+                .hit(p + e.normal * 1e-3, -e.normal, 1e-2)
+                .filter(|h| h.element == i)
+            else {
+                continue;
+            };
+            checked += 1;
+            let expected = display.value(&hit, Shading::Quadratic) / std::f32::consts::PI;
+            let gouraud = display.value(&hit, Shading::Gouraud) / std::f32::consts::PI;
+            let got = map.sample(map.uv(e.surface, p));
+            assert!(
+                (got - expected).abs().max_element() < 0.02 * peak,
+                "element {i}: {got} vs {expected}"
+            );
+            to_quadratic += (got - expected).abs().max_element() as f64;
+            to_gouraud += (got - gouraud).abs().max_element() as f64;
+        }
+        // And it is the quadratic field that was baked: the texels are, on the whole, far closer
+        // to it than to the Gouraud interpolation of the same vertex nodes.
+        assert!(to_quadratic < 0.5 * to_gouraud, "{to_quadratic} vs {to_gouraud}");
+        assert!(
+            checked > mesh.elements.len() * 9 / 10,
+            "{checked} of {}",
+            mesh.elements.len()
+        );
     }
 }
