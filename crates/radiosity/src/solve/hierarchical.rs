@@ -7,11 +7,13 @@
 //! whatever level the *BF oracle* accepts: starting from the root's self-link, a link r ← s is
 //! split (the larger node into its two children) while ρ_r·B_s·F̂ exceeds ε times the scene's
 //! mean initial radiosity, F̂ being a bound on the link's form factor (see [`link`]), and the
-//! nodes are larger than the minimum area. Each iteration re-checks every link with the current
-//! B (so links from surfaces that have just become bright are refined), gathers H_r = Σ F·B_s
-//! over each receiver's links, then pushes H down to the leaves (B = E + ρH there) and pulls
-//! area-weighted B back up. It stops when no link was split and B changed by less than the
-//! tolerance times the mean radiosity.
+//! nodes are larger than the minimum area. The first iterations, then every power of two and
+//! every iteration after B settled, re-check every link with the current B (so links from
+//! surfaces that have become bright are refined); every iteration gathers H_r = Σ F·B_s over each
+//! receiver's links, then pushes H down to the leaves (B = E + ρH there), sharing it between
+//! children by their *open fraction* (the part of their hemisphere not facing back faces), and
+//! pulls area-weighted B back up. It stops when a check split no link and B changed by less than
+//! the tolerance times the mean radiosity.
 //!
 //! Links cost O(n) (Hanrahan et al.'s argument: a bounded number per node at a fixed ε), and
 //! clusters make the start O(1) instead of O(s²) links between s surfaces. Visibility is
@@ -33,7 +35,9 @@ use std::time::{Duration, Instant};
 use glam::Vec3;
 use rayon::prelude::*;
 
-use self::link::{Estimate, LINK_BYTES, Link, PARTIAL_WEIGHT, Visibility, estimate, rays_for};
+use self::link::{
+    Estimate, LINK_BYTES, Link, OPEN_RAYS, PARTIAL_WEIGHT, Visibility, estimate, open_fraction, rays_for,
+};
 use self::tree::{NodeId, Tree};
 use super::{Progress, Solution, SolveSettings, SolveStats, Sources, ambient_term, power};
 use crate::color::Rgb;
@@ -132,7 +136,24 @@ pub(crate) fn solve_with_links(
         tol: 1e-6 * scene.scale(),
     };
 
+    let element_open: Vec<f32> = (0..n)
+        .into_par_iter()
+        .with_min_len(256)
+        .map(|e| {
+            open_fraction(
+                scene,
+                mesh,
+                e,
+                OPEN_RAYS,
+                settings.form_factors.seed,
+                1e-5 * scene.scale(),
+            )
+        })
+        .collect();
+    let open = node_open(&tree, &element_open);
     let mut stats = SolveStats::default();
+    // OPEN_RAYS is a square: open_fraction casts exactly that many per element.
+    stats.rays += n as u64 * OPEN_RAYS as u64;
     let mut hstats = HierarchyStats::default();
     let mut ff_time = Duration::ZERO;
     let mut node_b = pull(&tree, &b0);
@@ -153,20 +174,33 @@ pub(crate) fn solve_with_links(
         Vec::new()
     };
     let mut offsets = Vec::new();
+    let mut settled = false;
     loop {
         if progress.cancelled() {
             stats.cancelled = true;
             break;
         }
         let t = Instant::now();
-        let refined = refiner.refine(std::mem::take(&mut links), &node_b, progress);
+        let due = refine_due(stats.iterations, settled);
+        let refined = if due {
+            refiner.refine(std::mem::take(&mut links), &node_b, progress)
+        } else {
+            Refined {
+                links: std::mem::take(&mut links),
+                splits: 0,
+                rays: 0,
+                interrupted: progress.cancelled(),
+            }
+        };
         let cancelled = refined.interrupted;
         ff_time += t.elapsed();
         links = refined.links;
         stats.rays += refined.rays;
         hstats.refinements += refined.splits;
-        offsets = receiver_offsets(&links, tree.nodes.len());
-        let (b, hh) = sweep(&tree, mesh, &links, &offsets, &node_b, sources);
+        if refined.splits > 0 || offsets.is_empty() {
+            offsets = receiver_offsets(&links, tree.nodes.len());
+        }
+        let (b, hh) = sweep(&tree, mesh, &links, &offsets, &node_b, sources, &open);
         let mut largest = 0.0f32;
         for ((c, new), old) in change.iter_mut().zip(&b).zip(&radiosity) {
             *c = (*new - *old).abs();
@@ -201,9 +235,8 @@ pub(crate) fn solve_with_links(
             stats.cancelled = true;
             break;
         }
-        if (refined.splits == 0 && largest as f64 <= h.tolerance as f64 * mean_b)
-            || stats.iterations >= settings.max_iterations
-        {
+        settled = largest as f64 <= h.tolerance as f64 * mean_b;
+        if (due && refined.splits == 0 && settled) || stats.iterations >= settings.max_iterations {
             break;
         }
     }
@@ -217,7 +250,7 @@ pub(crate) fn solve_with_links(
     // Direct light: the same links gathering emission alone.
     let emission: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
     let emission_b = pull(&tree, &emission);
-    let (_, direct_irradiance) = sweep(&tree, mesh, &links, &offsets, &emission_b, sources);
+    let (_, direct_irradiance) = sweep(&tree, mesh, &links, &offsets, &emission_b, sources, &open);
 
     hstats.nodes = tree.nodes.len() as u64;
     hstats.links = links.len() as u64;
@@ -255,6 +288,53 @@ fn pull(tree: &Tree, element_b: &[Rgb]) -> Vec<Rgb> {
     b
 }
 
+/// Whether iteration `iteration` (from 0) re-checks the links: the first five, then powers of
+/// two, and whenever the previous sweep changed B by less than the tolerance (the solve ends only
+/// after a check that split nothing). Between checks a sweep alone moves light: B grows
+/// geometrically toward convergence, so checking every iteration re-cast links a little more
+/// important each time and re-scanned every link for a handful of splits.
+fn refine_due(iteration: usize, settled: bool) -> bool {
+    settled || iteration < 5 || iteration.is_power_of_two()
+}
+
+/// Area-weighted mean open fraction of every node from the elements' values (see
+/// [`open_fraction`]).
+fn node_open(tree: &Tree, element_open: &[f32]) -> Vec<f32> {
+    let mut w = vec![0.0f32; tree.nodes.len()];
+    for i in (0..tree.nodes.len()).rev() {
+        let node = &tree.nodes[i];
+        w[i] = match node.children() {
+            None => element_open[tree.leaf_elements[node.first as usize].0 as usize],
+            Some([c0, c1]) => {
+                let (n0, n1) = (tree.node(c0), tree.node(c1));
+                (w[c0.0 as usize] * n0.area + w[c1.0 as usize] * n1.area) / node.area
+            }
+        };
+    }
+    w
+}
+
+/// Merges two lists sorted by (receiver, source), keys distinct, into one sorted list.
+fn merge(a: Vec<Link>, b: Vec<Link>) -> Vec<Link> {
+    if b.is_empty() {
+        return a;
+    }
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        if (a[i].receiver, a[i].source) < (b[j].receiver, b[j].source) {
+            out.push(a[i]);
+            i += 1;
+        } else {
+            out.push(b[j]);
+            j += 1;
+        }
+    }
+    out.extend_from_slice(&a[i..]);
+    out.extend_from_slice(&b[j..]);
+    out
+}
+
 /// Start of each receiver's run of links (links sorted by receiver), length nodes + 1.
 fn receiver_offsets(links: &[Link], nodes: usize) -> Vec<u32> {
     let mut offsets = vec![0u32; nodes + 1];
@@ -269,7 +349,10 @@ fn receiver_offsets(links: &[Link], nodes: usize) -> Vec<u32> {
 
 /// One Jacobi iteration over the hierarchy: gather H at every node from its links with the
 /// nodes' radiosities `node_b`, push H down to the leaves, and return per element the new
-/// B = E + ρ(H + H_light) and that irradiance.
+/// B = E + ρ(H + H_light) and that irradiance. The push shares a node's H between its children
+/// in proportion to their open fractions `open` (per node, area-weighted): the area-weighted
+/// mean, i.e. the power, is unchanged, but a part of the node hidden from every source alike
+/// gets less.
 fn sweep(
     tree: &Tree,
     mesh: &Mesh,
@@ -277,6 +360,7 @@ fn sweep(
     offsets: &[u32],
     node_b: &[Rgb],
     sources: &Sources,
+    open: &[f32],
 ) -> (Vec<Rgb>, Vec<Rgb>) {
     let gathered: Vec<Rgb> = (0..tree.nodes.len())
         .into_par_iter()
@@ -294,8 +378,15 @@ fn sweep(
     for i in 0..tree.nodes.len() {
         if let Some([c0, c1]) = tree.nodes[i].children() {
             let h = down[i];
-            down[c0.0 as usize] += h;
-            down[c1.0 as usize] += h;
+            let share = |c: NodeId| {
+                if open[i] > 0.0 {
+                    open[c.0 as usize] / open[i]
+                } else {
+                    1.0
+                }
+            };
+            down[c0.0 as usize] += h * share(c0);
+            down[c1.0 as usize] += h * share(c1);
         }
     }
     let n = mesh.elements.len();
@@ -445,10 +536,14 @@ impl Refiner<'_> {
     /// recursively (breadth first, each level in parallel) until every link is accepted.
     /// If `progress` cancels, the rest is accepted unrefined (new links still get visibility).
     fn refine(&self, links: Vec<Link>, node_b: &[Rgb], progress: &dyn Progress) -> Refined {
-        let mut accepted: Vec<Link> = Vec::with_capacity(links.len());
+        // Links kept in the first pass stay in input order (sorted); only the new ones are sorted,
+        // then merged (sorting all links every iteration was 14 % of the solve).
+        let mut kept: Vec<Link> = Vec::with_capacity(links.len());
+        let mut accepted: Vec<Link> = Vec::new();
         let (mut splits, mut rays) = (0u64, 0u64);
         let mut frontier = links;
         let mut stop = false;
+        let mut first = true;
         while !frontier.is_empty() {
             stop = stop || progress.cancelled();
             let mut next = Vec::new();
@@ -461,7 +556,7 @@ impl Refiner<'_> {
                 for o in outcomes {
                     match o {
                         Outcome::Keep(l, r) => {
-                            accepted.push(l);
+                            if first { &mut kept } else { &mut accepted }.push(l);
                             rays += r;
                         }
                         Outcome::Split(children, r) => {
@@ -473,11 +568,10 @@ impl Refiner<'_> {
                 }
             }
             frontier = next;
+            first = false;
         }
-        if splits > 0 {
-            // Without a split every link was kept in place, and the input was sorted.
-            accepted.par_sort_unstable_by_key(|l| (l.receiver, l.source));
-        }
+        accepted.par_sort_unstable_by_key(|l| (l.receiver, l.source));
+        let mut accepted = merge(kept, accepted);
         accepted.shrink_to_fit();
         Refined {
             links: accepted,

@@ -23,7 +23,9 @@ use super::tree::{NodeId, Tree};
 use crate::form_factor::{analytic, ray_cast};
 use crate::geometry;
 use crate::mesh::Mesh;
+use crate::prepared::PreparedScene;
 use crate::ray::RayCaster;
+use crate::render::optics;
 
 /// A link: the receiver gathers `transfer · B(source)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -45,6 +47,13 @@ pub struct Link {
 /// boundary the hidden part of the receiver gets light it should not get at all, and re-emits it
 /// toward surfaces it cannot see: such links are refined down to ε/8.
 pub const PARTIAL_WEIGHT: f32 = 8.0;
+
+/// Squared distance over the source's squared box diagonal beyond which the bound uses the
+/// disk formula instead of Lambert's contour integral.
+const FAR: f32 = 16.0;
+
+/// Probe rays per element for [`open_fraction`].
+pub const OPEN_RAYS: u32 = 16;
 
 /// Bytes of one stored link.
 pub const LINK_BYTES: usize = std::mem::size_of::<Link>();
@@ -125,8 +134,16 @@ pub fn estimate(tree: &Tree, mesh: &Mesh, r: NodeId, s: NodeId, scratch: &mut Ve
             None => tree.outline(s),
         };
         if let Some(polygon) = outline {
+            let source_size2 = (ns.hi - ns.lo).length_squared();
             let at = |x: Vec3, scratch: &mut Vec<Vec3>| {
-                if (x - polygon[0]).dot(ns.normal) > 0.0 {
+                let d = ns.center - x;
+                let r2 = d.length_squared();
+                if r2 > FAR * source_size2 {
+                    // Far: the disk formula with the cosines at x (within a few % of Lambert's,
+                    // enough for a bound; the contour integrals were a third of the solve).
+                    let (cr, cs) = (d.dot(nr.normal).max(0.0), (-d.dot(ns.normal)).max(0.0));
+                    ns.area * cr * cs / (r2 * (std::f32::consts::PI * r2 + ns.area))
+                } else if (x - polygon[0]).dot(ns.normal) > 0.0 {
                     analytic::point_to_polygon(x, nr.normal, polygon, scratch)
                 } else {
                     0.0
@@ -301,4 +318,33 @@ pub fn rays_for(q: f32, max_rays: u32) -> u32 {
         return 1;
     }
     ((max_rays as f32 * q).ceil() as u32).clamp(1, max_rays.max(1))
+}
+
+/// The fraction of cosine-weighted directions from element `e` that do not first meet the back
+/// of a surface, from `rays` stratified directions at jittered points of the element. A back face
+/// brings no light from any source: a part of a receiver that sees one (a ceiling cavity above a
+/// panel's unlit back) is dark for every source at once, which no coarse link resolves.
+/// Deterministic per (seed, e); `epsilon` is the ray offset, m.
+pub fn open_fraction(scene: &PreparedScene, mesh: &Mesh, e: usize, rays: u32, seed: u64, epsilon: f32) -> f32 {
+    let element = &mesh.elements[e];
+    let polygon = mesh.element_polygon(element);
+    let mut rng = ray_cast::pair_rng(seed, 4, e as u64, 0);
+    let strata = (rays.max(1) as f32).sqrt().ceil() as u32;
+    let n = strata * strata;
+    let mut open = 0u32;
+    for k in 0..n {
+        let p = geometry::sample_cell(polygon.as_slice(), rng.random(), rng.random());
+        let u1 = ((k % strata) as f32 + rng.random::<f32>()) / strata as f32;
+        let u2 = ((k / strata) as f32 + rng.random::<f32>()) / strata as f32;
+        let d = optics::cosine_hemisphere(element.normal, u1, u2);
+        let back = scene
+            .caster
+            .closest_hit(p + element.normal * epsilon, d, f32::INFINITY)
+            .is_some_and(|hit| {
+                let surface = scene.triangle_surface[hit.triangle as usize];
+                scene.surfaces[surface.0 as usize].normal.dot(d) > 0.0
+            });
+        open += u32::from(!back);
+    }
+    open as f32 / n as f32
 }
