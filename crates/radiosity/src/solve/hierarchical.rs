@@ -10,9 +10,10 @@
 //! nodes are larger than the minimum area. The first iterations, then every power of two and
 //! every iteration after B settled, re-check every link with the current B (so links from
 //! surfaces that have become bright are refined); every iteration gathers H_r = Σ F·B_s over each
-//! receiver's links, then pushes H down to the leaves (B = E + ρH there), sharing it between
-//! children by their *open fraction* (the part of their hemisphere not facing back faces), and
-//! pulls area-weighted B back up. It stops when a check split no link and B changed by less than
+//! receiver's links, each split between the receiver's two children by where its samples fell,
+//! then pushes H down to the leaves (B = E + ρH there), sharing inherited H between children by
+//! their *open fraction* (the part of their hemisphere not facing back faces), and pulls
+//! area-weighted B back up. It stops when a check split no link and B changed by less than
 //! the tolerance times the mean radiosity.
 //!
 //! Links cost O(n) (Hanrahan et al.'s argument: a bounded number per node at a fixed ε), and
@@ -164,6 +165,7 @@ pub(crate) fn solve_with_links(
         receiver: NodeId(0),
         source: NodeId(0),
         transfer: 0.0,
+        first_part: 0.0,
         bound: f32::INFINITY,
         rays: 0,
         partial: false,
@@ -349,10 +351,11 @@ fn receiver_offsets(links: &[Link], nodes: usize) -> Vec<u32> {
 
 /// One Jacobi iteration over the hierarchy: gather H at every node from its links with the
 /// nodes' radiosities `node_b`, push H down to the leaves, and return per element the new
-/// B = E + ρ(H + H_light) and that irradiance. The push shares a node's H between its children
-/// in proportion to their open fractions `open` (per node, area-weighted): the area-weighted
-/// mean, i.e. the power, is unchanged, but a part of the node hidden from every source alike
-/// gets less.
+/// B = E + ρ(H + H_light) and that irradiance. A node's own links give each child what their
+/// samples in that child carried ([`Link::first_part`]); what a node inherited from above is
+/// shared between its children in proportion to their open fractions `open` (per node,
+/// area-weighted). Both keep the area-weighted mean, i.e. the power, but put less where a part
+/// of the node is hidden.
 fn sweep(
     tree: &Tree,
     mesh: &Mesh,
@@ -362,31 +365,40 @@ fn sweep(
     sources: &Sources,
     open: &[f32],
 ) -> (Vec<Rgb>, Vec<Rgb>) {
-    let gathered: Vec<Rgb> = (0..tree.nodes.len())
+    let gathered: Vec<(Rgb, Rgb)> = (0..tree.nodes.len())
         .into_par_iter()
         .with_min_len(1024)
         .map(|r| {
-            let mut h = Rgb::ZERO;
+            let (mut h, mut first) = (Rgb::ZERO, Rgb::ZERO);
             for l in &links[offsets[r] as usize..offsets[r + 1] as usize] {
-                h += node_b[l.source.0 as usize] * l.transfer;
+                let b = node_b[l.source.0 as usize];
+                h += b * l.transfer;
+                first += b * l.first_part;
             }
-            h
+            (h, first)
         })
         .collect();
-    // Push: parents come first, so each node's total is its own plus its parent's.
-    let mut down = gathered;
+    // Push: parents come first, so each node's total is what it inherited plus its own links'.
+    let mut down = vec![Rgb::ZERO; tree.nodes.len()];
     for i in 0..tree.nodes.len() {
-        if let Some([c0, c1]) = tree.nodes[i].children() {
-            let h = down[i];
-            let share = |c: NodeId| {
-                if open[i] > 0.0 {
-                    open[c.0 as usize] / open[i]
-                } else {
-                    1.0
-                }
-            };
-            down[c0.0 as usize] += h * share(c0);
-            down[c1.0 as usize] += h * share(c1);
+        let (h, first) = gathered[i];
+        let node = &tree.nodes[i];
+        match node.children() {
+            None => down[i] += h,
+            Some([c0, c1]) => {
+                let inherited = down[i];
+                let share = |c: NodeId| {
+                    if open[i] > 0.0 {
+                        open[c.0 as usize] / open[i]
+                    } else {
+                        1.0
+                    }
+                };
+                // The node's own links already resolved their transfer per child.
+                let (a0, a1) = (tree.node(c0).area, tree.node(c1).area);
+                down[c0.0 as usize] += inherited * share(c0) + first * (node.area / a0);
+                down[c1.0 as usize] += inherited * share(c1) + (h - first) * (node.area / a1);
+            }
         }
     }
     let n = mesh.elements.len();
@@ -465,6 +477,7 @@ impl Refiner<'_> {
             receiver: r,
             source: s,
             transfer: form_factor,
+            first_part: 0.0,
             bound,
             rays: 0,
             partial: false,
@@ -508,9 +521,11 @@ impl Refiner<'_> {
             return Outcome::Keep(*l, 0);
         }
         // New, or more important than when its visibility was estimated: (re)cast.
-        let (transfer, mut rays, partial) = self.visibility.transfer(self.tree, self.mesh, r, s, want, scratch);
+        let (transfer, mut rays, partial, first_part) =
+            self.visibility.transfer(self.tree, self.mesh, r, s, want, scratch);
         let mut link = Link {
             transfer,
+            first_part,
             rays: want as u16,
             partial,
             ..*l
@@ -525,8 +540,10 @@ impl Refiner<'_> {
             // Its rays decided to keep it: only all-visible or all-blocked samples survive, which
             // biases kept transfers toward 0 or full visibility (toward 0 in a cluttered room,
             // where most far links are mostly blocked). The transfer comes from independent rays.
-            let (independent, more, _) = self.independent.transfer(self.tree, self.mesh, r, s, want, scratch);
+            let (independent, more, _, first_part) =
+                self.independent.transfer(self.tree, self.mesh, r, s, want, scratch);
             link.transfer = independent;
+            link.first_part = first_part;
             rays += more;
         }
         Outcome::Keep(link, rays)

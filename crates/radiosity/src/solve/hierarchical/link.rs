@@ -34,6 +34,8 @@ pub struct Link {
     pub source: NodeId,
     /// F(receiver → source) with visibility: what the gather uses.
     pub transfer: f32,
+    /// The part of `transfer` from receiver points in its first child (0 for a leaf receiver).
+    pub first_part: f32,
     /// Upper bound on the unoccluded factor, max(F_rs, F_sr), for the refinement oracle.
     pub bound: f32,
     /// Shadow rays (sample pairs) the visibility was estimated with; 0 before it was.
@@ -222,7 +224,7 @@ impl Visibility<'_> {
         s: NodeId,
         rays: u32,
         scratch: &mut Vec<Vec3>,
-    ) -> (f32, u64, bool) {
+    ) -> (f32, u64, bool, f32) {
         let source_element;
         let outline: Option<&[Vec3]> = match tree.leaf_element(s) {
             Some(e) => {
@@ -250,14 +252,16 @@ impl Visibility<'_> {
             } else {
                 0.0
             };
-            return (f, cast, f > 0.0 && f < open * (1.0 - 1e-5));
+            return (f, cast, f > 0.0 && f < open * (1.0 - 1e-5), 0.0);
         }
         let mut rng = ray_cast::pair_rng(self.seed, 3, r.0 as u64, s.0 as u64);
         let n = rays.max(1);
         let shift = rng.random_range(0..n);
-        let (mut sum, mut cast, mut visible) = (0.0f64, 0u64, 0u64);
+        let (mut sum, mut first, mut cast, mut visible) = (0.0f64, 0.0f64, 0u64, 0u64);
         for k in 0..n {
-            let (x, nx, _) = self.sample(tree, mesh, r, (k as f32 + rng.random::<f32>()) / n as f32, &mut rng);
+            let ux = (k as f32 + rng.random::<f32>()) / n as f32;
+            let in_first = tree.in_first_child(r, ux);
+            let (x, nx, _) = self.sample(tree, mesh, r, ux, &mut rng);
             let ky = (k + shift) % n;
             let uy = (ky as f32 + rng.random::<f32>()) / n as f32;
             let (y, ny, f) = match outline {
@@ -290,10 +294,19 @@ impl Visibility<'_> {
             cast += 1;
             if self.unblocked(x + nx * self.epsilon, y + ny * self.epsilon) {
                 sum += f as f64;
+                if in_first {
+                    first += f as f64;
+                }
                 visible += 1;
             }
         }
-        ((sum / n as f64) as f32, cast, visible > 0 && visible < cast)
+        let n = n as f64;
+        (
+            (sum / n) as f32,
+            cast,
+            visible > 0 && visible < cast,
+            (first / n) as f32,
+        )
     }
 
     /// The point of node `n` at area fraction `u` (then uniform in its element) and the normal there.

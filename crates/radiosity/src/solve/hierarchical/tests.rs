@@ -467,3 +467,60 @@ fn office_links_cover_visible_pairs_once_and_carry_the_probed_flux() {
         carried / truth
     );
 }
+
+#[test]
+fn open_fraction_is_one_minus_the_factor_to_back_faces() {
+    use crate::scene::Shape;
+    use crate::testing::catalogue::point_to_parallel_rectangle;
+    // A 1 m floor under a 0.6 m single-sided square 0.25 m up, facing up: the floor sees its back.
+    let (a, c) = (0.3f32, 0.25f32);
+    let cover = testing::object(
+        "cover",
+        "grey",
+        Shape::Quad {
+            corner: [-a, c, a],
+            edge_u: [2.0 * a, 0.0, 0.0],
+            edge_v: [0.0, 0.0, -2.0 * a],
+        },
+    );
+    let grey = || crate::scene::MaterialDesc::diffuse("grey", [0.5; 3], [0.0; 3]);
+    let desc = testing::floor_scene(
+        crate::scene::MaterialDesc::diffuse("floor", [0.5; 3], [0.0; 3]),
+        0.5,
+        vec![grey()],
+        vec![cover],
+        // A scene needs an emitter; lights play no part in the open fraction.
+        vec![testing::point_light([0.0, 2.0, 0.0], [1.0; 3])],
+    );
+    let scene = testing::prepare(&desc);
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let eps = 1e-5 * scene.scale();
+    let (mut measured, mut expected, mut floor) = (0.0f64, 0.0f64, 0usize);
+    for (i, e) in mesh.elements.iter().enumerate() {
+        let open = link::open_fraction(&scene, &mesh, i, OPEN_RAYS, 1, eps);
+        if scene.surfaces[e.surface.0 as usize].object == "floor" {
+            let (x, z) = (e.center.x as f64, e.center.z as f64);
+            let (a, c) = (a as f64, c as f64);
+            expected += 1.0 - point_to_parallel_rectangle(-a - x, a - x, -a - z, a - z, c);
+            measured += open as f64;
+            floor += 1;
+        } else {
+            // The cover faces the open sky: every ray escapes, and escaping counts as open.
+            assert_eq!(open, 1.0, "cover element {i}");
+        }
+    }
+    let (measured, expected) = (measured / floor as f64, expected / floor as f64);
+    eprintln!("open fraction of the floor: {measured} vs 1 − F = {expected}");
+    // 16 binary rays per element over `floor` (100) elements: σ of the mean ≤ 0.5/√1600 = 0.0125;
+    // 4σ bounds it (the centre value against the element's mean adds < 0.005 at 0.1 m / 0.25 m).
+    assert!(
+        (measured - expected).abs() < 0.05,
+        "mean open fraction {measured} vs 1 − F = {expected}"
+    );
+    // Inside a closed box every face is seen from its front: open everywhere.
+    let furnace = testing::prepare(&testing::furnace_box(1.0, 0.5, 1.0));
+    let fmesh = testing::mesh(&furnace, 0.25, 0.25);
+    for i in 0..fmesh.elements.len() {
+        assert_eq!(link::open_fraction(&furnace, &fmesh, i, OPEN_RAYS, 1, eps), 1.0);
+    }
+}

@@ -171,6 +171,18 @@ impl Tree {
         self.leaf_elements[k.min(b - 1)]
     }
 
+    /// Whether the point at area fraction `u` of node `id` (as in [`Tree::element_at`]) lies in
+    /// its first child; false for a leaf.
+    pub fn in_first_child(&self, id: NodeId, u: f32) -> bool {
+        let n = self.node(id);
+        let Some([c0, _]) = n.children() else {
+            return false;
+        };
+        let (a, b) = (n.first as usize, n.end as usize);
+        let target = self.leaf_area_cdf[a] + (self.leaf_area_cdf[b] - self.leaf_area_cdf[a]) * u as f64;
+        target < self.leaf_area_cdf[self.node(c0).end as usize]
+    }
+
     /// Bytes held by the tree.
     pub fn heap_bytes(&self) -> usize {
         self.nodes.capacity() * std::mem::size_of::<Node>()
