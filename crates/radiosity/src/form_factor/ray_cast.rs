@@ -125,17 +125,32 @@ impl Source<'_> {
         rng: &mut impl Rng,
         scratch: &mut Vec<Vec3>,
     ) -> (f32, u64) {
+        let (f, rays, _) = self.point_to_polygon_open(point, normal, polygon, polygon_normal, rng, scratch);
+        (f, rays)
+    }
+
+    /// [`Source::point_to_polygon`], also returning the unoccluded factor (0 where the source
+    /// faces away or lies below the horizon).
+    pub fn point_to_polygon_open(
+        &self,
+        point: Vec3,
+        normal: Vec3,
+        polygon: &[Vec3],
+        polygon_normal: Vec3,
+        rng: &mut impl Rng,
+        scratch: &mut Vec<Vec3>,
+    ) -> (f32, u64, f32) {
         // The source emits from its front only.
         if (point - polygon[0]).dot(polygon_normal) <= 0.0 {
-            return (0.0, 0);
+            return (0.0, 0, 0.0);
         }
         // Wholly below the receiver's horizon: nothing to clip or integrate.
         if polygon.iter().all(|v| (*v - point).dot(normal) <= 0.0) {
-            return (0.0, 0);
+            return (0.0, 0, 0.0);
         }
         let unoccluded = analytic::point_to_polygon(point, normal, polygon, scratch);
         if unoccluded <= 0.0 {
-            return (0.0, 0);
+            return (0.0, 0, 0.0);
         }
         // Visibility: the fraction of the source's differential form factor that shadow rays to
         // stratified, jittered points reach, each sample weighted by cosθ·cosθ'/r² (a ratio
@@ -165,9 +180,13 @@ impl Source<'_> {
             // Only a sliver of the source is above the horizon: one ray to its centroid.
             let target = geometry::centroid(scratch);
             rays += 1;
-            return (unoccluded * self.unblocked(origin, target) as u32 as f32, rays);
+            return (
+                unoccluded * self.unblocked(origin, target) as u32 as f32,
+                rays,
+                unoccluded,
+            );
         }
-        (unoccluded * visible / total, rays)
+        (unoccluded * visible / total, rays, unoccluded)
     }
 
     fn unblocked(&self, origin: Vec3, target: Vec3) -> bool {
