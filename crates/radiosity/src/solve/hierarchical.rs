@@ -316,25 +316,25 @@ fn node_open(tree: &Tree, element_open: &[f32]) -> Vec<f32> {
     w
 }
 
-/// Merges two lists sorted by (receiver, source), keys distinct, into one sorted list.
-fn merge(a: Vec<Link>, b: Vec<Link>) -> Vec<Link> {
-    if b.is_empty() {
-        return a;
-    }
-    let mut out = Vec::with_capacity(a.len() + b.len());
-    let (mut i, mut j) = (0, 0);
-    while i < a.len() && j < b.len() {
-        if (a[i].receiver, a[i].source) < (b[j].receiver, b[j].source) {
-            out.push(a[i]);
-            i += 1;
+/// Merges two lists sorted by (receiver, source), keys distinct, into one sorted list, in place
+/// in `a` from the back (no second copy of the links).
+fn merge(mut a: Vec<Link>, b: Vec<Link>) -> Vec<Link> {
+    let key = |l: &Link| (l.receiver, l.source);
+    let (mut i, mut j) = (a.len(), b.len());
+    a.reserve_exact(b.len());
+    a.extend_from_slice(&b);
+    let mut k = a.len();
+    while j > 0 {
+        k -= 1;
+        if i > 0 && key(&a[i - 1]) > key(&b[j - 1]) {
+            a[k] = a[i - 1];
+            i -= 1;
         } else {
-            out.push(b[j]);
-            j += 1;
+            a[k] = b[j - 1];
+            j -= 1;
         }
     }
-    out.extend_from_slice(&a[i..]);
-    out.extend_from_slice(&b[j..]);
-    out
+    a
 }
 
 /// Start of each receiver's run of links (links sorted by receiver), length nodes + 1.
