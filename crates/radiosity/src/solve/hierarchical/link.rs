@@ -13,7 +13,8 @@
 //!
 //! The refinement bound replaces each k by an upper bound (1 for a cluster, the largest cosine
 //! toward the other node's bounding box for a planar node), takes the largest exact factor
-//! from the receiver's centre and corners where the source has an outline, and multiplies by
+//! from the receiver's centre and corners where the source has an outline (the disk formula
+//! at those points when the source is far, see `FAR`), and multiplies by
 //! max(1, A_r/A_s) (F_sr = F_rs·A_r/A_s is what shrinks when the receiver is split).
 
 use glam::Vec3;
@@ -23,7 +24,9 @@ use super::tree::{NodeId, Tree};
 use crate::form_factor::{analytic, ray_cast};
 use crate::geometry;
 use crate::mesh::Mesh;
+use crate::prepared::PreparedScene;
 use crate::ray::RayCaster;
+use crate::render::optics;
 
 /// A link: the receiver gathers `transfer · B(source)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -32,6 +35,8 @@ pub struct Link {
     pub source: NodeId,
     /// F(receiver → source) with visibility: what the gather uses.
     pub transfer: f32,
+    /// The part of `transfer` from receiver points in its first child (0 for a leaf receiver).
+    pub first_part: f32,
     /// Upper bound on the unoccluded factor, max(F_rs, F_sr), for the refinement oracle.
     pub bound: f32,
     /// Shadow rays (sample pairs) the visibility was estimated with; 0 before it was.
@@ -45,6 +50,13 @@ pub struct Link {
 /// boundary the hidden part of the receiver gets light it should not get at all, and re-emits it
 /// toward surfaces it cannot see: such links are refined down to ε/8.
 pub const PARTIAL_WEIGHT: f32 = 8.0;
+
+/// Squared distance over the source's squared box diagonal beyond which the bound uses the disk
+/// formula and sampled transfers the point formula instead of Lambert's contour integral.
+const FAR: f32 = 16.0;
+
+/// Probe rays per element for [`open_fraction`].
+pub const OPEN_RAYS: u32 = 16;
 
 /// Bytes of one stored link.
 pub const LINK_BYTES: usize = std::mem::size_of::<Link>();
@@ -125,8 +137,16 @@ pub fn estimate(tree: &Tree, mesh: &Mesh, r: NodeId, s: NodeId, scratch: &mut Ve
             None => tree.outline(s),
         };
         if let Some(polygon) = outline {
+            let source_size2 = (ns.hi - ns.lo).length_squared();
             let at = |x: Vec3, scratch: &mut Vec<Vec3>| {
-                if (x - polygon[0]).dot(ns.normal) > 0.0 {
+                let d = ns.center - x;
+                let r2 = d.length_squared();
+                if r2 > FAR * source_size2 {
+                    // Far: the disk formula with the cosines at x (within a few % of Lambert's,
+                    // enough for a bound; the contour integrals were a third of the solve).
+                    let (cr, cs) = (d.dot(nr.normal).max(0.0), (-d.dot(ns.normal)).max(0.0));
+                    ns.area * cr * cs / (r2 * (std::f32::consts::PI * r2 + ns.area))
+                } else if (x - polygon[0]).dot(ns.normal) > 0.0 {
                     analytic::point_to_polygon(x, nr.normal, polygon, scratch)
                 } else {
                     0.0
@@ -191,8 +211,9 @@ impl Visibility<'_> {
     /// - Otherwise a Monte Carlo average over the receiver: `rays` points x stratified over its
     ///   elements (area-uniform, each with its own element's normal, so clusters are *oriented*,
     ///   not isotropic), each paired with a stratified point y of the source for one shadow ray;
-    ///   a sample gives Lambert's factor from x to the source's outline, or, without an outline,
-    ///   A_s·cos·cos/(π r² + A_y) toward y (A_y: the area of y's element). Unbiased over the
+    ///   a sample gives Lambert's factor from x to the source's outline (the point formula
+    ///   A_s·cos·cos/(π r²) when the source is far and wholly above x's horizon), or, without an
+    ///   outline, A_s·cos·cos/(π r² + A_y) toward y (A_y: the area of y's element). Unbiased over the
     ///   receiver where a centre estimate is not (parts of a receiver may see a source its
     ///   centre cannot).
     ///
@@ -205,7 +226,7 @@ impl Visibility<'_> {
         s: NodeId,
         rays: u32,
         scratch: &mut Vec<Vec3>,
-    ) -> (f32, u64, bool) {
+    ) -> (f32, u64, bool, f32) {
         let source_element;
         let outline: Option<&[Vec3]> = match tree.leaf_element(s) {
             Some(e) => {
@@ -226,21 +247,19 @@ impl Visibility<'_> {
                 Some(es) => ray_cast::pair_rng(self.seed, 2, er.0 as u64, es.0 as u64),
                 None => ray_cast::pair_rng(self.seed, 3, r.0 as u64, s.0 as u64),
             };
-            let (f, cast) = source.point_to_polygon(a.center, a.normal, polygon, ns.normal, &mut rng, scratch);
+            let (f, cast, open) =
+                source.point_to_polygon_open(a.center, a.normal, polygon, ns.normal, &mut rng, scratch);
             // Partial when the visible share of the kernel's weight is strictly between 0 and 1.
-            let open = if (a.center - polygon[0]).dot(ns.normal) > 0.0 {
-                analytic::point_to_polygon(a.center, a.normal, polygon, scratch)
-            } else {
-                0.0
-            };
-            return (f, cast, f > 0.0 && f < open * (1.0 - 1e-5));
+            return (f, cast, f > 0.0 && f < open * (1.0 - 1e-5), 0.0);
         }
         let mut rng = ray_cast::pair_rng(self.seed, 3, r.0 as u64, s.0 as u64);
         let n = rays.max(1);
         let shift = rng.random_range(0..n);
-        let (mut sum, mut cast, mut visible) = (0.0f64, 0u64, 0u64);
+        let (mut sum, mut first, mut cast, mut visible) = (0.0f64, 0.0f64, 0u64, 0u64);
         for k in 0..n {
-            let (x, nx, _) = self.sample(tree, mesh, r, (k as f32 + rng.random::<f32>()) / n as f32, &mut rng);
+            let ux = (k as f32 + rng.random::<f32>()) / n as f32;
+            let in_first = tree.in_first_child(r, ux);
+            let (x, nx, _) = self.sample(tree, mesh, r, ux, &mut rng);
             let ky = (k + shift) % n;
             let uy = (ky as f32 + rng.random::<f32>()) / n as f32;
             let (y, ny, f) = match outline {
@@ -248,14 +267,23 @@ impl Visibility<'_> {
                     if (x - polygon[0]).dot(ns.normal) <= 0.0 {
                         continue;
                     }
-                    // Lambert's factor of the part above x's horizon; it leaves that part in
-                    // `scratch`, where the shadow ray aims (aiming anywhere on the source and
-                    // skipping targets below the horizon biased receivers at an angle low).
-                    let f = analytic::point_to_polygon(x, nx, polygon, scratch);
-                    if f <= 0.0 || scratch.len() < 3 {
-                        continue;
+                    let d = ns.center - x;
+                    let r2 = d.length_squared();
+                    if r2 > FAR * (ns.hi - ns.lo).length_squared() && polygon.iter().all(|v| (*v - x).dot(nx) > 0.0) {
+                        // Far and wholly above the horizon: the point formula (10k office:
+                        // −3 to −8 % CPU, error unchanged to 0.01 %).
+                        let f = ns.area * d.dot(nx) * (-d.dot(ns.normal)) / (std::f32::consts::PI * r2 * r2);
+                        (geometry::sample_cell(polygon, uy, rng.random()), ns.normal, f)
+                    } else {
+                        // Lambert's factor of the part above x's horizon; it leaves that part in
+                        // `scratch`, where the shadow ray aims (aiming anywhere on the source and
+                        // skipping targets below the horizon biased receivers at an angle low).
+                        let f = analytic::point_to_polygon(x, nx, polygon, scratch);
+                        if f <= 0.0 || scratch.len() < 3 {
+                            continue;
+                        }
+                        (geometry::sample_cell(scratch, uy, rng.random()), ns.normal, f)
                     }
-                    (geometry::sample_cell(scratch, uy, rng.random()), ns.normal, f)
                 }
                 None => {
                     let (y, ny, ay) = self.sample(tree, mesh, s, uy, &mut rng);
@@ -273,10 +301,19 @@ impl Visibility<'_> {
             cast += 1;
             if self.unblocked(x + nx * self.epsilon, y + ny * self.epsilon) {
                 sum += f as f64;
+                if in_first {
+                    first += f as f64;
+                }
                 visible += 1;
             }
         }
-        ((sum / n as f64) as f32, cast, visible > 0 && visible < cast)
+        let n = n as f64;
+        (
+            (sum / n) as f32,
+            cast,
+            visible > 0 && visible < cast,
+            (first / n) as f32,
+        )
     }
 
     /// The point of node `n` at area fraction `u` (then uniform in its element) and the normal there.
@@ -301,4 +338,33 @@ pub fn rays_for(q: f32, max_rays: u32) -> u32 {
         return 1;
     }
     ((max_rays as f32 * q).ceil() as u32).clamp(1, max_rays.max(1))
+}
+
+/// The fraction of cosine-weighted directions from element `e` that do not first meet the back
+/// of a surface, from `rays` stratified directions at jittered points of the element. A back face
+/// brings no light from any source: a part of a receiver that sees one (a ceiling cavity above a
+/// panel's unlit back) is dark for every source at once, which no coarse link resolves.
+/// Deterministic per (seed, e); `epsilon` is the ray offset, m.
+pub fn open_fraction(scene: &PreparedScene, mesh: &Mesh, e: usize, rays: u32, seed: u64, epsilon: f32) -> f32 {
+    let element = &mesh.elements[e];
+    let polygon = mesh.element_polygon(element);
+    let mut rng = ray_cast::pair_rng(seed, 4, e as u64, 0);
+    let strata = (rays.max(1) as f32).sqrt().ceil() as u32;
+    let n = strata * strata;
+    let mut open = 0u32;
+    for k in 0..n {
+        let p = geometry::sample_cell(polygon.as_slice(), rng.random(), rng.random());
+        let u1 = ((k % strata) as f32 + rng.random::<f32>()) / strata as f32;
+        let u2 = ((k / strata) as f32 + rng.random::<f32>()) / strata as f32;
+        let d = optics::cosine_hemisphere(element.normal, u1, u2);
+        let back = scene
+            .caster
+            .closest_hit(p + element.normal * epsilon, d, f32::INFINITY)
+            .is_some_and(|hit| {
+                let surface = scene.triangle_surface[hit.triangle as usize];
+                scene.surfaces[surface.0 as usize].normal.dot(d) > 0.0
+            });
+        open += u32::from(!back);
+    }
+    open as f32 / n as f32
 }
