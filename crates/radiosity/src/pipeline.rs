@@ -10,7 +10,6 @@ use crate::form_factor::FormFactorSettings;
 use crate::mesh::Mesh;
 use crate::mesh::adaptive::{AdaptiveMesh, AdaptiveSettings};
 use crate::mesh::discontinuity::{self, DiscontinuitySettings};
-use crate::mesh::quadratic::QuadraticNodes;
 use crate::mesh::uniform::{self, UniformSettings};
 use crate::prepared::{Camera, PreparedScene};
 use crate::render::DisplayMesh;
@@ -96,17 +95,11 @@ pub fn mesh_and_solve(
             break;
         }
         let t = Instant::now();
-        let values: Vec<_> = (0..refining.mesh.elements.len())
-            .map(|e| solution.display_radiosity(&refining.mesh, e, true))
-            .collect();
-        let gather = vertex_gather::settings_for(scene);
         let marked = if scene.settings.shading == Shading::Quadratic {
             // Quadratic elements: the value gathered at each centre against the quadratic
             // prediction there from the element's other nodes.
             let mesh = &refining.mesh;
-            let nodes = QuadraticNodes::new(mesh);
-            let gathered = vertex_gather::gather_nodes(scene, mesh, &solution, &gather, &nodes);
-            let node_values = vertex_gather::node_display_values(mesh, &solution, &gathered, &nodes, true);
+            let (nodes, node_values) = vertex_gather::gather_quadratic(scene, mesh, &solution, true);
             let (observed, predicted): (Vec<Rgb>, Vec<Rgb>) = (0..mesh.elements.len())
                 .map(|e| {
                     (
@@ -119,10 +112,14 @@ pub fn mesh_and_solve(
         } else {
             // The element's own value (its centre's, from the solve's ray-cast kernel) against
             // the Gouraud interpolation of the (averaged or gathered) corners there.
+            let values: Vec<_> = (0..refining.mesh.elements.len())
+                .map(|e| solution.display_radiosity(&refining.mesh, e, true))
+                .collect();
             let vertex = match scene.settings.vertex_radiosity {
                 VertexRadiosity::Average => refining.mesh.vertex_average(&values),
                 VertexRadiosity::Gather => {
-                    let gathered = vertex_gather::gather(scene, &refining.mesh, &solution, &gather);
+                    let gathered =
+                        vertex_gather::gather(scene, &refining.mesh, &solution, &vertex_gather::settings_for(scene));
                     vertex_gather::display_values(&refining.mesh, &solution, &gathered, true)
                 }
             };
@@ -152,16 +149,13 @@ pub fn display_mesh<'a>(
             .map(|e| solution.display_radiosity(mesh, e, ambient))
             .collect()
     };
-    let gather = vertex_gather::settings_for(scene);
     match shading {
         Shading::Quadratic => {
-            let nodes = QuadraticNodes::new(mesh);
-            let gathered = vertex_gather::gather_nodes(scene, mesh, solution, &gather, &nodes);
-            let node_values = vertex_gather::node_display_values(mesh, solution, &gathered, &nodes, ambient);
+            let (nodes, node_values) = vertex_gather::gather_quadratic(scene, mesh, solution, ambient);
             DisplayMesh::with_quadratic(mesh, values(), nodes, node_values)
         }
         Shading::Gouraud if scene.settings.vertex_radiosity == VertexRadiosity::Gather => {
-            let gathered = vertex_gather::gather(scene, mesh, solution, &gather);
+            let gathered = vertex_gather::gather(scene, mesh, solution, &vertex_gather::settings_for(scene));
             DisplayMesh::with_vertex_values(
                 mesh,
                 values(),

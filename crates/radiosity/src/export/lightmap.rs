@@ -250,17 +250,23 @@ fn dilate(image: &mut LinearImage, covered: &mut [bool], charts: &[Chart]) {
 mod tests {
     use super::*;
 
-    #[test]
-    fn lightmap_reproduces_the_display_and_charts_do_not_overlap() {
+    /// The Cornell box meshed uniformly (patches twice the element size) and solved to 1 %.
+    fn solved_cornell_box(element_size: f32) -> (PreparedScene, Mesh, Solution) {
         let desc = crate::scene::builtin::builtin("cornell-box").unwrap();
         let scene = crate::testing::prepare(&desc);
-        let mesh = crate::testing::mesh(&scene, 0.08, 0.16);
+        let mesh = crate::testing::mesh(&scene, element_size, 2.0 * element_size);
         let s = crate::testing::solve_settings(
             crate::enums::Solver::Progressive,
             crate::enums::FormFactorMethod::RayCast,
             1e-2,
         );
         let solution = crate::solve::solve(&scene, &mesh, &s, &crate::solve::Silent).unwrap();
+        (scene, mesh, solution)
+    }
+
+    #[test]
+    fn lightmap_reproduces_the_display_and_charts_do_not_overlap() {
+        let (scene, mesh, solution) = solved_cornell_box(0.08);
         let map = Lightmap::bake(&scene, &mesh, &solution, &LightmapSettings::default(), false);
         for (a, ca) in map.charts.iter().enumerate() {
             assert!(ca.x + ca.width <= map.image.width && ca.y + ca.height <= map.image.height);
@@ -292,15 +298,7 @@ mod tests {
 
     #[test]
     fn lightmap_bakes_quadratic_elements_as_displayed() {
-        let desc = crate::scene::builtin::builtin("cornell-box").unwrap();
-        let scene = crate::testing::prepare(&desc);
-        let mesh = crate::testing::mesh(&scene, 0.12, 0.24);
-        let s = crate::testing::solve_settings(
-            crate::enums::Solver::Progressive,
-            crate::enums::FormFactorMethod::RayCast,
-            1e-2,
-        );
-        let solution = crate::solve::solve(&scene, &mesh, &s, &crate::solve::Silent).unwrap();
+        let (scene, mesh, solution) = solved_cornell_box(0.12);
         let display = crate::pipeline::display_mesh(&scene, &mesh, &solution, Shading::Quadratic, false);
         let map = Lightmap::bake_display(
             &scene,

@@ -341,11 +341,23 @@ mod tests {
         )
     }
 
-    /// Mean |displayed − exact| / mean exact over a 60 × 60 grid of floor points, and the
-    /// element count, for a mesh and solution of the plates.
+    /// Mean |displayed − exact| / mean exact over a 60 × 60 grid of floor points, for a mesh
+    /// and solution of the plates shown by Gouraud over averaged vertices.
     fn plate_error(scene: &crate::prepared::PreparedScene, mesh: &Mesh, solution: &crate::solve::Solution) -> f32 {
+        display_error(
+            scene,
+            &DisplayMesh::new(mesh, solution, false),
+            crate::enums::Shading::Gouraud,
+        )
+    }
+
+    /// [`plate_error`] of any display of the plates.
+    fn display_error(
+        scene: &crate::prepared::PreparedScene,
+        display: &DisplayMesh,
+        shading: crate::enums::Shading,
+    ) -> f32 {
         let lamp = scene.surfaces.iter().find(|s| s.object == "lamp").unwrap();
-        let display = DisplayMesh::new(mesh, solution, false);
         let (mut err, mut total) = (0.0f64, 0.0f64);
         let k = 60;
         for i in 0..k {
@@ -358,8 +370,7 @@ mod tests {
                 let exact = 0.5 * 100.0 * analytic::point_to_polygon(p, Vec3::Y, &lamp.vertices, &mut Vec::new());
                 // From below, so the lamp does not get in the way; the floor is hit from its back.
                 let hit = display.hit(p - Vec3::Y, Vec3::Y, 2.0).unwrap();
-                let shown = display.value(&hit, crate::enums::Shading::Gouraud).x;
-                err += (shown - exact).abs() as f64;
+                err += (display.value(&hit, shading).x - exact).abs() as f64;
                 total += exact as f64;
             }
         }
@@ -425,7 +436,7 @@ mod tests {
         );
     }
 
-    /// Like [`plate_error`] with gathered values: Gouraud over gathered vertices, or quadratic
+    /// [`display_error`] with gathered values: Gouraud over gathered vertices, or quadratic
     /// elements over gathered nodes.
     fn gathered_plate_error(
         scene: &crate::prepared::PreparedScene,
@@ -433,39 +444,19 @@ mod tests {
         solution: &crate::solve::Solution,
         shading: crate::enums::Shading,
     ) -> f32 {
-        use crate::mesh::quadratic::QuadraticNodes;
         use crate::solve::vertex_gather;
-        let lamp = scene.surfaces.iter().find(|s| s.object == "lamp").unwrap();
-        let settings = vertex_gather::settings_for(scene);
         let values: Vec<Rgb> = (0..mesh.elements.len())
             .map(|e| solution.display_radiosity(mesh, e, false))
             .collect();
         let display = if shading == crate::enums::Shading::Quadratic {
-            let nodes = QuadraticNodes::new(mesh);
-            let gathered = vertex_gather::gather_nodes(scene, mesh, solution, &settings, &nodes);
-            let node_values = vertex_gather::node_display_values(mesh, solution, &gathered, &nodes, false);
+            let (nodes, node_values) = vertex_gather::gather_quadratic(scene, mesh, solution, false);
             DisplayMesh::with_quadratic(mesh, values, nodes, node_values)
         } else {
-            let gathered = vertex_gather::gather(scene, mesh, solution, &settings);
+            let gathered = vertex_gather::gather(scene, mesh, solution, &vertex_gather::settings_for(scene));
             let vertex = vertex_gather::display_values(mesh, solution, &gathered, false);
             DisplayMesh::with_vertex_values(mesh, values, vertex)
         };
-        let (mut err, mut total) = (0.0f64, 0.0f64);
-        let k = 60;
-        for i in 0..k {
-            for j in 0..k {
-                let p = Vec3::new(
-                    -0.5 + (i as f32 + 0.5) / k as f32,
-                    0.0,
-                    -0.5 + (j as f32 + 0.5) / k as f32,
-                );
-                let exact = 0.5 * 100.0 * analytic::point_to_polygon(p, Vec3::Y, &lamp.vertices, &mut Vec::new());
-                let hit = display.hit(p - Vec3::Y, Vec3::Y, 2.0).unwrap();
-                err += (display.value(&hit, shading).x - exact).abs() as f64;
-                total += exact as f64;
-            }
-        }
-        (err / total) as f32
+        display_error(scene, &display, shading)
     }
 
     #[test]

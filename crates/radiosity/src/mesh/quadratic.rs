@@ -141,13 +141,13 @@ impl QuadraticNodes {
     /// The quadratic interpolation of node `values` at `point` of element `e` (a point in the
     /// element's plane, inside or on it).
     pub fn interpolate(&self, mesh: &Mesh, values: &[Rgb], e: usize, point: Vec3) -> Rgb {
+        if mesh.has_hanging(e) {
+            return self.interpolate_fan(mesh, values, e, point);
+        }
         let element = &mesh.elements[e];
         let ring = self.ring(e);
         let value = |node: u32| values[node as usize];
         let vertex = |v: VertexId| values[v.0 as usize];
-        if mesh.has_hanging(e) {
-            return self.interpolate_fan(mesh, values, e, point);
-        }
         let ids = element.corner_ids();
         let p = mesh.element_polygon(element);
         let c = p.as_slice();

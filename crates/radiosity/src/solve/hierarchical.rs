@@ -151,7 +151,7 @@ pub(crate) fn solve_with_links(
             )
         })
         .collect();
-    let open = node_open(&tree, &element_open);
+    let open = pull(&tree, &element_open);
     let mut stats = SolveStats::default();
     // OPEN_RAYS is a square: open_fraction casts exactly that many per element.
     stats.rays += n as u64 * OPEN_RAYS as u64;
@@ -273,10 +273,13 @@ pub(crate) fn solve_with_links(
     (solution, links)
 }
 
-/// Area-weighted radiosity of every node from the element values (children after parents,
-/// so a reverse pass sees children first).
-fn pull(tree: &Tree, element_b: &[Rgb]) -> Vec<Rgb> {
-    let mut b = vec![Rgb::ZERO; tree.nodes.len()];
+/// Area-weighted mean of a per-element quantity (radiosity, open fraction) over every node
+/// (children after parents, so a reverse pass sees children first).
+fn pull<T>(tree: &Tree, element_b: &[T]) -> Vec<T>
+where
+    T: Copy + Default + std::ops::Add<Output = T> + std::ops::Mul<f32, Output = T> + std::ops::Div<f32, Output = T>,
+{
+    let mut b = vec![T::default(); tree.nodes.len()];
     for i in (0..tree.nodes.len()).rev() {
         let node = &tree.nodes[i];
         b[i] = match node.children() {
@@ -297,23 +300,6 @@ fn pull(tree: &Tree, element_b: &[Rgb]) -> Vec<Rgb> {
 /// important each time and re-scanned every link for a handful of splits.
 fn refine_due(iteration: usize, settled: bool) -> bool {
     settled || iteration < 5 || iteration.is_power_of_two()
-}
-
-/// Area-weighted mean open fraction of every node from the elements' values (see
-/// [`open_fraction`]).
-fn node_open(tree: &Tree, element_open: &[f32]) -> Vec<f32> {
-    let mut w = vec![0.0f32; tree.nodes.len()];
-    for i in (0..tree.nodes.len()).rev() {
-        let node = &tree.nodes[i];
-        w[i] = match node.children() {
-            None => element_open[tree.leaf_elements[node.first as usize].0 as usize],
-            Some([c0, c1]) => {
-                let (n0, n1) = (tree.node(c0), tree.node(c1));
-                (w[c0.0 as usize] * n0.area + w[c1.0 as usize] * n1.area) / node.area
-            }
-        };
-    }
-    w
 }
 
 /// Merges two lists sorted by (receiver, source), keys distinct, into one sorted list, in place

@@ -292,6 +292,20 @@ pub fn node_display_values(
         .collect()
 }
 
+/// Quadratic elements over `mesh` and their display values: the node layout, gathered at every
+/// node with the scene's gather settings ([`gather_nodes`], [`node_display_values`]).
+pub fn gather_quadratic(
+    scene: &PreparedScene,
+    mesh: &Mesh,
+    solution: &Solution,
+    ambient: bool,
+) -> (QuadraticNodes, Vec<Rgb>) {
+    let nodes = QuadraticNodes::new(mesh);
+    let gathered = gather_nodes(scene, mesh, solution, &settings_for(scene), &nodes);
+    let values = node_display_values(mesh, solution, &gathered, &nodes, ambient);
+    (nodes, values)
+}
+
 /// The gather settings of a scene's settings: its seed, the default ray counts.
 pub fn settings_for(scene: &PreparedScene) -> VertexGatherSettings {
     VertexGatherSettings {
