@@ -12,8 +12,9 @@
 //! surfaces that have become bright are refined); every iteration gathers H_r = Σ F·B_s over each
 //! receiver's links, each split between the receiver's two children by where its samples fell,
 //! then pushes H down to the leaves (B = E + ρH there), sharing inherited H between children by
-//! their *open fraction* (the part of their hemisphere not facing back faces), and pulls
-//! area-weighted B back up. It stops when a check split no link and B changed by less than
+//! their *reach* at the parent's scale (the part of their hemisphere that sees farther than the
+//! parent's size, see [`reach_of_children`]), and pulls B back up weighted by area × the same
+//! reach (the push's adjoint). It stops when a check split no link and B changed by less than
 //! the tolerance times the mean radiosity.
 //!
 //! Links cost O(n) (Hanrahan et al.'s argument: a bounded number per node at a fixed ε), and
@@ -37,7 +38,8 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use self::link::{
-    Estimate, LINK_BYTES, Link, OPEN_RAYS, PARTIAL_WEIGHT, Visibility, estimate, open_fraction, rays_for,
+    Estimate, LINK_BYTES, Link, PARTIAL_WEIGHT, REACH_BINS, REACH_RAYS, ReachProfile, Visibility, estimate, rays_for,
+    reach_profile,
 };
 use self::tree::{NodeId, Tree};
 use super::{Progress, Solution, SolveSettings, SolveStats, Sources, ambient_term, power};
@@ -137,27 +139,30 @@ pub(crate) fn solve_with_links(
         tol: 1e-6 * scene.scale(),
     };
 
-    let element_open: Vec<f32> = (0..n)
+    let d0 = reach_base_distance(&tree);
+    let profiles: Vec<ReachProfile> = (0..n)
         .into_par_iter()
         .with_min_len(256)
         .map(|e| {
-            open_fraction(
+            reach_profile(
                 scene,
                 mesh,
                 e,
-                OPEN_RAYS,
+                REACH_RAYS,
                 settings.form_factors.seed,
                 1e-5 * scene.scale(),
+                d0,
             )
         })
         .collect();
-    let open = pull(&tree, &element_open);
+    let reach = reach_of_children(&tree, &profiles, d0);
+    drop(profiles);
     let mut stats = SolveStats::default();
-    // OPEN_RAYS is a square: open_fraction casts exactly that many per element.
-    stats.rays += n as u64 * OPEN_RAYS as u64;
+    // REACH_RAYS is a square: reach_profile casts exactly that many per element.
+    stats.rays += n as u64 * REACH_RAYS as u64;
     let mut hstats = HierarchyStats::default();
     let mut ff_time = Duration::ZERO;
-    let mut node_b = pull(&tree, &b0);
+    let mut node_b = pull_reached(&tree, &b0, &reach);
     let mut radiosity = b0.clone();
     let mut irradiance = Vec::new();
     let mut change = vec![Rgb::ZERO; n];
@@ -202,7 +207,7 @@ pub(crate) fn solve_with_links(
         if refined.splits > 0 || offsets.is_empty() {
             offsets = receiver_offsets(&links, tree.nodes.len());
         }
-        let (b, hh) = sweep(&tree, mesh, &links, &offsets, &node_b, sources, &open);
+        let (b, hh) = sweep(&tree, mesh, &links, &offsets, &node_b, sources, &reach);
         let mut largest = 0.0f32;
         for ((c, new), old) in change.iter_mut().zip(&b).zip(&radiosity) {
             *c = (*new - *old).abs();
@@ -210,7 +215,7 @@ pub(crate) fn solve_with_links(
         }
         radiosity = b;
         irradiance = hh;
-        node_b = pull(&tree, &radiosity);
+        node_b = pull_reached(&tree, &radiosity, &reach);
         stats.iterations += 1;
         let residual: f64 = mesh
             .elements
@@ -251,12 +256,13 @@ pub(crate) fn solve_with_links(
     }
     // Direct light: the same links gathering emission alone.
     let emission: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
-    let emission_b = pull(&tree, &emission);
-    let (_, direct_irradiance) = sweep(&tree, mesh, &links, &offsets, &emission_b, sources, &open);
+    let emission_b = pull_reached(&tree, &emission, &reach);
+    let (_, direct_irradiance) = sweep(&tree, mesh, &links, &offsets, &emission_b, sources, &reach);
 
     hstats.nodes = tree.nodes.len() as u64;
     hstats.links = links.len() as u64;
-    hstats.bytes = (tree.heap_bytes() + links.capacity() * LINK_BYTES + offsets.capacity() * 4) as u64;
+    hstats.bytes =
+        (tree.heap_bytes() + links.capacity() * LINK_BYTES + offsets.capacity() * 4 + reach.capacity() * 4) as u64;
     stats.form_factor_time = ff_time;
     stats.solve_time = start.elapsed().saturating_sub(ff_time);
     stats.form_factor_bytes = hstats.bytes;
@@ -273,8 +279,8 @@ pub(crate) fn solve_with_links(
     (solution, links)
 }
 
-/// Area-weighted mean of a per-element quantity (radiosity, open fraction) over every node
-/// (children after parents, so a reverse pass sees children first).
+/// Area-weighted mean of a per-element quantity over every node (children after parents, so a
+/// reverse pass sees children first).
 fn pull<T>(tree: &Tree, element_b: &[T]) -> Vec<T>
 where
     T: Copy + Default + std::ops::Add<Output = T> + std::ops::Mul<f32, Output = T> + std::ops::Div<f32, Output = T>,
@@ -288,6 +294,86 @@ where
                 let (n0, n1) = (tree.node(c0), tree.node(c1));
                 (b[c0.0 as usize] * n0.area + b[c1.0 as usize] * n1.area) / node.area
             }
+        };
+    }
+    b
+}
+
+/// Bin 0's distance of the reach profiles, m: half the mean diagonal of the leaves, so the
+/// smallest parents (two elements) use the bin at about one element's size.
+fn reach_base_distance(tree: &Tree) -> f32 {
+    let leaves = tree.element_leaf.len().max(1);
+    let sum: f64 = tree
+        .element_leaf
+        .iter()
+        .map(|&l| {
+            let node = tree.node(l);
+            (node.hi - node.lo).length() as f64
+        })
+        .sum();
+    (0.5 * sum / leaves as f64).max(f64::from(f32::MIN_POSITIVE)) as f32
+}
+
+/// The profile bin of node `node`'s scale: its diagonal, as d0·2^k rounded down.
+fn scale_bin(node: &tree::Node, d0: f32) -> usize {
+    let ratio = (node.hi - node.lo).length() / d0;
+    (ratio.max(1.0).log2().floor() as usize).min(REACH_BINS - 1)
+}
+
+/// Per node, its area-weighted reach at its parent's scale (1 for the root): the weight push and
+/// pull give a child.
+///
+/// Light reaches a node through its own links from sources at least about the node's size away
+/// (the oracle splits pairs closer than their size, see [`link::estimate`]), so an occluder
+/// nearer than that shadows the node's parts from all of them at once, and light from that
+/// occluder itself comes through finer links. Sharing coarse light by children's reach at the
+/// parent's size puts it where it can arrive; pulling B with the same weights sends a node's
+/// light mostly from the parts that see far, as the sampled transfer assumes. Reach at distance 0
+/// is the open fraction, the part of the hemisphere not facing back faces.
+fn reach_of_children(tree: &Tree, profiles: &[ReachProfile], d0: f32) -> Vec<f32> {
+    let mut reach = vec![1.0f32; tree.nodes.len()];
+    let bins: Vec<usize> = tree.nodes.iter().map(|node| scale_bin(node, d0)).collect();
+    for k in 0..REACH_BINS {
+        let at_k: Vec<f32> = profiles.iter().map(|p| p[k]).collect();
+        let node_reach = pull(tree, &at_k);
+        for (node, &bin) in tree.nodes.iter().zip(&bins) {
+            if let Some([c0, c1]) = node.children()
+                && bin == k
+            {
+                reach[c0.0 as usize] = node_reach[c0.0 as usize];
+                reach[c1.0 as usize] = node_reach[c1.0 as usize];
+            }
+        }
+    }
+    reach
+}
+
+/// What each child of `node` gets of the radiosity gathered by `node` (per unit area, so
+/// area-weighted they keep the mean): its reach over the node's (area-weighted), or 1 where
+/// neither child reaches.
+fn child_shares(tree: &Tree, node: &tree::Node, reach: &[f32]) -> Option<[f32; 2]> {
+    let [c0, c1] = node.children()?;
+    let (r0, r1) = (reach[c0.0 as usize], reach[c1.0 as usize]);
+    let reached = tree.node(c0).area * r0 + tree.node(c1).area * r1;
+    Some(if reached > 0.0 {
+        [r0 * node.area / reached, r1 * node.area / reached]
+    } else {
+        [1.0, 1.0]
+    })
+}
+
+/// Radiosity of every node: its children's mean weighted by area × reach (the adjoint of the
+/// push's [`child_shares`]: what a node sends is what the push would give back), W/m².
+fn pull_reached(tree: &Tree, element_b: &[Rgb], reach: &[f32]) -> Vec<Rgb> {
+    let mut b = vec![Rgb::ZERO; tree.nodes.len()];
+    for i in (0..tree.nodes.len()).rev() {
+        let node = &tree.nodes[i];
+        b[i] = match (node.children(), child_shares(tree, node, reach)) {
+            (Some([c0, c1]), Some([s0, s1])) => {
+                let (a0, a1) = (tree.node(c0).area, tree.node(c1).area);
+                (b[c0.0 as usize] * (a0 * s0) + b[c1.0 as usize] * (a1 * s1)) / node.area
+            }
+            _ => element_b[tree.leaf_elements[node.first as usize].0 as usize],
         };
     }
     b
@@ -339,9 +425,8 @@ fn receiver_offsets(links: &[Link], nodes: usize) -> Vec<u32> {
 /// nodes' radiosities `node_b`, push H down to the leaves, and return per element the new
 /// B = E + ρ(H + H_light) and that irradiance. A node's own links give each child what their
 /// samples in that child carried ([`Link::first_part`]); what a node inherited from above is
-/// shared between its children in proportion to their open fractions `open` (per node,
-/// area-weighted). Both keep the area-weighted mean, i.e. the power, but put less where a part
-/// of the node is hidden.
+/// shared between its children by [`child_shares`] of their `reach`. Both keep the
+/// area-weighted mean, i.e. the power, but put less where a part of the node is hidden.
 fn sweep(
     tree: &Tree,
     mesh: &Mesh,
@@ -349,7 +434,7 @@ fn sweep(
     offsets: &[u32],
     node_b: &[Rgb],
     sources: &Sources,
-    open: &[f32],
+    reach: &[f32],
 ) -> (Vec<Rgb>, Vec<Rgb>) {
     let gathered: Vec<(Rgb, Rgb)> = (0..tree.nodes.len())
         .into_par_iter()
@@ -373,17 +458,11 @@ fn sweep(
             None => down[i] += h,
             Some([c0, c1]) => {
                 let inherited = down[i];
-                let share = |c: NodeId| {
-                    if open[i] > 0.0 {
-                        open[c.0 as usize] / open[i]
-                    } else {
-                        1.0
-                    }
-                };
+                let [s0, s1] = child_shares(tree, node, reach).expect("a node with children");
                 // The node's own links already resolved their transfer per child.
                 let (a0, a1) = (tree.node(c0).area, tree.node(c1).area);
-                down[c0.0 as usize] += inherited * share(c0) + first * (node.area / a0);
-                down[c1.0 as usize] += inherited * share(c1) + (h - first) * (node.area / a1);
+                down[c0.0 as usize] += inherited * s0 + first * (node.area / a0);
+                down[c1.0 as usize] += inherited * s1 + (h - first) * (node.area / a1);
             }
         }
     }

@@ -55,8 +55,8 @@ pub const PARTIAL_WEIGHT: f32 = 8.0;
 /// formula and sampled transfers the point formula instead of Lambert's contour integral.
 const FAR: f32 = 16.0;
 
-/// Probe rays per element for [`open_fraction`].
-pub const OPEN_RAYS: u32 = 16;
+/// Probe rays per element for [`reach_profile`].
+pub const REACH_RAYS: u32 = 16;
 
 /// Bytes of one stored link.
 pub const LINK_BYTES: usize = std::mem::size_of::<Link>();
@@ -340,31 +340,60 @@ pub fn rays_for(q: f32, max_rays: u32) -> u32 {
     ((max_rays as f32 * q).ceil() as u32).clamp(1, max_rays.max(1))
 }
 
-/// The fraction of cosine-weighted directions from element `e` that do not first meet the back
-/// of a surface, from `rays` stratified directions at jittered points of the element. A back face
-/// brings no light from any source: a part of a receiver that sees one (a ceiling cavity above a
-/// panel's unlit back) is dark for every source at once, which no coarse link resolves.
-/// Deterministic per (seed, e); `epsilon` is the ray offset, m.
-pub fn open_fraction(scene: &PreparedScene, mesh: &Mesh, e: usize, rays: u32, seed: u64, epsilon: f32) -> f32 {
+/// Distance bins of a [`ReachProfile`]: bin k holds the reach at `d0`·2^k.
+pub const REACH_BINS: usize = 12;
+
+/// An element's reach at the distances d0·2^k (k < [`REACH_BINS`]): per bin, the fraction of
+/// cosine-weighted directions from the element that travel farther than that before meeting a
+/// surface. A direction that meets the back of a surface never reaches (no light comes from
+/// behind a surface); one that leaves the scene reaches every distance.
+pub type ReachProfile = [f32; REACH_BINS];
+
+/// The [`ReachProfile`] of element `e` from `rays` stratified cosine-weighted directions (rounded
+/// up to a square) at jittered points of the element; `d0` is bin 0's distance, m, and `epsilon`
+/// the ray offset, m. Deterministic per (seed, e).
+///
+/// Light from far sources reaches the part of a receiver that sees far: a floor under a desk, or
+/// a ceiling cavity above a hanging panel (whose unlit back it faces), is shadowed from all of
+/// them at once, which no coarse link resolves. The hierarchy shares coarse light by reach.
+pub fn reach_profile(
+    scene: &PreparedScene,
+    mesh: &Mesh,
+    e: usize,
+    rays: u32,
+    seed: u64,
+    epsilon: f32,
+    d0: f32,
+) -> ReachProfile {
     let element = &mesh.elements[e];
     let polygon = mesh.element_polygon(element);
     let mut rng = ray_cast::pair_rng(seed, 4, e as u64, 0);
     let strata = (rays.max(1) as f32).sqrt().ceil() as u32;
     let n = strata * strata;
-    let mut open = 0u32;
+    let mut reached = [0u32; REACH_BINS];
     for k in 0..n {
         let p = geometry::sample_cell(polygon.as_slice(), rng.random(), rng.random());
         let u1 = ((k % strata) as f32 + rng.random::<f32>()) / strata as f32;
         let u2 = ((k / strata) as f32 + rng.random::<f32>()) / strata as f32;
         let d = optics::cosine_hemisphere(element.normal, u1, u2);
-        let back = scene
-            .caster
-            .closest_hit(p + element.normal * epsilon, d, f32::INFINITY)
-            .is_some_and(|hit| {
+        let distance = match scene.caster.closest_hit(p + element.normal * epsilon, d, f32::INFINITY) {
+            None => f32::INFINITY,
+            Some(hit) => {
                 let surface = scene.triangle_surface[hit.triangle as usize];
-                scene.surfaces[surface.0 as usize].normal.dot(d) > 0.0
-            });
-        open += u32::from(!back);
+                if scene.surfaces[surface.0 as usize].normal.dot(d) > 0.0 {
+                    continue;
+                }
+                hit.t
+            }
+        };
+        let mut bin_distance = d0;
+        for r in &mut reached {
+            if distance <= bin_distance {
+                break;
+            }
+            *r += 1;
+            bin_distance *= 2.0;
+        }
     }
-    open as f32 / n as f32
+    reached.map(|r| r as f32 / n as f32)
 }

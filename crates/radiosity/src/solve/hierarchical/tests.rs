@@ -121,25 +121,23 @@ fn closed_room_radiates_emitted_power_over_one_minus_rho() {
     let rho = 0.5;
     let scene = testing::prepare(&testing::closed_room(rho));
     let mesh = testing::mesh(&scene, 0.05, 0.2);
-    let mut previous = f32::INFINITY;
     for epsilon in [0.03f32, 0.01] {
         let sol = solve_any(&scene, &mesh, &settings(epsilon), &Silent).unwrap();
         let balance = EnergyBalance::of(&mesh, &sol);
         let expected = balance.emitted / (1.0 - rho);
         let err = ((balance.radiated - expected) / expected).abs().max_element();
-        // Power is lost where a coarse receiver straddles a shadow (the floor under the block,
-        // the ceiling behind the lamp): its average irradiance is pushed into the hidden part,
-        // which re-emits into back faces. The oracle bounds the radiosity such a link carries
-        // by ε·B̄₀ (and partially visible links by ε·B̄₀/8), so the loss falls with ε; ε bounds
-        // it (measured 0.5 % at ε = 0.03, 0.35 % at 0.01).
+        // Power goes astray where coarse light meets occlusion inside a receiver (the floor under
+        // the block, the ceiling behind the lamp): pushed into the hidden part it re-emits into
+        // back faces. Sharing it by reach, and pulling with the same weights, keeps what a node
+        // sends consistent with what it receives; the rest is the transfers' sampling error,
+        // which the oracle bounds by ε·B̄₀ a link. Measured 0.12 % at ε = 0.03 and 0.19 % at 0.01
+        // (1.06 % and 0.49 % with area-weighted push and pull); ε/3 bounds it.
         eprintln!("closed room ε {epsilon}: power error {err}");
         assert!(
-            err < epsilon,
+            err < epsilon / 3.0,
             "ε {epsilon}: radiated {} vs Φ/(1 − ρ) = {expected} (err {err})",
             balance.radiated
         );
-        assert!(err < previous, "ε {epsilon}: the loss {err} did not fall");
-        previous = err;
         // What is not radiated was absorbed: nothing escapes a closed room but that loss.
         assert!(
             (balance.escaped / balance.emitted).abs().max_element() < 2.0 * epsilon,
@@ -469,7 +467,7 @@ fn office_links_cover_visible_pairs_once_and_carry_the_probed_flux() {
 }
 
 #[test]
-fn open_fraction_is_one_minus_the_factor_to_back_faces() {
+fn reach_counts_back_faces_as_blocked_at_every_distance() {
     use crate::scene::Shape;
     use crate::testing::catalogue::point_to_parallel_rectangle;
     // A 1 m floor under a 0.6 m single-sided square 0.25 m up, facing up: the floor sees its back.
@@ -489,38 +487,144 @@ fn open_fraction_is_one_minus_the_factor_to_back_faces() {
         0.5,
         vec![grey()],
         vec![cover],
-        // A scene needs an emitter; lights play no part in the open fraction.
+        // A scene needs an emitter; lights play no part in the reach.
         vec![testing::point_light([0.0, 2.0, 0.0], [1.0; 3])],
     );
     let scene = testing::prepare(&desc);
     let mesh = testing::mesh(&scene, 0.1, 0.1);
     let eps = 1e-5 * scene.scale();
-    let (mut measured, mut expected, mut floor) = (0.0f64, 0.0f64, 0usize);
+    let (mut measured, mut expected, mut floor) = ([0.0f64; REACH_BINS], 0.0f64, 0usize);
     for (i, e) in mesh.elements.iter().enumerate() {
-        let open = link::open_fraction(&scene, &mesh, i, OPEN_RAYS, 1, eps);
+        let reach = link::reach_profile(&scene, &mesh, i, REACH_RAYS, 1, eps, 0.01);
         if scene.surfaces[e.surface.0 as usize].object == "floor" {
             let (x, z) = (e.center.x as f64, e.center.z as f64);
             let (a, c) = (a as f64, c as f64);
             expected += 1.0 - point_to_parallel_rectangle(-a - x, a - x, -a - z, a - z, c);
-            measured += open as f64;
+            for (m, r) in measured.iter_mut().zip(reach) {
+                *m += r as f64;
+            }
             floor += 1;
         } else {
-            // The cover faces the open sky: every ray escapes, and escaping counts as open.
-            assert_eq!(open, 1.0, "cover element {i}");
+            // The cover faces the open sky: every ray escapes, and escaping reaches everywhere.
+            assert_eq!(reach, [1.0; REACH_BINS], "cover element {i}");
         }
     }
-    let (measured, expected) = (measured / floor as f64, expected / floor as f64);
-    eprintln!("open fraction of the floor: {measured} vs 1 − F = {expected}");
+    let expected = expected / floor as f64;
+    // Every ray either escapes or meets the cover's back, so every distance gives 1 − F.
     // 16 binary rays per element over `floor` (100) elements: σ of the mean ≤ 0.5/√1600 = 0.0125;
     // 4σ bounds it (the centre value against the element's mean adds < 0.005 at 0.1 m / 0.25 m).
-    assert!(
-        (measured - expected).abs() < 0.05,
-        "mean open fraction {measured} vs 1 − F = {expected}"
+    for (k, m) in measured.iter().enumerate() {
+        let m = m / floor as f64;
+        assert!(
+            (m - expected).abs() < 0.05,
+            "bin {k}: mean reach {m} vs 1 − F = {expected}"
+        );
+    }
+}
+
+#[test]
+fn reach_under_a_plate_falls_as_the_square_of_height_over_distance() {
+    use crate::scene::Shape;
+    use crate::testing::catalogue::point_to_parallel_rectangle;
+    // A 0.1 m floor element under a 40 m plate 0.8 m up, facing down (the floor sees its front).
+    // A ray at angle θ meets the plate at t = h/cosθ, so t ≤ d within the disk of radius
+    // √(d² − h²) under the point; the disk's factor is ρ²/(h² + ρ²), so the reach is 1 for d < h
+    // and h²/d² beyond (while the disk fits in the plate), then 1 − F of the whole plate.
+    let (half, h) = (20.0f32, 0.8f64);
+    let plate = testing::object(
+        "plate",
+        "grey",
+        Shape::Quad {
+            corner: [-half, h as f32, half],
+            edge_u: [0.0, 0.0, -2.0 * half],
+            edge_v: [2.0 * half, 0.0, 0.0],
+        },
     );
-    // Inside a closed box every face is seen from its front: open everywhere.
-    let furnace = testing::prepare(&testing::furnace_box(1.0, 0.5, 1.0));
-    let fmesh = testing::mesh(&furnace, 0.25, 0.25);
-    for i in 0..fmesh.elements.len() {
-        assert_eq!(link::open_fraction(&furnace, &fmesh, i, OPEN_RAYS, 1, eps), 1.0);
+    let desc = testing::floor_scene(
+        crate::scene::MaterialDesc::diffuse("floor", [0.5; 3], [0.0; 3]),
+        0.05,
+        vec![crate::scene::MaterialDesc::diffuse("grey", [0.5; 3], [0.0; 3])],
+        vec![plate],
+        vec![testing::point_light([0.0, 0.5, 0.0], [1.0; 3])],
+    );
+    let scene = testing::prepare(&desc);
+    // Coarse: the floor stays one element, the plate a few (rays meet the scene's polygons).
+    let mesh = testing::mesh(&scene, 10.0, 10.0);
+    let floor = (0..mesh.elements.len())
+        .find(|&i| scene.surfaces[mesh.elements[i].surface.0 as usize].object == "floor")
+        .unwrap();
+    let d0 = 0.25;
+    let reach = link::reach_profile(&scene, &mesh, floor, 4096, 1, 1e-5 * scene.scale(), d0);
+    let whole = point_to_parallel_rectangle(-half as f64, half as f64, -half as f64, half as f64, h);
+    for (k, r) in reach.iter().enumerate() {
+        let d = d0 as f64 * 2f64.powi(k as i32);
+        let radius = (d * d - h * h).max(0.0).sqrt();
+        let expected = if d < h {
+            1.0
+        } else if radius < half as f64 {
+            h * h / (d * d)
+        } else if radius > half as f64 * std::f64::consts::SQRT_2 {
+            1.0 - whole
+        } else {
+            continue; // the disk overlaps the plate's edge
+        };
+        // 4096 stratified binary rays: σ ≤ 0.5/64 ≈ 0.008; 0.03 is ~4σ (the element's 0.05 m
+        // half-size moves the disk factor by < 0.5 % of its value at h = 0.8 m).
+        assert!(
+            (*r as f64 - expected).abs() < 0.03,
+            "bin {k} (d = {d} m): reach {r} vs {expected}"
+        );
+    }
+}
+
+#[test]
+fn push_shares_and_reach_weighted_pull_are_adjoint() {
+    use rand::{Rng, SeedableRng};
+    // For any node N, leaf field y and reach: pushing unit radiosity from N gives leaf weights
+    // P (products of child shares); Σ A_leaf·P·y = A_N·pull(y)_N (the power a node sends is what
+    // it would receive back), and with y = 1 the push keeps N's power.
+    let scene = testing::prepare(&testing::closed_room(0.5));
+    let mesh = testing::mesh(&scene, 0.1, 0.2);
+    let tree = Tree::build(&mesh);
+    let mut rng = rand_pcg::Pcg32::seed_from_u64(7);
+    let reach: Vec<f32> = (0..tree.nodes.len())
+        .map(|_| if rng.random::<f32>() < 0.1 { 0.0 } else { rng.random() })
+        .collect();
+    let y: Vec<Rgb> = (0..mesh.elements.len())
+        .map(|_| Rgb::new(rng.random(), rng.random(), rng.random()))
+        .collect();
+    let pulled = pull_reached(&tree, &y, &reach);
+    let mut weight = vec![0.0f64; tree.nodes.len()];
+    for start in [0usize, 1, 2, 9, 40] {
+        weight.iter_mut().for_each(|w| *w = 0.0);
+        weight[start] = 1.0;
+        let (mut sent, mut kept) = (Rgb::ZERO, 0.0f64);
+        for i in start..tree.nodes.len() {
+            let node = &tree.nodes[i];
+            match child_shares(&tree, node, &reach) {
+                Some(shares) => {
+                    for (c, s) in node.children().unwrap().into_iter().zip(shares) {
+                        weight[c.0 as usize] += weight[i] * s as f64;
+                    }
+                }
+                None => {
+                    let e = tree.leaf_elements[node.first as usize].0 as usize;
+                    let a = (node.area as f64) * weight[i];
+                    sent += y[e] * a as f32;
+                    kept += a;
+                }
+            }
+        }
+        let a_n = tree.nodes[start].area as f64;
+        // f32 sums over ≤ 200 leaves: 1e-4 relative.
+        assert!(
+            (kept / a_n - 1.0).abs() < 1e-4,
+            "node {start}: push keeps {kept} of {a_n}"
+        );
+        let expected = pulled[start] * a_n as f32;
+        assert!(
+            (sent - expected).abs().max_element() < 1e-4 * expected.max_element(),
+            "node {start}: pushed-then-weighted {sent:?} vs A·pull {expected:?}"
+        );
     }
 }
