@@ -13,9 +13,9 @@
 //! receiver's links, each split between the receiver's two children by where its samples fell,
 //! then pushes H down to the leaves (B = E + ρH there), sharing inherited H between children by
 //! their *reach* at the parent's scale (the part of their hemisphere that sees farther than the
-//! parent's size, see [`reach_of_children`]), and pulls B back up weighted by area × the same
-//! reach (the push's adjoint). It stops when a check split no link and B changed by less than
-//! the tolerance times the mean radiosity.
+//! parent's size, as far as a coarse link's sources are), and pulls B back up weighted by area
+//! × the same reach (the push's adjoint). It stops when a check split no link and B changed by
+//! less than the tolerance times the mean radiosity.
 //!
 //! Links cost O(n) (Hanrahan et al.'s argument: a bounded number per node at a fixed ε), and
 //! clusters make the start O(1) instead of O(s²) links between s surfaces. Visibility is
