@@ -11,9 +11,12 @@
 //! 20k elements, is the system every solver here approximates: the full element-to-element
 //! matrix (4 shadow rays per pair, its own random stream) solved by Gauss–Seidel. Progressive
 //! refinement runs to decreasing unshot thresholds with 1, 4 and 16 shadow rays per pair, and
-//! "× vs progressive" compares each hierarchical run with the cheapest progressive run, at any
-//! ray count, whose error is no larger. (An earlier version used 16 rays for progressive only
-//! and a hierarchical reference, which flattered the hierarchical solver.)
+//! "× vs progressive" is progressive's time to the hierarchical run's error over the
+//! hierarchical time: progressive's time is interpolated (log-log) along the frontier of its
+//! runs at any ray count; "≤" where even its cheapest run is more exact, "none as good" where no
+//! run is as exact. (Earlier versions took the cheapest progressive run at or below the error,
+//! which credits progressive with the next, more exact run's time, and before that used 16 rays
+//! for progressive only and a hierarchical reference: both flattered the hierarchical solver.)
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -151,6 +154,49 @@ fn run(c: &Config) -> Option<Outcome> {
     })
 }
 
+/// Progressive refinement's time to a given error.
+enum ProgressiveTime {
+    /// Log-log interpolated between the two runs of its time-error frontier around the error.
+    Interpolated(f64),
+    /// Its cheapest run is already more exact: at most this long.
+    AtMost(f64),
+    /// No run is that exact.
+    NoneAsGood,
+}
+
+/// Progressive's time to `error` from its runs (any ray count): the frontier of runs that no
+/// other run beats in both time and error, interpolated linearly in log time over log error (a
+/// run at or below the error alone, as before, credits progressive with the next, more exact
+/// run's time).
+fn progressive_time_at(runs: &[Outcome], error: f64) -> ProgressiveTime {
+    let mut points: Vec<(f64, f64)> = runs.iter().filter_map(|r| r.error.map(|e| (e, r.seconds))).collect();
+    points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Frontier, from most exact to cheapest: each next point must be faster.
+    let mut frontier: Vec<(f64, f64)> = Vec::new();
+    for p in points {
+        if frontier.last().is_none_or(|last| p.1 < last.1) {
+            frontier.push(p);
+        }
+    }
+    let Some(&(best, _)) = frontier.first() else {
+        return ProgressiveTime::NoneAsGood;
+    };
+    if error < best {
+        return ProgressiveTime::NoneAsGood;
+    }
+    let &(cheapest_error, cheapest) = frontier.last().expect("non-empty");
+    if error >= cheapest_error {
+        return ProgressiveTime::AtMost(cheapest);
+    }
+    let k = frontier
+        .iter()
+        .position(|p| p.0 > error)
+        .expect("error below the cheapest run's");
+    let ((e0, t0), (e1, t1)) = (frontier[k - 1], frontier[k]);
+    let w = (error.ln() - e0.ln()) / (e1.ln() - e0.ln());
+    ProgressiveTime::Interpolated((t0.ln() + w * (t1.ln() - t0.ln())).exp())
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if let Some(i) = args.iter().position(|a| a == "--child") {
@@ -216,7 +262,7 @@ fn main() {
         let mut progressive: Vec<Outcome> = Vec::new();
         if with_reference {
             for rays in [1, 4, 16] {
-                for threshold in [0.1f32, 0.03, 0.01, 0.003] {
+                for threshold in [0.1f32, 0.05, 0.03, 0.02, 0.01, 0.005, 0.003] {
                     let c = Config {
                         size,
                         solver: Solver::Progressive,
@@ -247,23 +293,14 @@ fn main() {
                     reference: false,
                 };
                 if let Some(o) = run(&c) {
-                    let ratio = o
-                        .error
-                        .and_then(|e| {
-                            progressive
-                                .iter()
-                                .filter(|p| p.error.is_some_and(|pe| pe <= e))
-                                .map(|p| p.seconds)
-                                .reduce(f64::min)
-                        })
-                        .map_or(
-                            if progressive.is_empty() {
-                                "-".into()
-                            } else {
-                                "none as good".into()
-                            },
-                            |t| format!("{:.2}×", t / o.seconds),
-                        );
+                    let ratio = match (o.error, progressive.is_empty()) {
+                        (_, true) | (None, _) => "-".into(),
+                        (Some(e), false) => match progressive_time_at(&progressive, e) {
+                            ProgressiveTime::Interpolated(t) => format!("{:.2}×", t / o.seconds),
+                            ProgressiveTime::AtMost(t) => format!("≤ {:.2}×", t / o.seconds),
+                            ProgressiveTime::NoneAsGood => "none as good".into(),
+                        },
+                    };
                     print(&c, &o, &ratio);
                 }
             }
