@@ -19,8 +19,8 @@
 //!
 //! Links cost O(n) (Hanrahan et al.'s argument: a bounded number per node at a fixed ε), and
 //! clusters make the start O(1) instead of O(s²) links between s surfaces. Visibility is
-//! estimated only for accepted links, with shadow rays growing as the square root of the link's
-//! importance (1 to `shadow_rays`, see [`link::rays_for`]). The oracle judges by the unoccluded bound, so no visibility estimate
+//! estimated only for accepted links, with shadow rays in proportion to the link's importance
+//! (1 to `shadow_rays`). The oracle judges by the unoccluded bound, so no visibility estimate
 //! ever stops a refinement (conservative), and a link whose rays were partly blocked weighs
 //! [`link::PARTIAL_WEIGHT`] times more, refining shadow boundaries further. The transfer of a
 //! link those rays kept comes from independent rays: kept only when not partial, the deciding

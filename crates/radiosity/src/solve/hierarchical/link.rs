@@ -332,15 +332,12 @@ impl Visibility<'_> {
 }
 
 /// Shadow rays for a link of importance `q` (its bound on transferred radiosity over the
-/// refinement threshold): `max_rays`·√q, at least one, at most `max_rays`. A sampled transfer
-/// errs by about q/√n; with the link's fixed cost (estimate, kernel) on top of its rays, √q
-/// gave less error for the time than rays ∝ q or q^⅔ (10k office, 4 rays: ε = 0.1 4.04 → 3.38 %
-/// at +10 % time, ε = 0.3 7.03 → 5.65 %).
+/// refinement threshold): linear in q up to `max_rays`, at least one.
 pub fn rays_for(q: f32, max_rays: u32) -> u32 {
     if q.is_nan() {
         return 1;
     }
-    ((max_rays as f32 * q.max(0.0).sqrt()).ceil() as u32).clamp(1, max_rays.max(1))
+    ((max_rays as f32 * q).ceil() as u32).clamp(1, max_rays.max(1))
 }
 
 /// Distance bins of a [`ReachProfile`]: bin k holds the reach at `d0`·2^k.

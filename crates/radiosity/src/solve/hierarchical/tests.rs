@@ -130,7 +130,7 @@ fn closed_room_radiates_emitted_power_over_one_minus_rho() {
         // the block, the ceiling behind the lamp): pushed into the hidden part it re-emits into
         // back faces. Sharing it by reach, and pulling with the same weights, keeps what a node
         // sends consistent with what it receives; the rest is the transfers' sampling error,
-        // which the oracle bounds by ε·B̄₀ a link. Measured 0.12 % at ε = 0.03 and 0.19 % at 0.01
+        // which the oracle bounds by ε·B̄₀ a link. Measured 0.10 % at ε = 0.03 and 0.16 % at 0.01
         // (1.06 % and 0.49 % with area-weighted push and pull); ε/3 bounds it.
         eprintln!("closed room ε {epsilon}: power error {err}");
         assert!(
