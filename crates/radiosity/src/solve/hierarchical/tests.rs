@@ -107,7 +107,8 @@ fn furnace_gives_e_over_one_minus_rho() {
     // links tile its hemisphere. Receiver-averaged transfers conserve power on average (mean
     // within ε), while an element at a node's edge inherits its node's average coverage: each
     // link errs by at most ε·B̄₀ of carried radiosity, and (1 − ρ)⁻¹ = 2.5 amplifies what a few
-    // such links add up to; 10ε bounds it (measured 5.0 % at ε = 0.01, mean 0.02 %).
+    // such links add up to; 10ε bounds it (measured 3.0 % at ε = 0.01, mean 0.08 %; 5.0 % and
+    // 0.02 % with area-weighted push and pull).
     eprintln!("furnace: mean {mean} vs {expected}, worst element off by {worst}");
     assert!(
         (mean - expected).abs() / expected < epsilon,
