@@ -328,8 +328,8 @@ fn scale_bin(node: &tree::Node, d0: f32) -> usize {
 /// nearer than that shadows the node's parts from all of them at once, and light from that
 /// occluder itself comes through finer links. Sharing coarse light by children's reach at the
 /// parent's size puts it where it can arrive; pulling B with the same weights sends a node's
-/// light mostly from the parts that see far, as the sampled transfer assumes. Reach at distance 0
-/// is the open fraction, the part of the hemisphere not facing back faces.
+/// light mostly from the parts that see far, as the sampled transfer assumes. (Reach at distance
+/// 0, the part of the hemisphere not facing back faces, is the open fraction this replaced.)
 fn reach_of_children(tree: &Tree, profiles: &[ReachProfile], d0: f32) -> Vec<f32> {
     let mut reach = vec![1.0f32; tree.nodes.len()];
     let bins: Vec<usize> = tree.nodes.iter().map(|node| scale_bin(node, d0)).collect();
