@@ -536,16 +536,28 @@ impl Refiner<'_> {
         weight * rho * node_b[l.source.0 as usize].max_element() * l.bound / self.threshold.max(f32::MIN_POSITIVE)
     }
 
-    /// A candidate link with its estimate, or `None` if no energy can pass.
-    fn candidate(&self, r: NodeId, s: NodeId, scratch: &mut Vec<Vec3>) -> Option<Link> {
-        estimate(self.tree, self.mesh, r, s, scratch, self.tol).map(|Estimate { form_factor, bound }| Link {
-            receiver: r,
-            source: s,
-            transfer: form_factor,
-            first_part: 0.0,
-            bound,
-            rays: 0,
-            partial: false,
+    /// A candidate link with its estimate, or `None` if no energy can pass. `node_b` and `stop`
+    /// are the refinement pass's: a candidate that [`Refiner::decide`] will split whatever its
+    /// exact bound skips the exact factors.
+    fn candidate(&self, r: NodeId, s: NodeId, node_b: &[Rgb], stop: bool, scratch: &mut Vec<Vec3>) -> Option<Link> {
+        // decide splits a new (not partial) link when ρ_r·B_s·bound > threshold; 0.1 % above
+        // that, rounding cannot make it keep one.
+        let carried = self.tree.node(r).rho_max * node_b[s.0 as usize].max_element();
+        let split_above = if !stop && (self.splittable(r) || self.splittable(s)) && carried > 0.0 {
+            1.001 * self.threshold.max(f32::MIN_POSITIVE) / carried
+        } else {
+            f32::INFINITY
+        };
+        estimate(self.tree, self.mesh, r, s, scratch, self.tol, split_above).map(|Estimate { form_factor, bound }| {
+            Link {
+                receiver: r,
+                source: s,
+                transfer: form_factor,
+                first_part: 0.0,
+                bound,
+                rays: 0,
+                partial: false,
+            }
         })
     }
 
@@ -559,7 +571,7 @@ impl Refiner<'_> {
             if self_link {
                 let [a, b] = tree.node(r).children().expect("a cluster has children");
                 for (k, (x, y)) in [(a, a), (a, b), (b, a), (b, b)].into_iter().enumerate() {
-                    out[k] = self.candidate(x, y, scratch);
+                    out[k] = self.candidate(x, y, node_b, stop, scratch);
                 }
             } else {
                 let split_receiver =
@@ -569,9 +581,9 @@ impl Refiner<'_> {
                     .expect("splittable nodes have children");
                 for (k, c) in [a, b].into_iter().enumerate() {
                     out[k] = if split_receiver {
-                        self.candidate(c, s, scratch)
+                        self.candidate(c, s, node_b, stop, scratch)
                     } else {
-                        self.candidate(r, c, scratch)
+                        self.candidate(r, c, node_b, stop, scratch)
                     };
                 }
             }

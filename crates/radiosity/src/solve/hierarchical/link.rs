@@ -72,7 +72,20 @@ pub struct Estimate {
 
 /// The unoccluded estimate for `r ← s`, or `None` when no energy can pass: a planar node's
 /// self-link, two nodes of one surface, or one node wholly behind a planar other.
-pub fn estimate(tree: &Tree, mesh: &Mesh, r: NodeId, s: NodeId, scratch: &mut Vec<Vec3>, tol: f32) -> Option<Estimate> {
+///
+/// The exact factors at the receiver's centre and corners only raise the bound, so when the
+/// cheap bound (disk formula, bounded cosines) already exceeds `split_above` (the bound at which
+/// the caller splits the link) they are skipped: the link is split either way, and its form
+/// factor is then the disk estimate. `f32::INFINITY` always computes them.
+pub fn estimate(
+    tree: &Tree,
+    mesh: &Mesh,
+    r: NodeId,
+    s: NodeId,
+    scratch: &mut Vec<Vec3>,
+    tol: f32,
+    split_above: f32,
+) -> Option<Estimate> {
     let (nr, ns) = (tree.node(r), tree.node(s));
     if r == s {
         return nr.is_cluster().then_some(Estimate {
@@ -126,6 +139,32 @@ pub fn estimate(tree: &Tree, mesh: &Mesh, r: NodeId, s: NodeId, scratch: &mut Ve
     let disk = ns.area / (std::f32::consts::PI * dist2 + ns.area);
     let mut form_factor = disk * k_r * k_s;
     let mut bound = disk * kb_r * kb_s;
+    // Without an exact outline the transfer is sampled with the point-to-disk kernel, whose
+    // 1/r² peak makes few samples hopeless when the nodes are about as large as their distance
+    // (a 48 m room's coarse links lost or made tens of percent of the power): such a pair must
+    // be split (Sillion 1995 separates clusters the same way).
+    // With an outline the source's size does not matter, but the receiver's still does: its
+    // centre and corners no longer bound a factor that peaks somewhere inside it.
+    let exact = !nr.is_cluster() && (tree.leaf_element(s).is_some() || tree.outline(s).is_some());
+    let receiver_size = (nr.hi - nr.lo).length();
+    let size = if exact {
+        receiver_size
+    } else {
+        receiver_size.max((ns.hi - ns.lo).length())
+    };
+    let finish = |bound: f32| {
+        if size * size > dist2 {
+            f32::INFINITY
+        } else {
+            bound * (nr.area / ns.area).max(1.0)
+        }
+    };
+    if finish(bound) > split_above {
+        return Some(Estimate {
+            form_factor,
+            bound: finish(bound),
+        });
+    }
     if !nr.is_cluster() {
         // An exact outline of the source: Lambert's integral from the receiver's centre.
         let element;
@@ -170,25 +209,9 @@ pub fn estimate(tree: &Tree, mesh: &Mesh, r: NodeId, s: NodeId, scratch: &mut Ve
             }
         }
     }
-    // Without an exact outline the transfer is sampled with the point-to-disk kernel, whose
-    // 1/r² peak makes few samples hopeless when the nodes are about as large as their distance
-    // (a 48 m room's coarse links lost or made tens of percent of the power): such a pair must
-    // be split (Sillion 1995 separates clusters the same way).
-    // With an outline the source's size does not matter, but the receiver's still does: its
-    // centre and corners no longer bound a factor that peaks somewhere inside it.
-    let exact = !nr.is_cluster() && (tree.leaf_element(s).is_some() || tree.outline(s).is_some());
-    let receiver_size = (nr.hi - nr.lo).length();
-    let size = if exact {
-        receiver_size
-    } else {
-        receiver_size.max((ns.hi - ns.lo).length())
-    };
-    if size * size > dist2 {
-        bound = f32::INFINITY;
-    }
     Some(Estimate {
         form_factor,
-        bound: bound * (nr.area / ns.area).max(1.0),
+        bound: finish(bound),
     })
 }
 

@@ -468,6 +468,39 @@ fn office_links_cover_visible_pairs_once_and_carry_the_probed_flux() {
 }
 
 #[test]
+fn the_cheap_bound_never_exceeds_the_exact_one() {
+    // Candidates skip the exact factors when the cheap bound already splits them; that is safe
+    // because the exact bound is never below the cheap one. Brute force over node pairs.
+    let scene = testing::prepare(&testing::closed_room(0.5));
+    let mesh = testing::mesh(&scene, 0.1, 0.2);
+    let tree = Tree::build(&mesh);
+    let tol = 1e-6 * scene.scale();
+    let mut scratch = Vec::new();
+    let (mut pairs, mut raised) = (0, 0);
+    let n = tree.nodes.len() as u32;
+    for r in (0..n).step_by(7) {
+        for s in (0..n).step_by(5) {
+            let (r, s) = (NodeId(r), NodeId(s));
+            let exact = link::estimate(&tree, &mesh, r, s, &mut scratch, tol, f32::INFINITY);
+            let cheap = link::estimate(&tree, &mesh, r, s, &mut scratch, tol, 0.0);
+            assert_eq!(exact.is_some(), cheap.is_some(), "{r:?} ← {s:?}");
+            if let (Some(e), Some(c)) = (exact, cheap) {
+                assert!(
+                    c.bound <= e.bound,
+                    "{r:?} ← {s:?}: cheap {} > exact {}",
+                    c.bound,
+                    e.bound
+                );
+                pairs += 1;
+                raised += usize::from(c.bound < e.bound);
+            }
+        }
+    }
+    // The exact factors matter somewhere (else the test shows nothing).
+    assert!(pairs > 1000 && raised > 0, "{pairs} pairs, {raised} raised");
+}
+
+#[test]
 fn reach_counts_back_faces_as_blocked_at_every_distance() {
     use crate::scene::Shape;
     use crate::testing::catalogue::point_to_parallel_rectangle;
