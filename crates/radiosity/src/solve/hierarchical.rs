@@ -155,14 +155,14 @@ pub(crate) fn solve_with_links(
             )
         })
         .collect();
-    let reach = reach_of_children(&tree, &profiles, d0);
+    let shares = child_shares(&tree, &reach_of_children(&tree, &profiles, d0));
     drop(profiles);
     let mut stats = SolveStats::default();
     // REACH_RAYS is a square: reach_profile casts exactly that many per element.
     stats.rays += n as u64 * REACH_RAYS as u64;
     let mut hstats = HierarchyStats::default();
     let mut ff_time = Duration::ZERO;
-    let mut node_b = pull_reached(&tree, &b0, &reach);
+    let mut node_b = pull_reached(&tree, &b0, &shares);
     let mut radiosity = b0.clone();
     let mut irradiance = Vec::new();
     let mut change = vec![Rgb::ZERO; n];
@@ -207,7 +207,7 @@ pub(crate) fn solve_with_links(
         if refined.splits > 0 || offsets.is_empty() {
             offsets = receiver_offsets(&links, tree.nodes.len());
         }
-        let (b, hh) = sweep(&tree, mesh, &links, &offsets, &node_b, sources, &reach);
+        let (b, hh) = sweep(&tree, mesh, &links, &offsets, &node_b, sources, &shares);
         let mut largest = 0.0f32;
         for ((c, new), old) in change.iter_mut().zip(&b).zip(&radiosity) {
             *c = (*new - *old).abs();
@@ -215,7 +215,7 @@ pub(crate) fn solve_with_links(
         }
         radiosity = b;
         irradiance = hh;
-        node_b = pull_reached(&tree, &radiosity, &reach);
+        node_b = pull_reached(&tree, &radiosity, &shares);
         stats.iterations += 1;
         let residual: f64 = mesh
             .elements
@@ -256,13 +256,13 @@ pub(crate) fn solve_with_links(
     }
     // Direct light: the same links gathering emission alone.
     let emission: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
-    let emission_b = pull_reached(&tree, &emission, &reach);
-    let (_, direct_irradiance) = sweep(&tree, mesh, &links, &offsets, &emission_b, sources, &reach);
+    let emission_b = pull_reached(&tree, &emission, &shares);
+    let (_, direct_irradiance) = sweep(&tree, mesh, &links, &offsets, &emission_b, sources, &shares);
 
     hstats.nodes = tree.nodes.len() as u64;
     hstats.links = links.len() as u64;
     hstats.bytes =
-        (tree.heap_bytes() + links.capacity() * LINK_BYTES + offsets.capacity() * 4 + reach.capacity() * 4) as u64;
+        (tree.heap_bytes() + links.capacity() * LINK_BYTES + offsets.capacity() * 4 + shares.capacity() * 8) as u64;
     stats.form_factor_time = ff_time;
     stats.solve_time = start.elapsed().saturating_sub(ff_time);
     stats.form_factor_bytes = hstats.bytes;
@@ -348,32 +348,40 @@ fn reach_of_children(tree: &Tree, profiles: &[ReachProfile], d0: f32) -> Vec<f32
     reach
 }
 
-/// What each child of `node` gets of the radiosity gathered by `node` (per unit area, so
-/// area-weighted they keep the mean): its reach over the node's (area-weighted), or 1 where
-/// neither child reaches.
-fn child_shares(tree: &Tree, node: &tree::Node, reach: &[f32]) -> Option<[f32; 2]> {
-    let [c0, c1] = node.children()?;
-    let (r0, r1) = (reach[c0.0 as usize], reach[c1.0 as usize]);
-    let reached = tree.node(c0).area * r0 + tree.node(c1).area * r1;
-    Some(if reached > 0.0 {
-        [r0 * node.area / reached, r1 * node.area / reached]
-    } else {
-        [1.0, 1.0]
-    })
+/// Per node, what each of its two children gets of the radiosity the node gathered (per unit
+/// area, so area-weighted they keep the mean): the child's `reach` over the node's
+/// (area-weighted), or 1 where neither child reaches; [1, 1] for leaves, which have none.
+fn child_shares(tree: &Tree, reach: &[f32]) -> Vec<[f32; 2]> {
+    tree.nodes
+        .iter()
+        .map(|node| {
+            let Some([c0, c1]) = node.children() else {
+                return [1.0, 1.0];
+            };
+            let (r0, r1) = (reach[c0.0 as usize], reach[c1.0 as usize]);
+            let reached = tree.node(c0).area * r0 + tree.node(c1).area * r1;
+            if reached > 0.0 {
+                [r0 * node.area / reached, r1 * node.area / reached]
+            } else {
+                [1.0, 1.0]
+            }
+        })
+        .collect()
 }
 
 /// Radiosity of every node: its children's mean weighted by area × reach (the adjoint of the
 /// push's [`child_shares`]: what a node sends is what the push would give back), W/m².
-fn pull_reached(tree: &Tree, element_b: &[Rgb], reach: &[f32]) -> Vec<Rgb> {
+fn pull_reached(tree: &Tree, element_b: &[Rgb], shares: &[[f32; 2]]) -> Vec<Rgb> {
     let mut b = vec![Rgb::ZERO; tree.nodes.len()];
     for i in (0..tree.nodes.len()).rev() {
         let node = &tree.nodes[i];
-        b[i] = match (node.children(), child_shares(tree, node, reach)) {
-            (Some([c0, c1]), Some([s0, s1])) => {
+        b[i] = match node.children() {
+            Some([c0, c1]) => {
+                let [s0, s1] = shares[i];
                 let (a0, a1) = (tree.node(c0).area, tree.node(c1).area);
                 (b[c0.0 as usize] * (a0 * s0) + b[c1.0 as usize] * (a1 * s1)) / node.area
             }
-            _ => element_b[tree.leaf_elements[node.first as usize].0 as usize],
+            None => element_b[tree.leaf_elements[node.first as usize].0 as usize],
         };
     }
     b
@@ -425,7 +433,7 @@ fn receiver_offsets(links: &[Link], nodes: usize) -> Vec<u32> {
 /// nodes' radiosities `node_b`, push H down to the leaves, and return per element the new
 /// B = E + ρ(H + H_light) and that irradiance. A node's own links give each child what their
 /// samples in that child carried ([`Link::first_part`]); what a node inherited from above is
-/// shared between its children by [`child_shares`] of their `reach`. Both keep the
+/// shared between its children by their `shares` ([`child_shares`]). Both keep the
 /// area-weighted mean, i.e. the power, but put less where a part of the node is hidden.
 fn sweep(
     tree: &Tree,
@@ -434,7 +442,7 @@ fn sweep(
     offsets: &[u32],
     node_b: &[Rgb],
     sources: &Sources,
-    reach: &[f32],
+    shares: &[[f32; 2]],
 ) -> (Vec<Rgb>, Vec<Rgb>) {
     let gathered: Vec<(Rgb, Rgb)> = (0..tree.nodes.len())
         .into_par_iter()
@@ -458,7 +466,7 @@ fn sweep(
             None => down[i] += h,
             Some([c0, c1]) => {
                 let inherited = down[i];
-                let [s0, s1] = child_shares(tree, node, reach).expect("a node with children");
+                let [s0, s1] = shares[i];
                 // The node's own links already resolved their transfer per child.
                 let (a0, a1) = (tree.node(c0).area, tree.node(c1).area);
                 down[c0.0 as usize] += inherited * s0 + first * (node.area / a0);

@@ -173,6 +173,20 @@ pub fn mesh(scene: &PreparedScene, element_size: f32, patch_size: f32) -> crate:
     m
 }
 
+/// The elements on each undirected outline edge of a mesh, keyed by its end vertex ids (lower
+/// first): two on an edge shared across a conforming seam, one on a border or a hanging side.
+pub fn elements_by_edge(mesh: &crate::mesh::Mesh) -> std::collections::HashMap<(u32, u32), Vec<usize>> {
+    let mut by_edge: std::collections::HashMap<(u32, u32), Vec<usize>> = std::collections::HashMap::new();
+    for e in 0..mesh.elements.len() {
+        let o = mesh.outline(e);
+        for k in 0..o.len() {
+            let (a, b) = (o[k].0, o[(k + 1) % o.len()].0);
+            by_edge.entry((a.min(b), a.max(b))).or_default().push(e);
+        }
+    }
+    by_edge
+}
+
 /// Furnace statistics of a solution's red channel against the uniform radiosity `expected`:
 /// the area-weighted mean B (W/m²) and the worst element's relative error.
 pub fn furnace_mean_and_worst(mesh: &crate::mesh::Mesh, radiosity: &[crate::color::Rgb], expected: f32) -> (f32, f32) {

@@ -615,14 +615,7 @@ fn assert_gouraud_continuous(mesh: &Mesh) {
         .map(|(i, e)| Rgb::splat(e.center.x * 3.0 + e.center.z + (i % 7) as f32))
         .collect();
     let display = DisplayMesh::from_values(mesh, values);
-    let mut by_edge: std::collections::HashMap<(u32, u32), Vec<usize>> = std::collections::HashMap::new();
-    for i in 0..mesh.elements.len() {
-        let o = mesh.outline(i);
-        for k in 0..o.len() {
-            let (a, b) = (o[k].0, o[(k + 1) % o.len()].0);
-            by_edge.entry((a.min(b), a.max(b))).or_default().push(i);
-        }
-    }
+    let by_edge = testing::elements_by_edge(mesh);
     let mut checked = 0;
     for ((a, b), elements) in &by_edge {
         if elements.len() != 2 {

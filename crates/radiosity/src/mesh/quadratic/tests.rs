@@ -72,22 +72,12 @@ fn layout_is_valid_and_counts_one_node_per_vertex_edge_and_centre() {
     let nodes = QuadraticNodes::new(&mesh);
     nodes.validate(&mesh).unwrap();
     // Distinct outline edges, counted independently of the layout.
-    let mut edges = std::collections::HashSet::new();
-    let mut spokes = 0;
-    for e in 0..mesh.elements.len() {
-        let o = mesh.outline(e);
-        for k in 0..o.len() {
-            let (a, b) = (o[k].0, o[(k + 1) % o.len()].0);
-            edges.insert((a.min(b), a.max(b)));
-        }
-        if mesh.has_hanging(e) {
-            spokes += o.len();
-        }
-    }
-    assert_eq!(
-        nodes.len(),
-        mesh.vertices.len() + edges.len() + mesh.elements.len() + spokes
-    );
+    let edges = testing::elements_by_edge(&mesh).len();
+    let spokes: usize = (0..mesh.elements.len())
+        .filter(|&e| mesh.has_hanging(e))
+        .map(|e| mesh.outline(e).len())
+        .sum();
+    assert_eq!(nodes.len(), mesh.vertices.len() + edges + mesh.elements.len() + spokes);
 }
 
 #[test]
@@ -115,14 +105,7 @@ fn interpolation_is_continuous_across_every_edge_including_hanging_ones() {
     let values: Vec<Rgb> = (0..nodes.len())
         .map(|n| Rgb::splat(((n as f32 * 12.9898).sin() * 43_758.547).fract().abs()))
         .collect();
-    let mut sides: std::collections::HashMap<(u32, u32), Vec<usize>> = Default::default();
-    for e in 0..mesh.elements.len() {
-        let o = mesh.outline(e);
-        for k in 0..o.len() {
-            let (a, b) = (o[k].0, o[(k + 1) % o.len()].0);
-            sides.entry((a.min(b), a.max(b))).or_default().push(e);
-        }
-    }
+    let sides = testing::elements_by_edge(&mesh);
     let mut shared = 0;
     for ((a, b), elements) in &sides {
         if elements.len() < 2 {

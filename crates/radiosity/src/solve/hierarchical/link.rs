@@ -159,10 +159,11 @@ pub fn estimate(
             bound * (nr.area / ns.area).max(1.0)
         }
     };
-    if finish(bound) > split_above {
+    let cheap = finish(bound);
+    if cheap > split_above {
         return Some(Estimate {
             form_factor,
-            bound: finish(bound),
+            bound: cheap,
         });
     }
     if !nr.is_cluster() {

@@ -500,31 +500,33 @@ fn the_cheap_bound_never_exceeds_the_exact_one() {
     assert!(pairs > 1000 && raised > 0, "{pairs} pairs, {raised} raised");
 }
 
+/// A grey floor of half-size `half_floor` m under one grey single-sided quad `over`, with a
+/// point light (a scene needs an emitter; it plays no part in the reach).
+fn floor_under(half_floor: f32, over: crate::scene::Shape) -> PreparedScene {
+    let grey = |name: &str| crate::scene::MaterialDesc::diffuse(name, [0.5; 3], [0.0; 3]);
+    testing::prepare(&testing::floor_scene(
+        grey("floor"),
+        half_floor,
+        vec![grey("grey")],
+        vec![testing::object("over", "grey", over)],
+        vec![testing::point_light([0.0, 0.1, 0.0], [1.0; 3])],
+    ))
+}
+
 #[test]
 fn reach_counts_back_faces_as_blocked_at_every_distance() {
     use crate::scene::Shape;
     use crate::testing::catalogue::point_to_parallel_rectangle;
     // A 1 m floor under a 0.6 m single-sided square 0.25 m up, facing up: the floor sees its back.
     let (a, c) = (0.3f32, 0.25f32);
-    let cover = testing::object(
-        "cover",
-        "grey",
+    let scene = floor_under(
+        0.5,
         Shape::Quad {
             corner: [-a, c, a],
             edge_u: [2.0 * a, 0.0, 0.0],
             edge_v: [0.0, 0.0, -2.0 * a],
         },
     );
-    let grey = || crate::scene::MaterialDesc::diffuse("grey", [0.5; 3], [0.0; 3]);
-    let desc = testing::floor_scene(
-        crate::scene::MaterialDesc::diffuse("floor", [0.5; 3], [0.0; 3]),
-        0.5,
-        vec![grey()],
-        vec![cover],
-        // A scene needs an emitter; lights play no part in the reach.
-        vec![testing::point_light([0.0, 2.0, 0.0], [1.0; 3])],
-    );
-    let scene = testing::prepare(&desc);
     let mesh = testing::mesh(&scene, 0.1, 0.1);
     let eps = 1e-5 * scene.scale();
     let (mut measured, mut expected, mut floor) = ([0.0f64; REACH_BINS], 0.0f64, 0usize);
@@ -565,23 +567,14 @@ fn reach_under_a_plate_falls_as_the_square_of_height_over_distance() {
     // √(d² − h²) under the point; the disk's factor is ρ²/(h² + ρ²), so the reach is 1 for d < h
     // and h²/d² beyond (while the disk fits in the plate), then 1 − F of the whole plate.
     let (half, h) = (20.0f32, 0.8f64);
-    let plate = testing::object(
-        "plate",
-        "grey",
+    let scene = floor_under(
+        0.05,
         Shape::Quad {
             corner: [-half, h as f32, half],
             edge_u: [0.0, 0.0, -2.0 * half],
             edge_v: [2.0 * half, 0.0, 0.0],
         },
     );
-    let desc = testing::floor_scene(
-        crate::scene::MaterialDesc::diffuse("floor", [0.5; 3], [0.0; 3]),
-        0.05,
-        vec![crate::scene::MaterialDesc::diffuse("grey", [0.5; 3], [0.0; 3])],
-        vec![plate],
-        vec![testing::point_light([0.0, 0.5, 0.0], [1.0; 3])],
-    );
-    let scene = testing::prepare(&desc);
     // Coarse: the floor stays one element, the plate a few (rays meet the scene's polygons).
     let mesh = testing::mesh(&scene, 10.0, 10.0);
     let floor = (0..mesh.elements.len())
@@ -627,7 +620,8 @@ fn push_shares_and_reach_weighted_pull_are_adjoint() {
     let y: Vec<Rgb> = (0..mesh.elements.len())
         .map(|_| Rgb::new(rng.random(), rng.random(), rng.random()))
         .collect();
-    let pulled = pull_reached(&tree, &y, &reach);
+    let shares = child_shares(&tree, &reach);
+    let pulled = pull_reached(&tree, &y, &shares);
     let mut weight = vec![0.0f64; tree.nodes.len()];
     for start in [0usize, 1, 2, 9, 40] {
         weight.iter_mut().for_each(|w| *w = 0.0);
@@ -635,9 +629,9 @@ fn push_shares_and_reach_weighted_pull_are_adjoint() {
         let (mut sent, mut kept) = (Rgb::ZERO, 0.0f64);
         for i in start..tree.nodes.len() {
             let node = &tree.nodes[i];
-            match child_shares(&tree, node, &reach) {
-                Some(shares) => {
-                    for (c, s) in node.children().unwrap().into_iter().zip(shares) {
+            match node.children() {
+                Some(children) => {
+                    for (c, s) in children.into_iter().zip(shares[i]) {
                         weight[c.0 as usize] += weight[i] * s as f64;
                     }
                 }
