@@ -7,15 +7,15 @@
 //! whatever level the *BF oracle* accepts: starting from the root's self-link, a link r ← s is
 //! split (the larger node into its two children) while ρ_r·B_s·F̂ exceeds ε times the scene's
 //! mean initial radiosity, F̂ being a bound on the link's form factor (see [`link`]), and the
-//! nodes are larger than the minimum area. The first iterations, then every power of two and
-//! every iteration after B settled, re-check every link with the current B (so links from
-//! surfaces that have become bright are refined); every iteration gathers H_r = Σ F·B_s over each
+//! nodes are larger than the minimum area. The first iterations, every power of two, and the
+//! iterations after B settled (until such a check splits under 1 % of the links) re-check every
+//! link with the current B (so links from surfaces that have become bright are refined); every iteration gathers H_r = Σ F·B_s over each
 //! receiver's links, each split between the receiver's two children by where its samples fell,
 //! then pushes H down to the leaves (B = E + ρH there), sharing inherited H between children by
 //! their *reach* at the parent's scale (the part of their hemisphere that sees farther than the
 //! parent's size, as far as a coarse link's sources are), and pulls B back up weighted by area
-//! × the same reach (the push's adjoint). It stops when a check split no link and B changed by
-//! less than the tolerance times the mean radiosity.
+//! × the same reach (the push's adjoint). It stops when B changed by less than the tolerance
+//! times the mean radiosity after the last check.
 //!
 //! Links cost O(n) (Hanrahan et al.'s argument: a bounded number per node at a fixed ε), and
 //! clusters make the start O(1) instead of O(s²) links between s surfaces. Visibility is
@@ -84,8 +84,16 @@ pub struct HierarchyStats {
 /// Seed offset of the independent visibility stream.
 const INDEPENDENT_STREAM: u64 = 0x5851_F42D_4C95_7F2D;
 
+/// A check after B settled that splits fewer than this fraction of the links is the last: the
+/// solve then sweeps until B settles again and stops (10k office: a third fewer iterations,
+/// −20 % time, error 4.04 → 4.06 % at ε 0.1).
+const LAST_CHECK_SPLITS: f64 = 0.01;
+
 /// Candidates per parallel batch of refinement (bounds the batch's transient memory).
 const BATCH: usize = 1 << 18;
+
+/// Links one parallel task of a refinement pass decides.
+const CHUNK: usize = 512;
 
 /// Solves by hierarchical radiosity; `sources` gives the point lights' first shot.
 pub fn solve(
@@ -182,13 +190,16 @@ pub(crate) fn solve_with_links(
     };
     let mut offsets = Vec::new();
     let mut settled = false;
+    // A check after B settled split almost nothing: later checks would only chase the few links
+    // those splits pushed over the threshold, one re-scan of every link each.
+    let mut checks_over = false;
     loop {
         if progress.cancelled() {
             stats.cancelled = true;
             break;
         }
         let t = Instant::now();
-        let due = refine_due(stats.iterations, settled);
+        let due = !checks_over && refine_due(stats.iterations, settled);
         let refined = if due {
             refiner.refine(std::mem::take(&mut links), &node_b, progress)
         } else {
@@ -202,6 +213,8 @@ pub(crate) fn solve_with_links(
         let cancelled = refined.interrupted;
         ff_time += t.elapsed();
         links = refined.links;
+        checks_over =
+            checks_over || (due && settled && (refined.splits as f64) < LAST_CHECK_SPLITS * links.len() as f64);
         stats.rays += refined.rays;
         hstats.refinements += refined.splits;
         if refined.splits > 0 || offsets.is_empty() {
@@ -243,7 +256,7 @@ pub(crate) fn solve_with_links(
             break;
         }
         settled = largest as f64 <= h.tolerance as f64 * mean_b;
-        if (due && refined.splits == 0 && settled) || stats.iterations >= settings.max_iterations {
+        if (settled && (checks_over || (due && refined.splits == 0))) || stats.iterations >= settings.max_iterations {
             break;
         }
     }
@@ -388,8 +401,8 @@ fn pull_reached(tree: &Tree, element_b: &[Rgb], shares: &[[f32; 2]]) -> Vec<Rgb>
 }
 
 /// Whether iteration `iteration` (from 0) re-checks the links: the first five, then powers of
-/// two, and whenever the previous sweep changed B by less than the tolerance (the solve ends only
-/// after a check that split nothing). Between checks a sweep alone moves light: B grows
+/// two, and whenever the previous sweep changed B by less than the tolerance (until such a check
+/// splits under [`LAST_CHECK_SPLITS`] of the links). Between checks a sweep alone moves light: B grows
 /// geometrically toward convergence, so checking every iteration re-cast links a little more
 /// important each time and re-scanned every link for a handful of splits.
 fn refine_due(iteration: usize, settled: bool) -> bool {
@@ -650,23 +663,34 @@ impl Refiner<'_> {
             stop = stop || progress.cancelled();
             let mut next = Vec::new();
             for batch in frontier.chunks(BATCH) {
-                let outcomes: Vec<Outcome> = batch
-                    .par_iter()
-                    .with_min_len(64)
-                    .map_init(Vec::new, |scratch, l| self.decide(l, node_b, stop, scratch))
+                // Per chunk, its kept links and its splits' candidates, in order (one small
+                // vector per chunk, not an outcome with room for four candidates per link).
+                let parts: Vec<(Vec<Link>, Vec<Link>, u64, u64)> = batch
+                    .par_chunks(CHUNK)
+                    .map_init(Vec::new, |scratch, chunk| {
+                        let (mut keep, mut split) = (Vec::with_capacity(chunk.len()), Vec::new());
+                        let (mut splits, mut rays) = (0u64, 0u64);
+                        for l in chunk {
+                            match self.decide(l, node_b, stop, scratch) {
+                                Outcome::Keep(l, r) => {
+                                    keep.push(l);
+                                    rays += r;
+                                }
+                                Outcome::Split(children, r) => {
+                                    splits += 1;
+                                    rays += r;
+                                    split.extend(children.into_iter().flatten());
+                                }
+                            }
+                        }
+                        (keep, split, splits, rays)
+                    })
                     .collect();
-                for o in outcomes {
-                    match o {
-                        Outcome::Keep(l, r) => {
-                            if first { &mut kept } else { &mut accepted }.push(l);
-                            rays += r;
-                        }
-                        Outcome::Split(children, r) => {
-                            splits += 1;
-                            rays += r;
-                            next.extend(children.into_iter().flatten());
-                        }
-                    }
+                for (keep, split, s, r) in parts {
+                    if first { &mut kept } else { &mut accepted }.extend_from_slice(&keep);
+                    next.extend_from_slice(&split);
+                    splits += s;
+                    rays += r;
                 }
             }
             frontier = next;
