@@ -656,3 +656,24 @@ fn push_shares_and_reach_weighted_pull_are_adjoint() {
         );
     }
 }
+
+#[test]
+fn converged_estimate_sums_a_geometric_series_of_bounces() {
+    // B_k = E + G·(1 + r + … + r^k) → E + G/(1 − r): from any two successive terms the estimate
+    // is the limit (closed form), and a node that dimmed is judged by its B as it is.
+    let (e, g) = (Rgb::new(2.0, 0.0, 1.0), Rgb::new(1.0, 3.0, 0.5));
+    for r in [0.2f32, 0.5, 0.8] {
+        let term = |k: i32| e + g * ((1.0 - r.powi(k + 1)) / (1.0 - r));
+        let limit = e + g / (1.0 - r);
+        for k in 1..6 {
+            let got = converged_estimate(&[term(k)], &[term(k - 1)], r)[0];
+            // f32 rounding of r^k and the division: 1e-5 relative.
+            assert!(
+                (got - limit).abs().max_element() < 1e-5 * limit.max_element(),
+                "r {r} k {k}: {got:?} vs {limit:?}"
+            );
+        }
+    }
+    let dimmed = converged_estimate(&[Rgb::splat(1.0)], &[Rgb::splat(2.0)], 0.5)[0];
+    assert_eq!(dimmed, Rgb::splat(1.0));
+}
