@@ -14,7 +14,7 @@
 //! The refinement bound replaces each k by an upper bound (1 for a cluster, the largest cosine
 //! toward the other node's bounding box for a planar node), takes the largest exact factor
 //! from the receiver's centre and corners where the source has an outline (the disk formula
-//! at those points when the source is far, see `FAR`), and multiplies by
+//! at those points when the source is far, see `FAR_BOUND`), and multiplies by
 //! max(1, A_r/A_s) (F_sr = F_rs·A_r/A_s is what shrinks when the receiver is split).
 
 use glam::Vec3;
@@ -51,9 +51,15 @@ pub struct Link {
 /// toward surfaces it cannot see: such links are refined down to ε/8.
 pub const PARTIAL_WEIGHT: f32 = 8.0;
 
-/// Squared distance over the source's squared box diagonal beyond which the bound uses the disk
-/// formula and sampled transfers the point formula instead of Lambert's contour integral.
+/// Squared distance over the source's squared box diagonal beyond which sampled transfers use the
+/// point formula instead of Lambert's contour integral.
 const FAR: f32 = 16.0;
+
+/// The same ratio for the refinement bound's factors at the receiver's centre and corners: a
+/// bound need not be exact, and beyond ~1.4 source diagonals the disk formula and Lambert's
+/// integral split the same links (10k office: 0.05 % of links differ, error unchanged, −10 % CPU
+/// against 16).
+const FAR_BOUND: f32 = 2.0;
 
 /// Probe rays per element for [`reach_profile`].
 pub const REACH_RAYS: u32 = 16;
@@ -181,9 +187,9 @@ pub fn estimate(
             let at = |x: Vec3, scratch: &mut Vec<Vec3>| {
                 let d = ns.center - x;
                 let r2 = d.length_squared();
-                if r2 > FAR * source_size2 {
-                    // Far: the disk formula with the cosines at x (within a few % of Lambert's,
-                    // enough for a bound; the contour integrals were a third of the solve).
+                if r2 > FAR_BOUND * source_size2 {
+                    // Far: the disk formula with the cosines at x (enough for a bound; the
+                    // contour integrals were a third of the solve).
                     let (cr, cs) = (d.dot(nr.normal).max(0.0), (-d.dot(ns.normal)).max(0.0));
                     ns.area * cr * cs / (r2 * (std::f32::consts::PI * r2 + ns.area))
                 } else if (x - polygon[0]).dot(ns.normal) > 0.0 {
