@@ -209,12 +209,14 @@ pub(crate) fn solve_with_links(
         let t = Instant::now();
         let due = !checks_over && refine_due(stats.iterations, settled);
         let refined = if due {
+            let predicted;
             let judged = if stats.iterations == 0 {
-                node_b.clone()
+                &node_b
             } else {
-                converged_estimate(&node_b, &previous_b, bounce_ratio)
+                predicted = converged_estimate(&node_b, &previous_b, bounce_ratio);
+                &predicted
             };
-            refiner.refine(std::mem::take(&mut links), &judged, progress)
+            refiner.refine(std::mem::take(&mut links), judged, progress)
         } else {
             Refined {
                 links: std::mem::take(&mut links),
