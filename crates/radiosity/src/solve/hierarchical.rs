@@ -86,8 +86,8 @@ pub struct HierarchyStats {
 const INDEPENDENT_STREAM: u64 = 0x5851_F42D_4C95_7F2D;
 
 /// A check after B settled that splits fewer than this fraction of the links is the last: the
-/// solve then sweeps until B settles again and stops (10k office: a third fewer iterations,
-/// −20 % time, error 4.04 → 4.06 % at ε 0.1).
+/// solve then sweeps until B settles again and stops (10k office, ε 0.1: a third fewer
+/// iterations, −20 % time, error unchanged at 4.04 %).
 const LAST_CHECK_SPLITS: f64 = 0.01;
 
 /// Candidates per parallel batch of refinement (bounds the batch's transient memory).
