@@ -119,16 +119,23 @@ pub fn estimate(
     // Largest cosine from a planar node's centre toward the other node's box (its corners and
     // centre: exact for the box's directions when the box is small against the distance).
     let cos_bound = |point: Vec3, normal: Vec3, lo: Vec3, hi: Vec3, to_centre: f32| -> f32 {
-        let mut c = to_centre;
+        // The largest d/|v| over corners in front (d = v·n > 0), compared squared: one root.
+        let c = to_centre.clamp(0.0, 1.0);
+        let mut c2 = c * c;
         for k in 0..8 {
             let corner = Vec3::new(
                 if k & 1 == 0 { lo.x } else { hi.x },
                 if k & 2 == 0 { lo.y } else { hi.y },
                 if k & 4 == 0 { lo.z } else { hi.z },
             );
-            c = c.max((corner - point).normalize_or_zero().dot(normal));
+            let v = corner - point;
+            let d = v.dot(normal);
+            let l2 = v.length_squared();
+            if d > 0.0 && d * d > c2 * l2 {
+                c2 = d * d / l2;
+            }
         }
-        c.clamp(0.0, 1.0)
+        c2.sqrt().min(1.0)
     };
     let (k_r, kb_r) = if nr.is_cluster() {
         (0.25, 1.0)
