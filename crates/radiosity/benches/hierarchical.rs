@@ -10,13 +10,15 @@
 //! Error: Σ|B − B_ref|·A / Σ B_ref·A over the elements of the same mesh. The reference, up to
 //! 20k elements, is the system every solver here approximates: the full element-to-element
 //! matrix (4 shadow rays per pair, its own random stream) solved by Gauss–Seidel. Progressive
-//! refinement runs to decreasing unshot thresholds with 1, 4 and 16 shadow rays per pair, and
-//! "× vs progressive" is progressive's time to the hierarchical run's error over the
-//! hierarchical time: progressive's time is interpolated (log-log) along the frontier of its
-//! runs at any ray count; "≤" where even its cheapest run is more exact, "none as good" where no
-//! run is as exact. (Earlier versions took the cheapest progressive run at or below the error,
-//! which credits progressive with the next, more exact run's time, and before that used 16 rays
-//! for progressive only and a hierarchical reference: both flattered the hierarchical solver.)
+//! refinement runs to decreasing unshot thresholds with 1, 4 and 16 shadow rays per pair, the
+//! hierarchical solver to decreasing ε with at most 2, 4 and 16 per link (16 only without a
+//! reference), and "× vs progressive" is progressive's time to the hierarchical run's error
+//! over the hierarchical time: progressive's time is interpolated (log-log) along the frontier
+//! of its runs at any ray count; "≤" where even its cheapest run is more exact, "none as good"
+//! where no run is as exact. (Earlier versions took the cheapest progressive run at or below the
+//! error, which credits progressive with the next, more exact run's time, and before that used
+//! 16 rays for progressive only and a hierarchical reference: both flattered the hierarchical
+//! solver.)
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -278,11 +280,13 @@ fn main() {
             }
         }
         let epsilons: &[f32] = match size {
-            0..=20_000 => &[0.3, 0.1, 0.05, 0.02, 0.01],
+            0..=20_000 => &[0.3, 0.1, 0.05, 0.02, 0.01, 0.005],
             20_001..=200_000 => &[0.1, 0.05],
             _ => &[0.1],
         };
-        let ray_counts: &[u32] = if with_reference { &[4, 16] } else { &[16] };
+        // Like progressive, at several ray counts: fewer rays per link and a smaller ε is the
+        // cheaper way to low errors, more rays the cheaper way to moderate ones.
+        let ray_counts: &[u32] = if with_reference { &[2, 4, 16] } else { &[16] };
         for &rays in ray_counts {
             for &epsilon in epsilons {
                 let c = Config {
