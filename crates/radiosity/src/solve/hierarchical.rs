@@ -10,7 +10,7 @@
 //! nodes are larger than the minimum area. The first iterations, every power of two, and the
 //! iterations after B settled (until such a check splits under 1 % of the links) re-check every
 //! link with the current B continued to convergence (so links from surfaces that have become
-//! bright are refined, see [`converged_estimate`]); every iteration gathers H_r = Σ F·B_s over each
+//! bright are refined, see `converged_estimate`); every iteration gathers H_r = Σ F·B_s over each
 //! receiver's links, each split between the receiver's two children by where its samples fell,
 //! then pushes H down to the leaves (B = E + ρH there), sharing inherited H between children by
 //! their *reach* at the parent's scale (the part of their hemisphere that sees farther than the
