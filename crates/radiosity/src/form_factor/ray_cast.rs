@@ -1,5 +1,5 @@
 //! Ray-cast form factors (Wallace, Elmquist & Haines 1989): the exact unoccluded
-//! point-to-polygon factor of [`analytic`](super::analytic), times the fraction of stratified,
+//! point-to-polygon factor of [`analytic`], times the fraction of stratified,
 //! jittered shadow rays from the receiving point to the source that arrive unblocked.
 
 use glam::Vec3;

@@ -16,7 +16,7 @@
 //! ```
 //!
 //! with ρ the diffuse reflectance, k_s and `phong` the material's energy-normalised Phong
-//! highlight ([`optics::phong_lobe`]) about the mirror direction r of the view, I the radiant
+//! highlight ([`super::optics::phong_lobe`]) about the mirror direction r of the view, I the radiant
 //! intensity of each light toward x, V one shadow ray (sharp shadows), k_a the material's ambient
 //! coefficient, E_a the ambient irradiance ([`WhittedSettings::ambient`]), M the mirror
 //! reflectance, T the transmittance and F the unpolarised Fresnel reflectance of the interface.

@@ -6,7 +6,7 @@
 //!
 //! with F the exact unoccluded point-to-polygon factor times shadow-ray visibility (the
 //! [`Source`] kernel of the ray-cast engine) and the point/spot lights of
-//! [`point_light`](crate::form_factor::point_light). The sources are the solution's patches,
+//! [`point_light`]. The sources are the solution's patches,
 //! except that a patch near the vertex (closer than `near_factor` × its diameter) is replaced
 //! by its elements: there a patch's one mean radiosity would misstate the variation the vertex
 //! sees (the wall next to a floor corner), while far away it is as good and much cheaper.
