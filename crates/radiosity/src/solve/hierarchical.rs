@@ -432,9 +432,9 @@ fn converged_estimate(b: &[Rgb], previous: &[Rgb], bounce_ratio: f32) -> Vec<Rgb
 
 /// Whether iteration `iteration` (from 0) re-checks the links: the first five, then powers of
 /// two, and whenever the previous sweep changed B by less than the tolerance (until such a check
-/// splits under [`LAST_CHECK_SPLITS`] of the links). Between checks a sweep alone moves light: B grows
-/// geometrically toward convergence, so checking every iteration re-cast links a little more
-/// important each time and re-scanned every link for a handful of splits.
+/// splits under [`LAST_CHECK_SPLITS`] of the links). Between checks a sweep alone moves light:
+/// B grows geometrically toward convergence, so checking every iteration re-cast links a little
+/// more important each time and re-scanned every link for a handful of splits.
 fn refine_due(iteration: usize, settled: bool) -> bool {
     settled || iteration < 5 || iteration.is_power_of_two()
 }
@@ -579,6 +579,11 @@ impl Refiner<'_> {
         !node.is_leaf() && node.area > self.min_area
     }
 
+    /// Whether a pass that is not stopping may split the link `r ← s`.
+    fn may_split(&self, r: NodeId, s: NodeId, stop: bool) -> bool {
+        !stop && (self.splittable(r) || self.splittable(s))
+    }
+
     /// The importance of a link: its bound on carried radiosity over the threshold.
     /// A partially visible link weighs [`PARTIAL_WEIGHT`] times more.
     fn importance(&self, l: &Link, node_b: &[Rgb]) -> f32 {
@@ -594,7 +599,7 @@ impl Refiner<'_> {
         // decide splits a new (not partial) link when ρ_r·B_s·bound > threshold; 0.1 % above
         // that, rounding cannot make it keep one.
         let carried = self.tree.node(r).rho_max * node_b[s.0 as usize].max_element();
-        let split_above = if !stop && (self.splittable(r) || self.splittable(s)) && carried > 0.0 {
+        let split_above = if self.may_split(r, s, stop) && carried > 0.0 {
             1.001 * self.threshold.max(f32::MIN_POSITIVE) / carried
         } else {
             f32::INFINITY
@@ -616,7 +621,7 @@ impl Refiner<'_> {
         let q = self.importance(l, node_b);
         let (r, s) = (l.receiver, l.source);
         let self_link = r == s;
-        if !stop && (self_link || q > 1.0) && (self.splittable(r) || self.splittable(s)) {
+        if (self_link || q > 1.0) && self.may_split(r, s, stop) {
             let mut out = [None; 4];
             let tree = self.tree;
             if self_link {
@@ -658,7 +663,7 @@ impl Refiner<'_> {
             partial,
             ..*l
         };
-        let may_split = !stop && (self.splittable(r) || self.splittable(s));
+        let may_split = self.may_split(r, s, stop);
         if partial && may_split && self.importance(&link, node_b) > 1.0 {
             // It straddles a shadow: refine it now rather than next iteration.
             return self.decide(&link, node_b, stop, scratch).with_rays(rays);
