@@ -203,6 +203,11 @@ struct SceneArgs {
     #[arg(long)]
     hierarchical_tolerance: Option<f32>,
 
+    /// Hierarchical solver: after convergence, gather every element from the links above it
+    /// (one more bounce at element resolution: less error, about twice the time) [default: true].
+    #[arg(long)]
+    hierarchical_final_gather: Option<bool>,
+
     /// Largest full form-factor matrix to allocate, in GiB (matrix solvers) [default: 8].
     #[arg(long)]
     matrix_memory_gib: Option<f64>,
@@ -240,6 +245,7 @@ impl SceneArgs {
             ("--hierarchical-epsilon", self.hierarchical_epsilon.is_some()),
             ("--hierarchical-min-area", self.hierarchical_min_area.is_some()),
             ("--hierarchical-tolerance", self.hierarchical_tolerance.is_some()),
+            ("--hierarchical-final-gather", self.hierarchical_final_gather.is_some()),
         ]
         .into_iter()
         .filter_map(|(flag, given)| given.then_some(flag))
@@ -457,7 +463,8 @@ fn apply_overrides(desc: &mut SceneDescription, args: &SceneArgs) -> Result<()> 
         max_subdivisions,
         hierarchical_epsilon,
         hierarchical_min_area,
-        hierarchical_tolerance
+        hierarchical_tolerance,
+        hierarchical_final_gather
     );
     // The overridden settings go through the same checks as a scene file's.
     scene::load::check_description(desc).context("invalid option")?;

@@ -47,6 +47,9 @@ pub fn solve_settings(s: &Settings) -> SolveSettings {
             epsilon: s.hierarchical_epsilon,
             min_area: s.hierarchical_min_area,
             tolerance: s.hierarchical_tolerance,
+            final_gather: s
+                .hierarchical_final_gather
+                .then(crate::solve::hierarchical::final_gather::FinalGather::default),
         },
     }
 }

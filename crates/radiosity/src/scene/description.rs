@@ -102,6 +102,9 @@ pub struct Settings {
     /// Hierarchical solver: stop when no element's radiosity changes by more than this fraction
     /// of the mean radiosity in an iteration.
     pub hierarchical_tolerance: f32,
+    /// Hierarchical solver: after convergence, gather every element from the links above it
+    /// (one more bounce at element resolution; costs about as much as the solve).
+    pub hierarchical_final_gather: bool,
     /// Gouraud vertex values (and the adaptive criterion's): averaged or gathered.
     pub vertex_radiosity: VertexRadiosity,
 }
@@ -127,6 +130,7 @@ impl Default for Settings {
             hierarchical_epsilon: crate::solve::hierarchical::HierarchicalSettings::default().epsilon,
             hierarchical_min_area: 0.0,
             hierarchical_tolerance: crate::solve::hierarchical::HierarchicalSettings::default().tolerance,
+            hierarchical_final_gather: true,
             vertex_radiosity: VertexRadiosity::Average,
         }
     }

@@ -30,6 +30,7 @@
 //! results do not depend on the thread count. The `form_factors` method is not used: the
 //! solver always casts rays through the scene's [`crate::ray::RayCaster`].
 
+pub mod final_gather;
 pub mod link;
 pub mod tree;
 
@@ -38,6 +39,7 @@ use std::time::{Duration, Instant};
 use glam::Vec3;
 use rayon::prelude::*;
 
+use self::final_gather::FinalGather;
 use self::link::{
     Estimate, LINK_BYTES, Link, PARTIAL_WEIGHT, REACH_BINS, REACH_RAYS, ReachProfile, Visibility, estimate, rays_for,
     reach_profile,
@@ -59,6 +61,9 @@ pub struct HierarchicalSettings {
     /// Stop when no element's B changed by more than this fraction of the mean radiosity in
     /// the last iteration (and no link was refined).
     pub tolerance: f32,
+    /// After convergence, gather every element from the links above it ([`final_gather`]);
+    /// `None`: the elements keep what the push gave them.
+    pub final_gather: Option<FinalGather>,
 }
 
 impl Default for HierarchicalSettings {
@@ -67,6 +72,7 @@ impl Default for HierarchicalSettings {
             epsilon: 0.05,
             min_area: 0.0,
             tolerance: 1e-3,
+            final_gather: Some(FinalGather::default()),
         }
     }
 }
@@ -282,10 +288,37 @@ pub(crate) fn solve_with_links(
         offsets = receiver_offsets(&links, tree.nodes.len());
         irradiance = sources.light_irradiance.clone();
     }
-    // Direct light: the same links gathering emission alone.
     let emission: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
     let emission_b = pull_reached(&tree, &emission, &shares);
-    let (_, direct_irradiance) = sweep(&tree, mesh, &links, &offsets, &emission_b, sources, &shares);
+    let t = Instant::now();
+    let gathered = match &h.final_gather {
+        Some(fg) if !stats.cancelled => final_gather::gather(
+            fg,
+            &tree,
+            mesh,
+            &links,
+            &offsets,
+            &node_b,
+            &emission_b,
+            &sources.light_irradiance,
+            &refiner.visibility,
+            &shares,
+            |l| refiner.importance(l, &node_b),
+            progress,
+        ),
+        _ => None,
+    };
+    ff_time += t.elapsed();
+    let direct_irradiance = match gathered {
+        Some(g) => {
+            radiosity = g.radiosity;
+            irradiance = g.irradiance;
+            stats.rays += g.rays;
+            g.direct_irradiance
+        }
+        // Direct light: the same links gathering emission alone.
+        None => sweep(&tree, mesh, &links, &offsets, &emission_b, sources, &shares).1,
+    };
 
     hstats.nodes = tree.nodes.len() as u64;
     hstats.links = links.len() as u64;

@@ -53,7 +53,7 @@ pub const PARTIAL_WEIGHT: f32 = 8.0;
 
 /// Squared distance over the source's squared box diagonal beyond which sampled transfers use the
 /// point formula instead of Lambert's contour integral.
-const FAR: f32 = 16.0;
+pub(crate) const FAR: f32 = 16.0;
 
 /// The same ratio for the refinement bound's factors at the receiver's centre and corners: a
 /// bound need not be exact, and beyond ~1.4 source diagonals the disk formula and Lambert's
@@ -361,7 +361,8 @@ impl Visibility<'_> {
         (p, e.normal, e.area)
     }
 
-    fn unblocked(&self, from: Vec3, to: Vec3) -> bool {
+    /// Whether the segment between two points (already offset from their surfaces) is clear.
+    pub(crate) fn unblocked(&self, from: Vec3, to: Vec3) -> bool {
         let d = to - from;
         let dist = d.length();
         dist <= self.epsilon || !self.caster.occluded(from, d / dist, dist - self.epsilon)
