@@ -86,6 +86,8 @@ pub struct HierarchyStats {
     pub bytes: u64,
     /// Links split over the whole solve.
     pub refinements: u64,
+    /// Element–link pairs the final gather evaluated.
+    pub gathered_pairs: u64,
 }
 
 /// Seed offset of the independent visibility stream.
@@ -241,7 +243,7 @@ pub(crate) fn solve_with_links(
         if refined.splits > 0 || offsets.is_empty() {
             offsets = receiver_offsets(&links, tree.nodes.len());
         }
-        let (b, hh) = sweep(&tree, mesh, &links, &offsets, &node_b, sources, &shares);
+        let (b, hh) = sweep(&tree, mesh, &links, &offsets, &node_b, sources, &shares, |_| true);
         let mut largest = 0.0f32;
         for ((c, new), old) in change.iter_mut().zip(&b).zip(&radiosity) {
             *c = (*new - *old).abs();
@@ -300,10 +302,9 @@ pub(crate) fn solve_with_links(
             &offsets,
             &node_b,
             &emission_b,
-            &sources.light_irradiance,
-            &refiner.visibility,
+            sources,
             &shares,
-            |l| refiner.importance(l, &node_b),
+            &refiner.visibility,
             progress,
         ),
         _ => None,
@@ -314,10 +315,11 @@ pub(crate) fn solve_with_links(
             radiosity = g.radiosity;
             irradiance = g.irradiance;
             stats.rays += g.rays;
+            hstats.gathered_pairs = g.pairs;
             g.direct_irradiance
         }
         // Direct light: the same links gathering emission alone.
-        None => sweep(&tree, mesh, &links, &offsets, &emission_b, sources, &shares).1,
+        None => sweep(&tree, mesh, &links, &offsets, &emission_b, sources, &shares, |_| true).1,
     };
 
     hstats.nodes = tree.nodes.len() as u64;
@@ -505,12 +507,13 @@ fn receiver_offsets(links: &[Link], nodes: usize) -> Vec<u32> {
     offsets
 }
 
-/// One Jacobi iteration over the hierarchy: gather H at every node from its links with the
-/// nodes' radiosities `node_b`, push H down to the leaves, and return per element the new
-/// B = E + ρ(H + H_light) and that irradiance. A node's own links give each child what their
+/// One Jacobi iteration over the hierarchy (over the links `include` accepts, by index): gather
+/// H at every node from its links with the nodes' radiosities `node_b`, push H down to the
+/// leaves, and return per element the new B = E + ρ(H + H_light) and that irradiance. A node's own links give each child what their
 /// samples in that child carried ([`Link::first_part`]); what a node inherited from above is
 /// shared between its children by their `shares` ([`child_shares`]). Both keep the
 /// area-weighted mean, i.e. the power, but put less where a part of the node is hidden.
+#[allow(clippy::too_many_arguments)]
 fn sweep(
     tree: &Tree,
     mesh: &Mesh,
@@ -519,13 +522,18 @@ fn sweep(
     node_b: &[Rgb],
     sources: &Sources,
     shares: &[[f32; 2]],
+    include: impl Fn(usize) -> bool + Sync,
 ) -> (Vec<Rgb>, Vec<Rgb>) {
     let gathered: Vec<(Rgb, Rgb)> = (0..tree.nodes.len())
         .into_par_iter()
         .with_min_len(1024)
         .map(|r| {
             let (mut h, mut first) = (Rgb::ZERO, Rgb::ZERO);
-            for l in &links[offsets[r] as usize..offsets[r + 1] as usize] {
+            let run = offsets[r] as usize..offsets[r + 1] as usize;
+            for (i, l) in run.clone().zip(&links[run]) {
+                if !include(i) {
+                    continue;
+                }
                 let b = node_b[l.source.0 as usize];
                 h += b * l.transfer;
                 first += b * l.first_part;

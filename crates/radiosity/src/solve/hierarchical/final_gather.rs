@@ -5,16 +5,18 @@
 //! the push shares it out by area and reach. Inside such a receiver the true irradiance still
 //! varies: with the factor to the source, and with shadows that the link's few rays did not
 //! resolve (a floor under a desk, the ceiling above a hanging panel). Its few rays are also
-//! shared by every element below, so their noise is one error over a whole area. The gather
-//! re-evaluates every link above each element as an element-to-node pair from the element's
-//! centre (the full matrix's receiving point) with its own shadow ray, and keeps each
-//! source's converged radiosity:
+//! shared by every element below, so their noise is one error over a whole area, and a link
+//! whose rays all happened to be blocked carries nothing at all. The gather re-evaluates the
+//! links above each element as element-to-node pairs from the element's centre (the full
+//! matrix's receiving point), each with its own shadow ray, and keeps each source's converged
+//! radiosity:
 //!
 //! H_e = H_light,e + Σ_{links r ← s, r = e} T·B_s + Σ_{links r ← s, r ⊋ e} F(e → s)·V·B_s.
 //!
-//! What is left of the hierarchy's error is on the source side (a coarse source's radiosity is
-//! its mean), attenuated by one reflection. Cost: one pair per element and link above it, which
-//! grows as elements × depth.
+//! What is left of the hierarchy's error is on the source side (a coarse source sends its mean
+//! radiosity), attenuated by one reflection. Pairs cost elements × the links above each, which
+//! grows with the tree's depth; past a budget of pairs per element the links whose unoccluded
+//! irradiance is smallest are pushed as in the sweep instead.
 
 use glam::Vec3;
 use rand::Rng;
@@ -22,6 +24,7 @@ use rayon::prelude::*;
 
 use super::link::{FAR, Link, Visibility};
 use super::tree::{NodeId, Tree};
+use super::{Sources, sweep};
 use crate::color::Rgb;
 use crate::form_factor::ray_cast;
 use crate::geometry;
@@ -31,19 +34,20 @@ use crate::solve::Progress;
 /// Settings of the final gather.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FinalGather {
+    /// Most element–link pairs evaluated, per link of the hierarchy (the gather's work is then a
+    /// fixed multiple of the solve's whatever the tree's depth); the links that may carry the
+    /// least irradiance are pushed beyond it.
+    pub pairs_per_link: f32,
     /// Sample points (and shadow rays) per pair whose source has no exact outline (a cluster):
     /// its factor is sampled, not integrated.
     pub cluster_samples: u32,
-    /// Links of less importance (bound on carried radiosity over the refinement threshold) are
-    /// pushed as in the sweep instead of gathered per element.
-    pub min_importance: f32,
 }
 
 impl Default for FinalGather {
     fn default() -> Self {
         FinalGather {
+            pairs_per_link: 8.0,
             cluster_samples: 2,
-            min_importance: 0.1,
         }
     }
 }
@@ -56,16 +60,19 @@ pub struct Gathered {
     pub irradiance: Vec<Rgb>,
     /// The part of H from emission alone (the same factors gathering E), W/m².
     pub direct_irradiance: Vec<Rgb>,
+    /// Shadow rays cast.
     pub rays: u64,
+    /// Element–link pairs evaluated.
+    pub pairs: u64,
 }
 
 /// Elements per cancellation check.
 const CHUNK: usize = 4096;
 
 /// Gathers every element from the links above it (`links` sorted by receiver, `offsets` their
-/// runs per node), with `node_b` and `node_e` the nodes' radiosity and emission (pulled as the
-/// sweep sends them) and `light_irradiance` the point lights' first shot per element. `None`
-/// if `progress` cancelled: the caller keeps the hierarchy's own solution.
+/// runs per node), with `node_b` and `node_e` the nodes' radiosity and emission as the sweep
+/// sends them, `sources` the point lights' first shot and `shares` the push's. `None` if
+/// `progress` cancelled: the caller keeps the hierarchy's own solution.
 #[allow(clippy::too_many_arguments)]
 pub fn gather(
     settings: &FinalGather,
@@ -75,78 +82,111 @@ pub fn gather(
     offsets: &[u32],
     node_b: &[Rgb],
     node_e: &[Rgb],
-    light_irradiance: &[Rgb],
-    visibility: &Visibility,
+    sources: &Sources,
     shares: &[[f32; 2]],
-    importance: impl Fn(&Link) -> f32 + Sync,
+    visibility: &Visibility,
     progress: &dyn Progress,
 ) -> Option<Gathered> {
     let n = mesh.elements.len();
-    let pushed_links: Vec<Link> = links
-        .iter()
-        .filter(|l| !tree.node(l.receiver).is_leaf() && importance(l) < settings.min_importance)
-        .copied()
-        .collect();
-    let pushed_offsets = super::receiver_offsets(&pushed_links, tree.nodes.len());
-    let dark = super::Sources::none(n);
-    let (_, pushed) = super::sweep(tree, mesh, &pushed_links, &pushed_offsets, node_b, &dark, shares);
-    let (_, pushed_direct) = super::sweep(tree, mesh, &pushed_links, &pushed_offsets, node_e, &dark, shares);
-    let mut per_element: Vec<(Rgb, Rgb, u64)> = Vec::with_capacity(n);
+    let gathered = select(tree, links, node_b, settings.pairs_per_link as f64 * links.len() as f64);
+    // The rest of the coarse links, pushed as in the sweep (with light from point sources).
+    let coarse_pushed = |i: usize| !gathered[i] && !tree.node(links[i].receiver).is_leaf();
+    let (_, pushed) = sweep(tree, mesh, links, offsets, node_b, sources, shares, coarse_pushed);
+    let (_, pushed_direct) = sweep(tree, mesh, links, offsets, node_e, sources, shares, coarse_pushed);
+
+    // In leaf order: neighbouring elements share the links above them.
+    let mut per_leaf: Vec<(Rgb, Rgb, u64, u64)> = Vec::with_capacity(n);
     for start in (0..n).step_by(CHUNK) {
         if progress.cancelled() {
             return None;
         }
-        let chunk: Vec<(Rgb, Rgb, u64)> = (start..(start + CHUNK).min(n))
+        let chunk: Vec<(Rgb, Rgb, u64, u64)> = (start..(start + CHUNK).min(n))
             .into_par_iter()
             .with_min_len(64)
-            .map_init(Vec::new, |scratch, e| {
-                let mut h = (Rgb::ZERO, Rgb::ZERO, 0u64);
-                for_links_above(tree, links, offsets, ElementId(e as u32), |l, own| {
-                    if !own && importance(l) < settings.min_importance {
-                        return;
-                    }
-                    let (f, rays) = if own {
-                        (l.transfer, 0)
+            .map_init(Vec::new, |scratch, position| {
+                let e = tree.leaf_elements[position];
+                let (mut h, mut direct, mut rays, mut pairs) = (Rgb::ZERO, Rgb::ZERO, 0u64, 0u64);
+                for_links_above(tree, offsets, position as u32, |i, own| {
+                    let l = &links[i];
+                    let f = if own {
+                        l.transfer
+                    } else if gathered[i] {
+                        let (f, r) = pair_transfer(settings, visibility, tree, mesh, e, l.source, scratch);
+                        rays += r;
+                        pairs += 1;
+                        f
                     } else {
-                        pair_transfer(settings, visibility, tree, mesh, ElementId(e as u32), l.source, scratch)
+                        return;
                     };
-                    h.0 += node_b[l.source.0 as usize] * f;
-                    h.1 += node_e[l.source.0 as usize] * f;
-                    h.2 += rays;
+                    h += node_b[l.source.0 as usize] * f;
+                    direct += node_e[l.source.0 as usize] * f;
                 });
-                h
+                (h, direct, rays, pairs)
             })
             .collect();
-        per_element.extend(chunk);
+        per_leaf.extend(chunk);
     }
     let mut out = Gathered {
-        radiosity: Vec::with_capacity(n),
-        irradiance: Vec::with_capacity(n),
-        direct_irradiance: Vec::with_capacity(n),
+        radiosity: vec![Rgb::ZERO; n],
+        irradiance: vec![Rgb::ZERO; n],
+        direct_irradiance: vec![Rgb::ZERO; n],
         rays: 0,
+        pairs: 0,
     };
-    for (e, ((element, (h, direct, rays)), light)) in mesh.elements.iter().zip(per_element).zip(light_irradiance).enumerate() {
-        let h = h + *light + pushed[e];
-        let direct = direct + pushed_direct[e];
-        out.radiosity.push(element.emission + element.reflectance * h);
-        out.irradiance.push(h);
-        out.direct_irradiance.push(direct + *light);
+    for (&e, (h, direct, rays, pairs)) in tree.leaf_elements.iter().zip(per_leaf) {
+        let e = e.0 as usize;
+        let element = &mesh.elements[e];
+        let h = h + pushed[e];
+        out.radiosity[e] = element.emission + element.reflectance * h;
+        out.irradiance[e] = h;
+        out.direct_irradiance[e] = direct + pushed_direct[e];
         out.rays += rays;
+        out.pairs += pairs;
     }
     Some(out)
 }
 
-/// Calls `visit(link, own)` for every link whose receiver contains element `e`, root first;
-/// `own` for the links of `e`'s leaf itself.
-fn for_links_above(tree: &Tree, links: &[Link], offsets: &[u32], e: ElementId, mut visit: impl FnMut(&Link, bool)) {
-    let leaf = tree.element_leaf[e.0 as usize];
-    let position = tree.node(leaf).first;
+/// Per link (by index), whether it is gathered: every link into a coarse receiver, by
+/// decreasing unoccluded irradiance B_s·F_rs, while the receivers' elements sum to at most
+/// `budget` pairs. Ranked by the unoccluded factor, not the transfer: a link whose few rays
+/// were all blocked by chance carries nothing, and the gather is what finds its light.
+pub(crate) fn select(tree: &Tree, links: &[Link], node_b: &[Rgb], budget: f64) -> Vec<bool> {
+    let mut coarse: Vec<(f32, u32, u32)> = links
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| !tree.node(l.receiver).is_leaf())
+        .map(|(i, l)| {
+            let (nr, ns) = (tree.node(l.receiver), tree.node(l.source));
+            // The bound is max(F_rs, F_sr), and F_rs = F_sr·A_s/A_r.
+            let unoccluded = l.bound * (ns.area / nr.area).min(1.0);
+            (
+                node_b[l.source.0 as usize].max_element() * unoccluded,
+                nr.end - nr.first,
+                i as u32,
+            )
+        })
+        .collect();
+    coarse.par_sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.2.cmp(&b.2)));
+    let mut gathered = vec![false; links.len()];
+    let mut spent = 0.0f64;
+    for (_, elements, i) in coarse {
+        if spent + elements as f64 > budget {
+            break;
+        }
+        spent += elements as f64;
+        gathered[i as usize] = true;
+    }
+    gathered
+}
+
+/// Calls `visit(link, own)` for every link (by index) whose receiver contains the leaf at
+/// `position` in leaf order, root first; `own` for the leaf's own links.
+fn for_links_above(tree: &Tree, offsets: &[u32], position: u32, mut visit: impl FnMut(usize, bool)) {
     let mut node = NodeId(0);
     loop {
-        let run = &links[offsets[node.0 as usize] as usize..offsets[node.0 as usize + 1] as usize];
         let children = tree.node(node).children();
-        for l in run {
-            visit(l, children.is_none());
+        for i in offsets[node.0 as usize] as usize..offsets[node.0 as usize + 1] as usize {
+            visit(i, children.is_none());
         }
         match children {
             None => return,
@@ -159,9 +199,9 @@ fn for_links_above(tree: &Tree, links: &[Link], offsets: &[u32], e: ElementId, m
 /// (seed, e, s).
 ///
 /// - A source with an exact outline (an element, or a planar node tiling a convex polygon):
-///   Lambert's factor of the outline, or the point formula A_s·cos·cos/(π r²) when it is far
-///   (beyond `FAR` source diagonals squared) and wholly above the horizon, times one shadow ray
-///   to a random point of the source (of its part above the horizon when near).
+///   Lambert's factor of the outline (the full matrix's kernel with one ray), or the point
+///   formula A_s·cos·cos/(π r²) when it is far (`FAR` source diagonals squared) and wholly above
+///   the horizon, times one shadow ray to a random point of the source.
 /// - Otherwise (a cluster): `cluster_samples` stratified points y of the source's elements,
 ///   each A_s·cos·cos/(π r² + A_y) times its shadow ray, averaged.
 pub fn pair_transfer(

@@ -7,13 +7,22 @@ use crate::enums::{FormFactorMethod, Solver};
 use crate::solve::{EnergyBalance, Silent, StopFlag, solve as solve_any};
 use crate::testing;
 
+/// The hierarchy alone: elements keep what the push gives them.
 fn settings(epsilon: f32) -> SolveSettings {
     let mut s = testing::solve_settings(Solver::Hierarchical, FormFactorMethod::RayCast, 1e-6);
     s.hierarchical = HierarchicalSettings {
         epsilon,
         min_area: 0.0,
         tolerance: 1e-5,
+        final_gather: None,
     };
+    s
+}
+
+/// The hierarchy and its final gather (the default).
+fn gathered(epsilon: f32) -> SolveSettings {
+    let mut s = settings(epsilon);
+    s.hierarchical.final_gather = Some(FinalGather::default());
     s
 }
 
@@ -122,8 +131,9 @@ fn closed_room_radiates_emitted_power_over_one_minus_rho() {
     let rho = 0.5;
     let scene = testing::prepare(&testing::closed_room(rho));
     let mesh = testing::mesh(&scene, 0.05, 0.2);
-    for epsilon in [0.03f32, 0.01] {
-        let sol = solve_any(&scene, &mesh, &settings(epsilon), &Silent).unwrap();
+    for (epsilon, gather) in [(0.03f32, false), (0.01, false), (0.03, true), (0.01, true)] {
+        let s = if gather { gathered(epsilon) } else { settings(epsilon) };
+        let sol = solve_any(&scene, &mesh, &s, &Silent).unwrap();
         let balance = EnergyBalance::of(&mesh, &sol);
         let expected = balance.emitted / (1.0 - rho);
         let err = ((balance.radiated - expected) / expected).abs().max_element();
@@ -132,8 +142,9 @@ fn closed_room_radiates_emitted_power_over_one_minus_rho() {
         // back faces. Sharing it by reach, and pulling with the same weights, keeps what a node
         // sends consistent with what it receives; the rest is the transfers' sampling error,
         // which the oracle bounds by ε·B̄₀ a link. Measured 0.10 % at ε = 0.03 and 0.16 % at 0.01
-        // (1.06 % and 0.49 % with area-weighted push and pull); ε/3 bounds it.
-        eprintln!("closed room ε {epsilon}: power error {err}");
+        // (1.06 % and 0.49 % with area-weighted push and pull); ε/3 bounds it. The final gather
+        // re-evaluates the last bounce from the same sources: 0.13 % and 0.12 %.
+        eprintln!("closed room ε {epsilon} (gather {gather}): power error {err}");
         assert!(
             err < epsilon / 3.0,
             "ε {epsilon}: radiated {} vs Φ/(1 − ρ) = {expected} (err {err})",
@@ -153,9 +164,10 @@ fn same_seed_gives_the_same_solution_on_one_and_two_threads() {
     let mesh = testing::mesh(&scene, 0.1, 0.1);
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| solve_any(&scene, &mesh, &settings(0.05), &Silent).unwrap())
+        pool.install(|| solve_any(&scene, &mesh, &gathered(0.05), &Silent).unwrap())
     };
     let (one, two) = (run(1), run(2));
+    assert!(one.stats.hierarchy.unwrap().gathered_pairs > 0);
     assert_eq!(one.radiosity, two.radiosity);
     assert_eq!(one.irradiance, two.irradiance);
     assert_eq!(one.stats.hierarchy, two.stats.hierarchy);
@@ -176,9 +188,11 @@ fn stops_cleanly_when_cancelled() {
     }
     let scene = testing::prepare(&testing::closed_room(0.6));
     let mesh = testing::mesh(&scene, 0.1, 0.1);
-    let sol = solve_any(&scene, &mesh, &settings(0.05), &AfterFirst(false.into())).unwrap();
+    let sol = solve_any(&scene, &mesh, &gathered(0.05), &AfterFirst(false.into())).unwrap();
     assert!(sol.stats.cancelled);
     assert_eq!(sol.stats.iterations, 1);
+    // A cancelled solve is not gathered: it returns what it had.
+    assert_eq!(sol.stats.hierarchy.unwrap().gathered_pairs, 0);
     // One gather has lit the room from the lamp: every surface facing it has direct light.
     assert!(sol.radiosity.iter().all(|b| b.is_finite()));
     let lit = sol.direct_irradiance.iter().filter(|h| h.x > 0.0).count();
@@ -212,14 +226,17 @@ fn log_log_slope(points: &[(f64, f64)]) -> f64 {
 #[test]
 fn links_grow_linearly_while_matrix_pairs_grow_quadratically() {
     let mut links = Vec::new();
+    let mut gathered_pairs = Vec::new();
     let mut pairs = Vec::new();
     for size in [1_000usize, 2_000, 4_000] {
         let desc = crate::scene::office::office(size).unwrap();
         let scene = testing::prepare(&desc);
         let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&scene.settings));
         let n = mesh.elements.len() as f64;
-        let sol = solve_any(&scene, &mesh, &settings(0.05), &Silent).unwrap();
-        links.push((n, sol.stats.hierarchy.unwrap().links as f64));
+        let sol = solve_any(&scene, &mesh, &gathered(0.05), &Silent).unwrap();
+        let h = sol.stats.hierarchy.unwrap();
+        links.push((n, h.links as f64));
+        gathered_pairs.push((n, h.gathered_pairs as f64));
         // The full matrix's non-zero entries: element pairs that face each other (brute force).
         let facing = mesh
             .elements
@@ -238,6 +255,15 @@ fn links_grow_linearly_while_matrix_pairs_grow_quadratically() {
     // (sub-linear here, as more of the finer elements are never reached); the facing pairs of
     // a fixed scene are a fixed fraction of n².
     assert!(link_slope < 1.2, "links grow as n^{link_slope:.2}: {links:?}");
+    // The final gather's pairs (elements × links above each) grow as n log n, but are capped at
+    // a fixed multiple of the links, so they grow as the links do.
+    let cap = FinalGather::default().pairs_per_link as f64;
+    for ((n, l), (_, p)) in links.iter().zip(&gathered_pairs) {
+        assert!(
+            *p > 0.0 && *p <= cap * l,
+            "{n} elements: {p} gathered pairs for {l} links"
+        );
+    }
     assert!(pair_slope > 1.8, "matrix pairs grow as n^{pair_slope:.2}: {pairs:?}");
 }
 
@@ -676,4 +702,220 @@ fn converged_estimate_sums_a_geometric_series_of_bounces() {
     }
     let dimmed = converged_estimate(&[Rgb::splat(1.0)], &[Rgb::splat(2.0)], 0.5)[0];
     assert_eq!(dimmed, Rgb::splat(1.0));
+}
+
+#[test]
+fn final_gather_halves_the_distance_to_the_full_matrix() {
+    let scene = testing::prepare(&testing::closed_room(0.7));
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let reference = full_matrix(&scene, &mesh);
+    for epsilon in [0.3f32, 0.1, 0.03] {
+        let alone = solve_any(&scene, &mesh, &settings(epsilon), &Silent).unwrap();
+        let gathered = solve_any(&scene, &mesh, &gathered(epsilon), &Silent).unwrap();
+        let (a, g) = (
+            relative_error(&mesh, &alone.radiosity, &reference),
+            relative_error(&mesh, &gathered.radiosity, &reference),
+        );
+        eprintln!("ε {epsilon}: alone {a:.5}, gathered {g:.5}");
+        // The gather resolves every coarse link at the elements with the full matrix's kernel;
+        // what remains is the sources' error after one reflection (ρ = 0.7) and one ray per
+        // pair. Measured 2.1–3.5× lower (0.0278 → 0.0135, 0.0185 → 0.0060, 0.0091 → 0.0026):
+        // half is the claim with margin, and 0.05·√ε the law of the test above, ten times
+        // tighter, with 2–4× margin.
+        assert!(g < 0.5 * a, "ε {epsilon}: gathered {g} vs alone {a}");
+        assert!(g < 0.05 * (epsilon as f64).sqrt(), "ε {epsilon}: gathered {g}");
+    }
+}
+
+#[test]
+fn final_gather_keeps_the_furnace_within_one_reflection_of_the_sources() {
+    let (rho, e) = (0.6f32, 2.0f32);
+    let scene = testing::prepare(&testing::furnace_box(1.0, rho, e));
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let expected = e / (1.0 - rho);
+    for epsilon in [0.1f32, 0.01] {
+        let alone = solve_any(&scene, &mesh, &settings(epsilon), &Silent).unwrap();
+        let gathered = solve_any(&scene, &mesh, &gathered(epsilon), &Silent).unwrap();
+        let (_, worst_alone) = testing::furnace_mean_and_worst(&mesh, &alone.radiosity, expected);
+        let (mean, worst) = testing::furnace_mean_and_worst(&mesh, &gathered.radiosity, expected);
+        eprintln!("furnace ε {epsilon}: worst element {worst_alone} alone, {worst} gathered (mean {mean})");
+        // In an empty box every pair is visible and the outline pairs are exact, so an element
+        // errs only by its sources' radiosity, one reflection away: at most ρ times the worst
+        // source (the hierarchy's worst element), less as the errors of many sources average
+        // (measured 0.106 → 0.011 at ε = 0.1, 0.032 → 0.0046 at 0.01).
+        assert!(
+            worst < rho * worst_alone,
+            "ε {epsilon}: worst {worst} vs alone {worst_alone}"
+        );
+        assert!(
+            (mean - expected).abs() / expected < epsilon,
+            "mean B {mean} vs {expected}"
+        );
+    }
+}
+
+#[test]
+fn gathered_pairs_are_exact_factors_where_nothing_occludes() {
+    use super::final_gather::{FinalGather, pair_transfer};
+    use crate::form_factor::analytic;
+    use crate::mesh::ElementId;
+    // Inside an empty box every pair of facing points sees each other: V = 1.
+    let scene = testing::prepare(&testing::furnace_box(1.0, 0.5, 1.0));
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let tree = Tree::build(&mesh);
+    let settings = FinalGather::default();
+    let visibility = |seed| Visibility {
+        caster: scene.caster.as_ref(),
+        epsilon: 1e-5,
+        seed,
+    };
+    let mut scratch = Vec::new();
+    let exact_to_elements = |x: Vec3, n: Vec3, s: NodeId, scratch: &mut Vec<Vec3>| -> f64 {
+        let node = tree.node(s);
+        (node.first..node.end)
+            .map(|k| {
+                let y = &mesh.elements[tree.leaf_elements[k as usize].0 as usize];
+                if (x - y.center).dot(y.normal) <= 0.0 {
+                    return 0.0;
+                }
+                analytic::point_to_polygon(x, n, mesh.element_polygon(y).as_slice(), scratch) as f64
+            })
+            .sum()
+    };
+    let (mut near, mut far, mut clusters) = (0, 0, 0);
+    for s in (0..tree.nodes.len() as u32).map(NodeId) {
+        let node = tree.node(s);
+        let has_outline = tree.outline(s).is_some();
+        if node.is_leaf() || !(has_outline || node.is_cluster()) {
+            continue;
+        }
+        // One receiving element per node: the first outside it that faces its centre.
+        let Some(e) = (0..mesh.elements.len() as u32).map(ElementId).find(|e| {
+            let el = &mesh.elements[e.0 as usize];
+            let inside = (node.first..node.end).any(|k| tree.leaf_elements[k as usize] == *e);
+            !inside
+                && (node.center - el.center).dot(el.normal) > 0.2
+                && (node.is_cluster() || (el.center - node.center).dot(node.normal) > 0.2)
+        }) else {
+            continue;
+        };
+        let el = &mesh.elements[e.0 as usize];
+        let exact = exact_to_elements(el.center, el.normal, s, &mut scratch);
+        if has_outline {
+            let (f, rays) = pair_transfer(&settings, &visibility(1), &tree, &mesh, e, s, &mut scratch);
+            assert_eq!(rays, 1);
+            let r2 = (node.center - el.center).length_squared();
+            if r2 > super::link::FAR * (node.hi - node.lo).length_squared() {
+                // The point formula beyond four source diagonals: a disk of radius a at distance
+                // d differs from it by about (a/d)² < 1/64, and the cosines vary across it by
+                // as much again; 5 % covers both.
+                far += 1;
+                assert!(
+                    (f as f64 - exact).abs() < 0.05 * exact,
+                    "far node {}: {f} vs {exact}",
+                    s.0
+                );
+            } else {
+                // Lambert's integral of the outline: the elements' factors summed, to rounding.
+                near += 1;
+                assert!(
+                    (f as f64 - exact).abs() < 1e-4 * exact.max(1e-3),
+                    "near node {}: {f} vs {exact}",
+                    s.0
+                );
+            }
+        } else if clusters < 6 {
+            // A cluster is sampled: the mean over independent seeds converges to the exact sum
+            // (low by the A_y/(π r²) regularisation, under 1 % at these distances).
+            clusters += 1;
+            let samples: Vec<f64> = (0..4000u64)
+                .map(|seed| pair_transfer(&settings, &visibility(seed), &tree, &mesh, e, s, &mut scratch).0 as f64)
+                .collect();
+            let mean = samples.iter().sum::<f64>() / samples.len() as f64;
+            let var = samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (samples.len() - 1) as f64;
+            let sigma = (var / samples.len() as f64).sqrt();
+            // Five standard errors (one false failure in ~10⁶ per node) plus 1 % for the bias.
+            assert!(
+                (mean - exact).abs() < 5.0 * sigma + 0.01 * exact,
+                "cluster {}: {mean} ± {sigma} vs {exact}",
+                s.0
+            );
+        }
+    }
+    eprintln!("{near} near, {far} far outline nodes, {clusters} clusters");
+    assert!(
+        near > 0 && far > 0 && clusters > 0,
+        "{near} near, {far} far, {clusters} clusters"
+    );
+}
+
+#[test]
+fn the_gather_budget_goes_to_the_links_that_may_carry_the_most() {
+    let scene = testing::prepare(&testing::closed_room(0.6));
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let (sol, links) = solve_with_links(
+        &scene,
+        &mesh,
+        &Sources::none(mesh.elements.len()),
+        &settings(0.1),
+        &Silent,
+    );
+    let tree = Tree::build(&mesh);
+    let emission: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
+    let _ = sol;
+    let node_b = pull(&tree, &emission);
+    let key = |l: &Link| {
+        let (nr, ns) = (tree.node(l.receiver), tree.node(l.source));
+        node_b[l.source.0 as usize].max_element() * l.bound * (ns.area / nr.area).min(1.0)
+    };
+    let coarse: Vec<usize> = (0..links.len())
+        .filter(|&i| !tree.node(links[i].receiver).is_leaf())
+        .collect();
+    let all: f64 = coarse
+        .iter()
+        .map(|&i| {
+            let r = tree.node(links[i].receiver);
+            (r.end - r.first) as f64
+        })
+        .sum();
+    for budget in [0.0, 0.3 * all, all] {
+        let chosen = super::final_gather::select(&tree, &links, &node_b, budget);
+        let spent: f64 = coarse
+            .iter()
+            .filter(|&&i| chosen[i])
+            .map(|&i| {
+                let r = tree.node(links[i].receiver);
+                (r.end - r.first) as f64
+            })
+            .sum();
+        assert!(spent <= budget, "spent {spent} of {budget}");
+        assert!(
+            links
+                .iter()
+                .enumerate()
+                .all(|(i, l)| !chosen[i] || !tree.node(l.receiver).is_leaf()),
+            "leaf links are never gathered"
+        );
+        // A prefix by the key: nothing left out may carry more than anything chosen.
+        let least_chosen = coarse
+            .iter()
+            .filter(|&&i| chosen[i])
+            .map(|&i| key(&links[i]))
+            .fold(f32::INFINITY, f32::min);
+        let most_left = coarse
+            .iter()
+            .filter(|&&i| !chosen[i])
+            .map(|&i| key(&links[i]))
+            .fold(f32::NEG_INFINITY, f32::max);
+        assert!(
+            most_left <= least_chosen,
+            "budget {budget}: left {most_left} over chosen {least_chosen}"
+        );
+        if budget >= all {
+            assert!(
+                coarse.iter().all(|&i| chosen[i]),
+                "an ample budget gathers every coarse link"
+            );
+        }
+    }
 }
