@@ -482,6 +482,9 @@ impl Progress for CliProgress {
         self.bar.set_position(iteration as u64);
         self.bar.set_message(format!("unshot {:.3} %", 100.0 * unshot_fraction));
     }
+    fn stage(&self, name: &str, done: f32) {
+        self.bar.set_message(format!("{name} {:.0} %", 100.0 * done));
+    }
     fn cancelled(&self) -> bool {
         self.stop.load(Ordering::Relaxed)
     }

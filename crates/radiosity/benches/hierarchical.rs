@@ -11,8 +11,9 @@
 //! 20k elements, is the system every solver here approximates: the full element-to-element
 //! matrix (4 shadow rays per pair, its own random stream) solved by Gauss–Seidel. Progressive
 //! refinement runs to decreasing unshot thresholds with 1, 4 and 16 shadow rays per pair, the
-//! hierarchical solver to decreasing ε with at most 2, 4 and 16 per link (16 only without a
-//! reference), and "× vs progressive" is progressive's time to the hierarchical run's error
+//! hierarchical solver to decreasing ε with at most 2, 4 and 16 per link and its final gather
+//! (4 only without a reference), and at 4 without the gather; "× vs progressive" is
+//! progressive's time to the hierarchical run's error
 //! over the hierarchical time: progressive's time is interpolated (log-log) along the frontier
 //! of its runs at any ray count; "≤" where even its cheapest run is more exact, "none as good"
 //! where no run is as exact. (Earlier versions took the cheapest progressive run at or below the
@@ -43,6 +44,8 @@ struct Config {
     rays: u32,
     /// Write the solution as this size's reference instead of comparing against it.
     reference: bool,
+    /// Hierarchical: the final gather after convergence (the default).
+    gather: bool,
 }
 
 /// What a child reports.
@@ -80,6 +83,9 @@ fn child(c: &Config) {
         _ => settings.threshold = c.knob,
     }
     settings.form_factors.shadow_rays = c.rays;
+    if !c.gather {
+        settings.hierarchical.final_gather = None;
+    }
     if c.reference {
         // Its own random stream: no candidate shares the reference's visibility samples.
         settings.form_factors.seed ^= 0x9E37_79B9_7F4A_7C15;
@@ -140,6 +146,7 @@ fn run(c: &Config) -> Option<Outcome> {
             &c.knob.to_string(),
             &c.rays.to_string(),
             if c.reference { "ref" } else { "cmp" },
+            if c.gather { "gather" } else { "alone" },
         ])
         .output()
         .expect("runs the child");
@@ -208,6 +215,7 @@ fn main() {
             knob: args[i + 3].parse().expect("knob"),
             rays: args[i + 4].parse().expect("rays"),
             reference: args[i + 5] == "ref",
+            gather: args[i + 6] == "gather",
         };
         child(&c);
         return;
@@ -223,16 +231,31 @@ fn main() {
         rayon::current_num_threads()
     );
     println!(
-        "{:>9} {:>13} {:>8} {:>5} {:>9} {:>9} {:>10} {:>6} {:>8} {:>15}",
-        "elements", "solver", "knob", "rays", "time s", "peak MiB", "links", "iters", "error %", "× vs progressive"
+        "{:>9} {:>13} {:>8} {:>5} {:>6} {:>9} {:>9} {:>10} {:>6} {:>8} {:>15}",
+        "elements",
+        "solver",
+        "knob",
+        "rays",
+        "gather",
+        "time s",
+        "peak MiB",
+        "links",
+        "iters",
+        "error %",
+        "× vs progressive"
     );
     let print = |c: &Config, o: &Outcome, ratio: &str| {
         println!(
-            "{:>9} {:>13} {:>8} {:>5} {:>9.2} {:>9.0} {:>10} {:>6} {:>8} {:>15}",
+            "{:>9} {:>13} {:>8} {:>5} {:>6} {:>9.2} {:>9.0} {:>10} {:>6} {:>8} {:>15}",
             o.elements,
             c.solver.name(),
             c.knob,
             c.rays,
+            if c.solver == Solver::Hierarchical {
+                if c.gather { "yes" } else { "no" }
+            } else {
+                "-"
+            },
             o.seconds,
             o.peak_mib,
             o.links,
@@ -254,6 +277,7 @@ fn main() {
                 knob: 1e-5,
                 rays: 4,
                 reference: true,
+                gather: false,
             };
             if let Some(o) = run(&reference) {
                 print(&reference, &o, "reference");
@@ -271,6 +295,7 @@ fn main() {
                         knob: threshold,
                         rays,
                         reference: false,
+                        gather: false,
                     };
                     if let Some(o) = run(&c) {
                         print(&c, &o, "");
@@ -285,9 +310,14 @@ fn main() {
             _ => &[0.1],
         };
         // Like progressive, at several ray counts: fewer rays per link and a smaller ε is the
-        // cheaper way to low errors, more rays the cheaper way to moderate ones.
-        let ray_counts: &[u32] = if with_reference { &[2, 4, 16] } else { &[16] };
-        for &rays in ray_counts {
+        // cheaper way to low errors, more rays the cheaper way to moderate ones. With the final
+        // gather (the default) and, at 4 rays, without it (what the gather adds).
+        let runs: &[(u32, bool)] = if with_reference {
+            &[(2, true), (4, true), (16, true), (4, false)]
+        } else {
+            &[(4, true)]
+        };
+        for &(rays, gather) in runs {
             for &epsilon in epsilons {
                 let c = Config {
                     size,
@@ -295,6 +325,7 @@ fn main() {
                     knob: epsilon,
                     rays,
                     reference: false,
+                    gather,
                 };
                 if let Some(o) = run(&c) {
                     let ratio = match (o.error, progressive.is_empty()) {

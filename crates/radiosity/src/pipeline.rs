@@ -209,12 +209,13 @@ pub fn summary(mesh: &Mesh, solution: &Solution, settings: &SolveSettings) -> St
     };
     let hierarchy = match s.hierarchy {
         Some(h) => format!(
-            "\nhierarchy:     {} nodes, {} links ({:.1} per element), {:.1} MiB of nodes and links, {} links split",
+            "\nhierarchy:     {} nodes, {} links ({:.1} per element), {:.1} MiB of nodes and links, {} links split, {} element–link pairs gathered",
             h.nodes,
             h.links,
             h.links as f64 / mesh.elements.len().max(1) as f64,
             h.bytes as f64 / (1u64 << 20) as f64,
-            h.refinements
+            h.refinements,
+            h.gathered_pairs
         ),
         None => String::new(),
     };

@@ -59,6 +59,10 @@ pub fn office(size: usize) -> Result<SceneDescription, SceneError> {
             solver: crate::enums::Solver::Hierarchical,
             // Coarser than the default: a million elements in about a minute on two cores.
             hierarchical_epsilon: 0.1,
+            // The final gather re-casts every coarse link per element; the links' own rays only
+            // settle the sources' radiosity, for which 4 are enough (10k office, ε 0.1: 1.9 %
+            // error with the gather at 4 rays against 2.6 % without it at 16).
+            shadow_rays: 4,
             ..Settings::default()
         },
         materials: vec![

@@ -100,6 +100,9 @@ pub struct SolveStats {
 pub trait Progress: Sync {
     /// After each iteration: the iteration count and the unshot (residual) fraction.
     fn update(&self, _iteration: usize, _unshot_fraction: f32) {}
+    /// During a pass after the iterations (the hierarchical solver's final gather): its name and
+    /// the fraction of it done, 0 to 1.
+    fn stage(&self, _name: &str, _done: f32) {}
     /// Whether to stop now.
     fn cancelled(&self) -> bool {
         false

@@ -46,7 +46,7 @@ pub struct FinalGather {
 impl Default for FinalGather {
     fn default() -> Self {
         FinalGather {
-            pairs_per_link: 8.0,
+            pairs_per_link: 6.0,
             cluster_samples: 2,
         }
     }
@@ -100,6 +100,7 @@ pub fn gather(
         if progress.cancelled() {
             return None;
         }
+        progress.stage("final gather", start as f32 / n as f32);
         let chunk: Vec<(Rgb, Rgb, u64, u64)> = (start..(start + CHUNK).min(n))
             .into_par_iter()
             .with_min_len(64)

@@ -141,9 +141,10 @@ fn closed_room_radiates_emitted_power_over_one_minus_rho() {
         // the block, the ceiling behind the lamp): pushed into the hidden part it re-emits into
         // back faces. Sharing it by reach, and pulling with the same weights, keeps what a node
         // sends consistent with what it receives; the rest is the transfers' sampling error,
-        // which the oracle bounds by ε·B̄₀ a link. Measured 0.10 % at ε = 0.03 and 0.16 % at 0.01
+        // which the oracle bounds by ε·B̄₀ a link. Measured 0.07 % at ε = 0.03 and 0.20 % at 0.01
         // (1.06 % and 0.49 % with area-weighted push and pull); ε/3 bounds it. The final gather
-        // re-evaluates the last bounce from the same sources: 0.13 % and 0.12 %.
+        // re-evaluates the last bounce from the same sources, with its own rays: 0.13 % and
+        // 0.19 %.
         eprintln!("closed room ε {epsilon} (gather {gather}): power error {err}");
         assert!(
             err < epsilon / 3.0,
