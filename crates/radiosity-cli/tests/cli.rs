@@ -551,8 +551,33 @@ fn renders_the_generated_office_with_the_hierarchical_solver() {
     let text = String::from_utf8_lossy(&output.stdout);
     assert!(text.contains("hierarchical with"), "{text}");
     assert!(text.contains("hierarchy:") && text.contains("links"), "{text}");
+    let gathered = |text: &str| -> u64 {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with("hierarchy:"))
+            .expect("a hierarchy line");
+        let before = line.split(" element–link pairs gathered").next().unwrap();
+        before.rsplit(' ').next().unwrap().parse().expect("a pair count")
+    };
+    assert!(gathered(&text) > 0, "the final gather is on by default: {text}");
     // Lit by its ceiling panels: not black.
     assert!(mean_brightness(&out, 64, 48) > 10.0);
+    let alone = radiosity()
+        .args([
+            "solve",
+            "office",
+            "--size",
+            "1500",
+            "--hierarchical-final-gather",
+            "false",
+            "--quiet",
+            "-o",
+        ])
+        .arg(dir.join("alone.radsol"))
+        .output()
+        .unwrap();
+    assert!(alone.status.success(), "{}", String::from_utf8_lossy(&alone.stderr));
+    assert_eq!(gathered(&String::from_utf8_lossy(&alone.stdout)), 0);
     // Any scene takes the solver; a size only applies to generated scenes.
     let cornell = radiosity()
         .args([

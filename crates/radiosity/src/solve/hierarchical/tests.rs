@@ -920,3 +920,35 @@ fn the_gather_budget_goes_to_the_links_that_may_carry_the_most() {
         }
     }
 }
+
+#[test]
+fn final_gather_keeps_point_lights_first_shot() {
+    // The lamp off, a point light beside the block: all light starts as the lights' first shot,
+    // which the gather adds to each element as the sweep does.
+    let mut desc = testing::closed_room(0.7);
+    desc.materials[1].emission = [0.0; 3];
+    desc.lights
+        .push(testing::point_light([0.7, 0.6, 0.45], [3.0, 3.0, 3.0]));
+    let scene = testing::prepare(&desc);
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let reference = full_matrix(&scene, &mesh);
+    let epsilon = 0.1;
+    let alone = solve_any(&scene, &mesh, &settings(epsilon), &Silent).unwrap();
+    let gathered = solve_any(&scene, &mesh, &gathered(epsilon), &Silent).unwrap();
+    let (a, g) = (
+        relative_error(&mesh, &alone.radiosity, &reference),
+        relative_error(&mesh, &gathered.radiosity, &reference),
+    );
+    eprintln!("point light, ε {epsilon}: alone {a:.5}, gathered {g:.5}");
+    // As with the lamp (the test above): less than half the hierarchy's distance, and under
+    // 0.05·√ε. Losing the first shot would be most of the light.
+    assert!(g < 0.5 * a, "gathered {g} vs alone {a}");
+    assert!(g < 0.05 * (epsilon as f64).sqrt(), "gathered {g}");
+    // Direct light is the first shot alone, in both.
+    for (x, y) in gathered.direct_irradiance.iter().zip(&alone.direct_irradiance) {
+        assert!(
+            (*x - *y).abs().max_element() <= 1e-5 * y.max_element().max(1.0),
+            "{x:?} vs {y:?}"
+        );
+    }
+}
