@@ -628,8 +628,14 @@ impl Refiner<'_> {
     }
 
     /// The importance of a link: its bound on carried radiosity over the threshold.
-    /// A partially visible link weighs [`PARTIAL_WEIGHT`] times more.
+    /// A partially visible link weighs [`PARTIAL_WEIGHT`] times more. A pair closer than its
+    /// size (infinite bound: no sampled transfer is reliable there, see [`link::estimate`]) is
+    /// infinitely important even from a source still dark, where 0·∞ would have kept it (a
+    /// small closed box whose lamp sat in such a cluster stayed black).
     fn importance(&self, l: &Link, node_b: &[Rgb]) -> f32 {
+        if l.bound.is_infinite() {
+            return f32::INFINITY;
+        }
         let rho = self.tree.node(l.receiver).rho_max;
         let weight = if l.partial { PARTIAL_WEIGHT } else { 1.0 };
         weight * rho * node_b[l.source.0 as usize].max_element() * l.bound / self.threshold.max(f32::MIN_POSITIVE)

@@ -952,3 +952,24 @@ fn final_gather_keeps_point_lights_first_shot() {
         );
     }
 }
+
+#[test]
+fn a_lamp_just_under_the_ceiling_of_a_small_box_lights_it() {
+    // The mug in a box: a 1.2 m box lit by a quad 0.5 mm under its ceiling. Its top clusters
+    // are near pairs (infinite bound) whose sources' reach-weighted radiosity starts at 0, and
+    // 0·∞ kept them unsplit: nothing left the lamp, the solve stopped after two sweeps, black.
+    let desc = crate::scene::builtin::builtin("mug-in-a-box").unwrap();
+    let scene = testing::prepare(&desc);
+    let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&scene.settings));
+    for s in [settings(0.1), gathered(0.1)] {
+        let sol = solve_any(&scene, &mesh, &s, &Silent).unwrap();
+        let balance = EnergyBalance::of(&mesh, &sol);
+        let absorbed = (balance.absorbed / balance.emitted).max_element();
+        // A closed box absorbs what its lamp emits; the closed-room test above bounds the
+        // hierarchy's power error by ε/3 there.
+        assert!(
+            (absorbed - 1.0).abs() < 0.1 / 3.0,
+            "absorbed/emitted {absorbed}: {balance:?}"
+        );
+    }
+}
