@@ -15,8 +15,9 @@
 //!
 //! What is left of the hierarchy's error is on the source side (a coarse source sends its mean
 //! radiosity), attenuated by one reflection. Pairs cost elements × the links above each, which
-//! grows with the tree's depth; past a budget of pairs per element the links whose unoccluded
-//! irradiance is smallest are pushed as in the sweep instead.
+//! grows with the tree's depth; past a budget of pairs per link (so the gather stays a fixed
+//! multiple of the solve) the links whose unoccluded irradiance is smallest are pushed as in
+//! the sweep instead.
 
 use glam::Vec3;
 use rand::Rng;
