@@ -511,10 +511,11 @@ fn receiver_offsets(links: &[Link], nodes: usize) -> Vec<u32> {
 
 /// One Jacobi iteration over the hierarchy (over the links `include` accepts, by index): gather
 /// H at every node from its links with the nodes' radiosities `node_b`, push H down to the
-/// leaves, and return per element the new B = E + ρ(H + H_light) and that irradiance. A node's own links give each child what their
-/// samples in that child carried ([`Link::first_part`]); what a node inherited from above is
-/// shared between its children by their `shares` ([`child_shares`]). Both keep the
-/// area-weighted mean, i.e. the power, but put less where a part of the node is hidden.
+/// leaves, and return per element the new B = E + ρ(H + H_light) and that irradiance. A node's
+/// own links give each child what their samples in that child carried ([`Link::first_part`]);
+/// what a node inherited from above is shared between its children by their `shares`
+/// ([`child_shares`]). Both keep the area-weighted mean, i.e. the power, but put less where a
+/// part of the node is hidden.
 #[allow(clippy::too_many_arguments)]
 fn sweep(
     tree: &Tree,
