@@ -23,7 +23,7 @@ use glam::Vec3;
 use rand::Rng;
 use rayon::prelude::*;
 
-use super::link::{FAR, Link, Visibility};
+use super::link::{Link, Visibility, far_factor, sample_point, sampled_factor};
 use super::tree::{NodeId, Tree};
 use super::{Sources, sweep};
 use crate::color::Rgb;
@@ -219,22 +219,12 @@ pub fn pair_transfer(
     let (x, nx) = (receiver.center, receiver.normal);
     let ns = tree.node(s);
     let mut rng = ray_cast::pair_rng(visibility.seed, 5, e.0 as u64, s.0 as u64);
-    let source_element;
-    let outline: Option<&[Vec3]> = match tree.leaf_element(s) {
-        Some(es) => {
-            source_element = mesh.element_polygon(&mesh.elements[es.0 as usize]);
-            Some(source_element.as_slice())
-        }
-        None => tree.outline(s),
-    };
-    if let Some(polygon) = outline {
+    if let Some(outline) = tree.exact_outline(mesh, s) {
+        let polygon = &*outline;
         if (x - polygon[0]).dot(ns.normal) <= 0.0 {
             return (0.0, 0);
         }
-        let d = ns.center - x;
-        let r2 = d.length_squared();
-        if r2 > FAR * (ns.hi - ns.lo).length_squared() && polygon.iter().all(|v| (*v - x).dot(nx) > 0.0) {
-            let f = ns.area * d.dot(nx) * (-d.dot(ns.normal)) / (std::f32::consts::PI * r2 * r2);
+        if let Some(f) = far_factor(x, nx, ns, polygon) {
             let y = geometry::sample_cell(polygon, rng.random(), rng.random());
             let seen = visibility.unblocked(x + nx * visibility.epsilon, y + ns.normal * visibility.epsilon);
             return (if seen { f } else { 0.0 }, 1);
@@ -251,17 +241,13 @@ pub fn pair_transfer(
     let (mut sum, mut rays) = (0.0f32, 0u64);
     for j in 0..k {
         let u = ((j as f32 + shift) / k as f32).min(1.0 - f32::EPSILON);
-        let source = &mesh.elements[tree.element_at(s, u).0 as usize];
-        let y = geometry::sample_cell(mesh.element_polygon(source).as_slice(), rng.random(), rng.random());
-        let d = y - x;
-        let r2 = d.length_squared();
-        let (cx, cy) = (d.dot(nx), -d.dot(source.normal));
-        if r2 <= 0.0 || cx <= 0.0 || cy <= 0.0 {
+        let (y, ny, area_y) = sample_point(tree, mesh, s, u, &mut rng);
+        let Some(f) = sampled_factor(x, nx, y, ny, ns.area, area_y) else {
             continue;
-        }
+        };
         rays += 1;
-        if visibility.unblocked(x + nx * visibility.epsilon, y + source.normal * visibility.epsilon) {
-            sum += ns.area * cx * cy / (r2 * (std::f32::consts::PI * r2 + source.area));
+        if visibility.unblocked(x + nx * visibility.epsilon, y + ny * visibility.epsilon) {
+            sum += f;
         }
     }
     (sum / k as f32, rays)

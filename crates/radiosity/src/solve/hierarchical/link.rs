@@ -20,7 +20,7 @@
 use glam::Vec3;
 use rand::Rng;
 
-use super::tree::{NodeId, Tree};
+use super::tree::{Node, NodeId, Tree};
 use crate::form_factor::{analytic, ray_cast};
 use crate::geometry;
 use crate::mesh::Mesh;
@@ -181,15 +181,8 @@ pub fn estimate(
     }
     if !nr.is_cluster() {
         // An exact outline of the source: Lambert's integral from the receiver's centre.
-        let element;
-        let outline = match tree.leaf_element(s) {
-            Some(e) => {
-                element = mesh.element_polygon(&mesh.elements[e.0 as usize]);
-                Some(element.as_slice())
-            }
-            None => tree.outline(s),
-        };
-        if let Some(polygon) = outline {
+        if let Some(outline) = tree.exact_outline(mesh, s) {
+            let polygon = &*outline;
             let source_size2 = (ns.hi - ns.lo).length_squared();
             let at = |x: Vec3, scratch: &mut Vec<Vec3>| {
                 let d = ns.center - x;
@@ -210,15 +203,8 @@ pub fn estimate(
             // The factor varies over the receiver: take the largest at its corners (pulled 10 %
             // toward the centre, off any edge it shares with the source), so links next to a
             // contact edge, where the factor peaks, are refined.
-            let receiver_element;
-            let receiver_outline = match tree.leaf_element(r) {
-                Some(e) => {
-                    receiver_element = mesh.element_polygon(&mesh.elements[e.0 as usize]);
-                    Some(receiver_element.as_slice())
-                }
-                None => tree.outline(r),
-            };
-            for corner in receiver_outline.unwrap_or(&[]) {
+            let receiver_outline = tree.exact_outline(mesh, r);
+            for corner in receiver_outline.as_deref().unwrap_or(&[]) {
                 bound = bound.max(at(nr.center + 0.9 * (*corner - nr.center), scratch));
             }
         }
@@ -264,14 +250,8 @@ impl Visibility<'_> {
         rays: u32,
         scratch: &mut Vec<Vec3>,
     ) -> (f32, u64, bool, f32) {
-        let source_element;
-        let outline: Option<&[Vec3]> = match tree.leaf_element(s) {
-            Some(e) => {
-                source_element = mesh.element_polygon(&mesh.elements[e.0 as usize]);
-                Some(source_element.as_slice())
-            }
-            None => tree.outline(s),
-        };
+        let source_outline = tree.exact_outline(mesh, s);
+        let outline = source_outline.as_deref();
         let ns = tree.node(s);
         if let (Some(er), Some(polygon)) = (tree.leaf_element(r), outline) {
             let a = &mesh.elements[er.0 as usize];
@@ -296,7 +276,7 @@ impl Visibility<'_> {
         for k in 0..n {
             let ux = (k as f32 + rng.random::<f32>()) / n as f32;
             let in_first = tree.in_first_child(r, ux);
-            let (x, nx, _) = self.sample(tree, mesh, r, ux, &mut rng);
+            let (x, nx, _) = sample_point(tree, mesh, r, ux, &mut rng);
             let ky = (k + shift) % n;
             let uy = (ky as f32 + rng.random::<f32>()) / n as f32;
             let (y, ny, f) = match outline {
@@ -304,12 +284,9 @@ impl Visibility<'_> {
                     if (x - polygon[0]).dot(ns.normal) <= 0.0 {
                         continue;
                     }
-                    let d = ns.center - x;
-                    let r2 = d.length_squared();
-                    if r2 > FAR * (ns.hi - ns.lo).length_squared() && polygon.iter().all(|v| (*v - x).dot(nx) > 0.0) {
-                        // Far and wholly above the horizon: the point formula (10k office:
-                        // −3 to −8 % CPU, error unchanged to 0.01 %).
-                        let f = ns.area * d.dot(nx) * (-d.dot(ns.normal)) / (std::f32::consts::PI * r2 * r2);
+                    if let Some(f) = far_factor(x, nx, ns, polygon) {
+                        // The point formula (10k office: −3 to −8 % CPU, error unchanged to
+                        // 0.01 %).
                         (geometry::sample_cell(polygon, uy, rng.random()), ns.normal, f)
                     } else {
                         // Lambert's factor of the part above x's horizon; it leaves that part in
@@ -323,16 +300,11 @@ impl Visibility<'_> {
                     }
                 }
                 None => {
-                    let (y, ny, ay) = self.sample(tree, mesh, s, uy, &mut rng);
-                    let d = y - x;
-                    let r2 = d.length_squared();
-                    let (cx, cy) = (d.dot(nx), -d.dot(ny));
-                    if r2 <= 0.0 || cx <= 0.0 || cy <= 0.0 {
+                    let (y, ny, ay) = sample_point(tree, mesh, s, uy, &mut rng);
+                    let Some(f) = sampled_factor(x, nx, y, ny, ns.area, ay) else {
                         continue;
-                    }
-                    // The sampled element as a disk bounds the kernel near y (regularising by the
-                    // whole node's area instead biased far links low by A_s/(πr² + A_s)).
-                    (y, ny, ns.area * cx * cy / (r2 * (std::f32::consts::PI * r2 + ay)))
+                    };
+                    (y, ny, f)
                 }
             };
             cast += 1;
@@ -353,20 +325,42 @@ impl Visibility<'_> {
         )
     }
 
-    /// The point of node `n` at area fraction `u` (then uniform in its element) and the normal there.
-    fn sample(&self, tree: &Tree, mesh: &Mesh, n: NodeId, u: f32, rng: &mut impl Rng) -> (Vec3, Vec3, f32) {
-        let e = &mesh.elements[tree.element_at(n, u).0 as usize];
-        let polygon = mesh.element_polygon(e);
-        let p = geometry::sample_cell(polygon.as_slice(), rng.random(), rng.random());
-        (p, e.normal, e.area)
-    }
-
     /// Whether the segment between two points (already offset from their surfaces) is clear.
     pub(crate) fn unblocked(&self, from: Vec3, to: Vec3) -> bool {
         let d = to - from;
         let dist = d.length();
         dist <= self.epsilon || !self.caster.occluded(from, d / dist, dist - self.epsilon)
     }
+}
+
+/// The point of node `n` at area fraction `u` (then uniform in its element), the normal there
+/// and the element's area, m².
+pub(crate) fn sample_point(tree: &Tree, mesh: &Mesh, n: NodeId, u: f32, rng: &mut impl Rng) -> (Vec3, Vec3, f32) {
+    let e = &mesh.elements[tree.element_at(n, u).0 as usize];
+    let polygon = mesh.element_polygon(e);
+    let p = geometry::sample_cell(polygon.as_slice(), rng.random(), rng.random());
+    (p, e.normal, e.area)
+}
+
+/// The point formula A_s·cos·cos/(π r²) from `x` (unit normal `nx`) to the planar node `ns`
+/// with outline `polygon`, where it holds: the node farther than `FAR` source diagonals
+/// (squared) and wholly above x's horizon; `None` otherwise (Lambert's integral is needed).
+pub(crate) fn far_factor(x: Vec3, nx: Vec3, ns: &Node, polygon: &[Vec3]) -> Option<f32> {
+    let d = ns.center - x;
+    let r2 = d.length_squared();
+    (r2 > FAR * (ns.hi - ns.lo).length_squared() && polygon.iter().all(|v| (*v - x).dot(nx) > 0.0))
+        .then(|| ns.area * d.dot(nx) * (-d.dot(ns.normal)) / (std::f32::consts::PI * r2 * r2))
+}
+
+/// The sampled kernel from `x` (normal `nx`) toward a point `y` (normal `ny`) of a source of
+/// area `area`, m²: A_s·cos·cos/(π r² + A_y), the sampled element (area `area_y`) as a disk
+/// bounding the kernel near y (regularising by the whole node's area instead biased far links
+/// low by A_s/(πr² + A_s)); `None` where the two do not face each other.
+pub(crate) fn sampled_factor(x: Vec3, nx: Vec3, y: Vec3, ny: Vec3, area: f32, area_y: f32) -> Option<f32> {
+    let d = y - x;
+    let r2 = d.length_squared();
+    let (cx, cy) = (d.dot(nx), -d.dot(ny));
+    (r2 > 0.0 && cx > 0.0 && cy > 0.0).then(|| area * cx * cy / (r2 * (std::f32::consts::PI * r2 + area_y)))
 }
 
 /// Shadow rays for a link of importance `q` (its bound on transferred radiosity over the

@@ -705,14 +705,19 @@ fn converged_estimate_sums_a_geometric_series_of_bounces() {
     assert_eq!(dimmed, Rgb::splat(1.0));
 }
 
+/// The same solve without and with the final gather.
+fn alone_and_gathered(scene: &PreparedScene, mesh: &Mesh, epsilon: f32) -> (Solution, Solution) {
+    let solve = |s: SolveSettings| solve_any(scene, mesh, &s, &Silent).unwrap();
+    (solve(settings(epsilon)), solve(gathered(epsilon)))
+}
+
 #[test]
 fn final_gather_halves_the_distance_to_the_full_matrix() {
     let scene = testing::prepare(&testing::closed_room(0.7));
     let mesh = testing::mesh(&scene, 0.1, 0.1);
     let reference = full_matrix(&scene, &mesh);
     for epsilon in [0.3f32, 0.1, 0.03] {
-        let alone = solve_any(&scene, &mesh, &settings(epsilon), &Silent).unwrap();
-        let gathered = solve_any(&scene, &mesh, &gathered(epsilon), &Silent).unwrap();
+        let (alone, gathered) = alone_and_gathered(&scene, &mesh, epsilon);
         let (a, g) = (
             relative_error(&mesh, &alone.radiosity, &reference),
             relative_error(&mesh, &gathered.radiosity, &reference),
@@ -735,8 +740,7 @@ fn final_gather_keeps_the_furnace_within_one_reflection_of_the_sources() {
     let mesh = testing::mesh(&scene, 0.1, 0.1);
     let expected = e / (1.0 - rho);
     for epsilon in [0.1f32, 0.01] {
-        let alone = solve_any(&scene, &mesh, &settings(epsilon), &Silent).unwrap();
-        let gathered = solve_any(&scene, &mesh, &gathered(epsilon), &Silent).unwrap();
+        let (alone, gathered) = alone_and_gathered(&scene, &mesh, epsilon);
         let (_, worst_alone) = testing::furnace_mean_and_worst(&mesh, &alone.radiosity, expected);
         let (mean, worst) = testing::furnace_mean_and_worst(&mesh, &gathered.radiosity, expected);
         eprintln!("furnace ε {epsilon}: worst element {worst_alone} alone, {worst} gathered (mean {mean})");
@@ -854,7 +858,7 @@ fn gathered_pairs_are_exact_factors_where_nothing_occludes() {
 fn the_gather_budget_goes_to_the_links_that_may_carry_the_most() {
     let scene = testing::prepare(&testing::closed_room(0.6));
     let mesh = testing::mesh(&scene, 0.1, 0.1);
-    let (sol, links) = solve_with_links(
+    let (_, links) = solve_with_links(
         &scene,
         &mesh,
         &Sources::none(mesh.elements.len()),
@@ -863,7 +867,6 @@ fn the_gather_budget_goes_to_the_links_that_may_carry_the_most() {
     );
     let tree = Tree::build(&mesh);
     let emission: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
-    let _ = sol;
     let node_b = pull(&tree, &emission);
     let key = |l: &Link| {
         let (nr, ns) = (tree.node(l.receiver), tree.node(l.source));
@@ -933,8 +936,7 @@ fn final_gather_keeps_point_lights_first_shot() {
     let mesh = testing::mesh(&scene, 0.1, 0.1);
     let reference = full_matrix(&scene, &mesh);
     let epsilon = 0.1;
-    let alone = solve_any(&scene, &mesh, &settings(epsilon), &Silent).unwrap();
-    let gathered = solve_any(&scene, &mesh, &gathered(epsilon), &Silent).unwrap();
+    let (alone, gathered) = alone_and_gathered(&scene, &mesh, epsilon);
     let (a, g) = (
         relative_error(&mesh, &alone.radiosity, &reference),
         relative_error(&mesh, &gathered.radiosity, &reference),

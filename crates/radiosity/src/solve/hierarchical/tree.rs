@@ -9,7 +9,7 @@
 
 use glam::Vec3;
 
-use crate::mesh::{ElementId, Mesh};
+use crate::mesh::{ElementId, ElementPolygon, Mesh};
 use crate::prepared::SurfaceId;
 
 /// Index of a node in [`Tree::nodes`].
@@ -54,6 +54,24 @@ impl Node {
     }
     pub fn surface(&self) -> Option<SurfaceId> {
         (!self.is_cluster()).then_some(SurfaceId(self.surface))
+    }
+}
+
+/// A node's exact outline ([`Tree::exact_outline`]): a leaf's element polygon by value, or an
+/// inner node's tiled outline by reference.
+#[derive(Clone, Copy, Debug)]
+pub enum Outline<'a> {
+    Element(ElementPolygon),
+    Tiled(&'a [Vec3]),
+}
+
+impl std::ops::Deref for Outline<'_> {
+    type Target = [Vec3];
+    fn deref(&self) -> &[Vec3] {
+        match self {
+            Outline::Element(polygon) => polygon.as_slice(),
+            Outline::Tiled(points) => points,
+        }
     }
 }
 
@@ -150,6 +168,15 @@ impl Tree {
             self.outline_start[id.0 as usize + 1] as usize,
         );
         (b > a).then(|| &self.outline_points[a..b])
+    }
+
+    /// A node's exact outline, where it has one: its element's polygon for a leaf, or the convex
+    /// polygon an inner planar node's elements tile ([`Tree::outline`]).
+    pub fn exact_outline(&self, mesh: &Mesh, id: NodeId) -> Option<Outline<'_>> {
+        match self.leaf_element(id) {
+            Some(e) => Some(Outline::Element(mesh.element_polygon(&mesh.elements[e.0 as usize]))),
+            None => self.outline(id).map(Outline::Tiled),
+        }
     }
 
     /// The element of a leaf node.
