@@ -24,19 +24,58 @@ pub fn contour_integral(point: Vec3, normal: Vec3, polygon: &[Vec3]) -> f32 {
     if k < 3 {
         return 0.0;
     }
+    // Each vertex's direction once (not twice, as the start and the end of an edge).
+    let first = (polygon[0] - point).normalize_or_zero();
+    let mut a = first;
     let mut sum = 0.0f64;
     for i in 0..k {
-        let a = (polygon[i] - point).normalize_or_zero();
-        let b = (polygon[(i + 1) % k] - point).normalize_or_zero();
+        let b = if i + 1 < k {
+            (polygon[i + 1] - point).normalize_or_zero()
+        } else {
+            first
+        };
         let cross = a.cross(b);
         let len = cross.length();
-        if len < 1e-12 {
-            continue;
+        if len >= 1e-12 {
+            let gamma = upper_atan2(len, a.dot(b));
+            sum += (gamma * normal.dot(cross) / len) as f64;
         }
-        let gamma = len.atan2(a.dot(b));
-        sum += (gamma * normal.dot(cross) / len) as f64;
+        a = b;
     }
     ((sum / (2.0 * std::f64::consts::PI)).abs() as f32).min(1.0)
+}
+
+/// atan2(y, x) for y ≥ 0, in [0, π]: the angle between two directions from the length of their
+/// cross product and their dot product. atan on [0, 1] is r·P(r²), P of degree 7 interpolating
+/// atan(√t)/√t at Chebyshev nodes of t ∈ [0, 1] (relative error 1.2e-7, about f32's rounding;
+/// half the cost of libm's `atan2f`, which was a tenth of a hierarchical solve).
+fn upper_atan2(y: f32, x: f32) -> f32 {
+    const P: [f32; 8] = [
+        0.999_999_9,
+        -0.333_318_13,
+        0.199_669_62,
+        -0.140_032_9,
+        0.098_688_65,
+        -0.058_829_75,
+        0.023_780_52,
+        -0.004_559_792,
+    ];
+    let ax = x.abs();
+    let (lo, hi) = if y <= ax { (y, ax) } else { (ax, y) };
+    if hi <= 0.0 {
+        return 0.0;
+    }
+    let r = lo / hi;
+    let t = r * r;
+    let p = P.iter().rev().fold(0.0f32, |acc, &c| acc * t + c);
+    let mut angle = r * p;
+    if y > ax {
+        angle = std::f32::consts::FRAC_PI_2 - angle;
+    }
+    if x < 0.0 {
+        angle = std::f32::consts::PI - angle;
+    }
+    angle
 }
 
 /// Area-to-area form factor F(A → B) by Gauss–Legendre quadrature of [`point_to_polygon`]
@@ -105,6 +144,34 @@ mod tests {
             Vec3::new(1.0, 1.0, z),
             Vec3::new(0.0, 1.0, z),
         ]
+    }
+
+    #[test]
+    fn upper_atan2_matches_the_library_to_f32_rounding() {
+        // Against f64 atan2 over all quadrants of the upper half plane, near 0, π/2 and π:
+        // within 4e-7 rad absolute (a few f32 ulps of π) and 4e-7 relative for small angles.
+        let mut worst_abs = 0.0f64;
+        let mut worst_rel = 0.0f64;
+        for i in 0..=2000 {
+            let phi = std::f64::consts::PI * i as f64 / 2000.0;
+            for scale in [1e-6f64, 1.0, 3e5] {
+                let (y, x) = ((phi.sin() * scale).max(0.0) as f32, (phi.cos() * scale) as f32);
+                let exact = (y as f64).atan2(x as f64);
+                let got = upper_atan2(y, x) as f64;
+                worst_abs = worst_abs.max((got - exact).abs());
+                if exact > 0.0 && exact < 0.5 {
+                    worst_rel = worst_rel.max((got - exact).abs() / exact);
+                }
+            }
+        }
+        for tiny in [1e-30f32, 1e-12, 1e-6] {
+            let got = upper_atan2(tiny, 1.0) as f64;
+            worst_rel = worst_rel.max((got - tiny as f64).abs() / tiny as f64);
+        }
+        assert!(worst_abs < 4e-7, "worst absolute error {worst_abs}");
+        assert!(worst_rel < 4e-7, "worst relative error {worst_rel}");
+        assert_eq!(upper_atan2(0.0, 0.0), 0.0);
+        assert_eq!(upper_atan2(0.0, -1.0), std::f32::consts::PI);
     }
 
     #[test]
