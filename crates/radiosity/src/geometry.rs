@@ -54,6 +54,26 @@ pub fn centroid(polygon: &[Vec3]) -> Vec3 {
     }
 }
 
+/// The point of the convex planar polygon `polygon` nearest to `p`, a point of its plane: `p`
+/// itself when inside (either winding), else the nearest point of its boundary.
+pub fn nearest_point_in_convex(polygon: &[Vec3], p: Vec3) -> Vec3 {
+    let n = vector_area2(polygon);
+    let k = polygon.len();
+    let mut inside = true;
+    let (mut nearest, mut nearest_d2) = (p, f32::INFINITY);
+    for (i, &a) in polygon.iter().enumerate() {
+        let e = polygon[(i + 1) % k] - a;
+        inside &= e.cross(p - a).dot(n) >= 0.0;
+        let t = ((p - a).dot(e) / e.length_squared().max(f32::MIN_POSITIVE)).clamp(0.0, 1.0);
+        let q = a + e * t;
+        let d2 = (q - p).length_squared();
+        if d2 < nearest_d2 {
+            (nearest, nearest_d2) = (q, d2);
+        }
+    }
+    if inside { p } else { nearest }
+}
+
 /// Largest distance (m) of a vertex from the plane through the centroid with the polygon's normal,
 /// with the index of that vertex.
 pub fn planarity_error(polygon: &[Vec3], n: Vec3) -> (usize, f32) {
@@ -155,6 +175,22 @@ mod tests {
             Vec3::new(1.0, 1.0, 0.0),
             Vec3::new(0.0, 1.0, 0.0),
         ]
+    }
+
+    #[test]
+    fn nearest_point_in_a_square_is_the_point_inside_and_the_clamped_point_outside() {
+        let square = unit_square();
+        let mut reversed = square.clone();
+        reversed.reverse();
+        for polygon in [&square, &reversed] {
+            let inside = Vec3::new(0.3, 0.6, 0.0);
+            assert_eq!(nearest_point_in_convex(polygon, inside), inside);
+            // Beyond an edge: the foot on that edge; beyond a corner: the corner.
+            let edge = nearest_point_in_convex(polygon, Vec3::new(0.25, -2.0, 0.0));
+            assert!((edge - Vec3::new(0.25, 0.0, 0.0)).length() < 1e-6, "{edge}");
+            let corner = nearest_point_in_convex(polygon, Vec3::new(3.0, 2.0, 0.0));
+            assert!((corner - Vec3::new(1.0, 1.0, 0.0)).length() < 1e-6, "{corner}");
+        }
     }
 
     #[test]

@@ -43,8 +43,8 @@ use rayon::prelude::*;
 
 use self::final_gather::FinalGather;
 use self::link::{
-    Estimate, LINK_BYTES, Link, PARTIAL_WEIGHT, REACH_BINS, REACH_RAYS, ReachProfile, Visibility, estimate, rays_for,
-    reach_profile,
+    Estimate, LINK_BYTES, Link, NEAR_WEIGHT, PARTIAL_WEIGHT, REACH_BINS, REACH_RAYS, ReachProfile, Visibility,
+    estimate, rays_for, reach_profile,
 };
 use self::tree::{NodeId, Tree};
 use super::{Progress, Solution, SolveSettings, SolveStats, Sources, ambient_term, power};
@@ -200,6 +200,7 @@ pub(crate) fn solve_with_links(
         bound: f32::INFINITY,
         rays: 0,
         partial: false,
+        near: false,
     };
     let mut links: Vec<Link> = if tree.nodes[0].is_cluster() {
         vec![root_self]
@@ -388,8 +389,9 @@ fn scale_bin(node: &tree::Node, d0: f32) -> usize {
 /// Per node, its area-weighted reach at its parent's scale (1 for the root): the weight push and
 /// pull give a child.
 ///
-/// Light reaches a node through its own links from sources at least about the node's size away
-/// (the oracle splits pairs closer than their size, see [`link::estimate`]), so an occluder
+/// Light reaches a node through its own links from sources mostly at least about the node's size
+/// away (the oracle splits pairs closer than their size, or weighs them [`NEAR_WEIGHT`] times
+/// more where both have outlines, see [`link::estimate`]), so an occluder
 /// nearer than that shadows the node's parts from all of them at once, and light from that
 /// occluder itself comes through finer links. Sharing coarse light by children's reach at the
 /// parent's size puts it where it can arrive; pulling B with the same weights sends a node's
@@ -638,7 +640,7 @@ impl Refiner<'_> {
             return f32::INFINITY;
         }
         let rho = self.tree.node(l.receiver).rho_max;
-        let weight = if l.partial { PARTIAL_WEIGHT } else { 1.0 };
+        let weight = if l.partial { PARTIAL_WEIGHT } else { 1.0 } * if l.near { NEAR_WEIGHT } else { 1.0 };
         weight * rho * node_b[l.source.0 as usize].max_element() * l.bound / self.threshold.max(f32::MIN_POSITIVE)
     }
 
@@ -654,8 +656,12 @@ impl Refiner<'_> {
         } else {
             f32::INFINITY
         };
-        estimate(self.tree, self.mesh, r, s, scratch, self.tol, split_above).map(|Estimate { form_factor, bound }| {
-            Link {
+        estimate(self.tree, self.mesh, r, s, scratch, self.tol, split_above).map(
+            |Estimate {
+                 form_factor,
+                 bound,
+                 near,
+             }| Link {
                 receiver: r,
                 source: s,
                 transfer: form_factor,
@@ -663,8 +669,9 @@ impl Refiner<'_> {
                 bound,
                 rays: 0,
                 partial: false,
-            }
-        })
+                near,
+            },
+        )
     }
 
     fn decide(&self, l: &Link, node_b: &[Rgb], stop: bool, scratch: &mut Vec<Vec3>) -> Outcome {

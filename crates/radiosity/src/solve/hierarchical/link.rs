@@ -13,9 +13,10 @@
 //!
 //! The refinement bound replaces each k by an upper bound (1 for a cluster, the largest cosine
 //! toward the other node's bounding box for a planar node), takes the largest exact factor
-//! from the receiver's centre and corners where the source has an outline (the disk formula
-//! at those points when the source is far, see `FAR_BOUND`), and multiplies by
-//! max(1, A_r/A_s) (F_sr = F_rs·A_r/A_s is what shrinks when the receiver is split).
+//! from the receiver's centre, corners and the point under the source where the source has an
+//! outline (the disk formula at those points when the source is far, see `FAR_BOUND`), and
+//! multiplies by max(1, A_r/A_s) (F_sr = F_rs·A_r/A_s is what shrinks when the receiver is
+//! split).
 
 use glam::Vec3;
 use rand::Rng;
@@ -43,6 +44,8 @@ pub struct Link {
     pub rays: u16,
     /// Some of those rays were blocked and some were not: the link straddles a shadow.
     pub partial: bool,
+    /// The nodes are closer than the receiver's size ([`Estimate::near`]).
+    pub near: bool,
 }
 
 /// How much more a partially visible link weighs in the oracle. A visible link's transfer errs
@@ -50,6 +53,14 @@ pub struct Link {
 /// boundary the hidden part of the receiver gets light it should not get at all, and re-emits it
 /// toward surfaces it cannot see: such links are refined down to ε/8.
 pub const PARTIAL_WEIGHT: f32 = 8.0;
+
+/// How much more a pair of outlined nodes closer than the receiver's size weighs in the oracle.
+/// Across such a receiver the factor varies by a multiple of its mean (toward a shared edge it
+/// grows without bound), and the push shares the mean out evenly. Splitting every such pair
+/// whatever its source's radiosity (as pairs without outlines must be) made a sixth of the 10k
+/// office's rays at ε 0.3; weighing it 16 times keeps the error within the seeds' spread
+/// there and in the mug in a box (4 times: +0.2 points in the mug at ε 0.3).
+pub const NEAR_WEIGHT: f32 = 16.0;
 
 /// Squared distance over the source's squared box diagonal beyond which sampled transfers use the
 /// point formula instead of Lambert's contour integral.
@@ -72,8 +83,12 @@ pub const LINK_BYTES: usize = std::mem::size_of::<Link>();
 pub struct Estimate {
     /// F(receiver → source) without occlusion.
     pub form_factor: f32,
-    /// max(F_rs, F_sr) with bounded cosines; infinite for a cluster's self-link (always split).
+    /// max(F_rs, F_sr) with bounded cosines; infinite for a pair that must be split (a
+    /// cluster's self-link, or a pair closer than its size without outlines).
     pub bound: f32,
+    /// Outlined nodes closer than the receiver's size: the oracle weighs the pair
+    /// [`NEAR_WEIGHT`] times more.
+    pub near: bool,
 }
 
 /// The unoccluded estimate for `r ← s`, or `None` when no energy can pass: a planar node's
@@ -97,6 +112,7 @@ pub fn estimate(
         return nr.is_cluster().then_some(Estimate {
             form_factor: 0.0,
             bound: f32::INFINITY,
+            near: false,
         });
     }
     if !nr.is_cluster() && nr.surface() == ns.surface() {
@@ -155,28 +171,34 @@ pub fn estimate(
     // Without an exact outline the transfer is sampled with the point-to-disk kernel, whose
     // 1/r² peak makes few samples hopeless when the nodes are about as large as their distance
     // (a 48 m room's coarse links lost or made tens of percent of the power): such a pair must
-    // be split (Sillion 1995 separates clusters the same way).
-    // With an outline the source's size does not matter, but the receiver's still does: its
-    // centre and corners no longer bound a factor that peaks somewhere inside it.
+    // be split (Sillion 1995 separates clusters the same way). With an outline the source's size
+    // does not matter. The receiver's still does: its centre and corners no longer bound a
+    // factor that peaks somewhere inside it. A receiver with an outline is bounded where the
+    // factor peaks too (see below), so such a pair is only weighed more ([`NEAR_WEIGHT`]).
     let exact = !nr.is_cluster() && (tree.leaf_element(s).is_some() || tree.outline(s).is_some());
-    let receiver_size = (nr.hi - nr.lo).length();
-    let size = if exact {
-        receiver_size
-    } else {
-        receiver_size.max((ns.hi - ns.lo).length())
+    let receiver_outlined = tree.leaf_element(r).is_some() || tree.outline(r).is_some();
+    let receiver_size2 = (nr.hi - nr.lo).length_squared();
+    let near = receiver_size2 > dist2;
+    let split = match (exact, receiver_outlined) {
+        (true, true) => false,
+        (true, false) => near,
+        (false, _) => receiver_size2.max((ns.hi - ns.lo).length_squared()) > dist2,
     };
+    let near = near && !split;
     let finish = |bound: f32| {
-        if size * size > dist2 {
+        if split {
             f32::INFINITY
         } else {
             bound * (nr.area / ns.area).max(1.0)
         }
     };
     let cheap = finish(bound);
-    if cheap > split_above {
+    let weight = if near { NEAR_WEIGHT } else { 1.0 };
+    if weight * cheap > split_above {
         return Some(Estimate {
             form_factor,
             bound: cheap,
+            near,
         });
     }
     if !nr.is_cluster() {
@@ -203,15 +225,28 @@ pub fn estimate(
             // The factor varies over the receiver: take the largest at its corners (pulled 10 %
             // toward the centre, off any edge it shares with the source), so links next to a
             // contact edge, where the factor peaks, are refined.
-            let receiver_outline = tree.exact_outline(mesh, r);
-            for corner in receiver_outline.as_deref().unwrap_or(&[]) {
-                bound = bound.max(at(nr.center + 0.9 * (*corner - nr.center), scratch));
+            // And where it peaks inside the receiver: under the source, at the foot of the
+            // source's centre on the receiver's plane, or the receiver's point nearest to it
+            // (pulled in like the corners).
+            if let Some(receiver_outline) = tree.exact_outline(mesh, r) {
+                for corner in receiver_outline.iter() {
+                    bound = bound.max(at(nr.center + 0.9 * (*corner - nr.center), scratch));
+                }
+                let foot = ns.center - nr.normal * (ns.center - nr.center).dot(nr.normal);
+                let nearest = geometry::nearest_point_in_convex(&receiver_outline, foot);
+                let peak = if nearest == foot {
+                    foot
+                } else {
+                    nr.center + 0.9 * (nearest - nr.center)
+                };
+                bound = bound.max(at(peak, scratch));
             }
         }
     }
     Some(Estimate {
         form_factor,
         bound: finish(bound),
+        near,
     })
 }
 

@@ -541,6 +541,73 @@ fn floor_under(half_floor: f32, over: crate::scene::Shape) -> PreparedScene {
 }
 
 #[test]
+fn a_receiver_near_its_source_is_bounded_where_the_factor_peaks_and_weighed_not_split() {
+    use crate::scene::Shape;
+    // A 0.2 m square 0.1 m above a 2 m floor, facing it, above a point far from the floor's
+    // centre and corners. The factor from the floor peaks under the square (about 0.5), where
+    // the centre and corners see almost nothing (under 0.003).
+    let (x0, z0, h, a) = (0.5f32, -0.4f32, 0.1f32, 0.1f32);
+    let scene = floor_under(
+        1.0,
+        Shape::Quad {
+            corner: [x0 - a, h, z0 - a],
+            edge_u: [2.0 * a, 0.0, 0.0],
+            edge_v: [0.0, 0.0, 2.0 * a],
+        },
+    );
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let tree = Tree::build(&mesh);
+    let top = |object: &str| {
+        (0..tree.nodes.len() as u32)
+            .map(NodeId)
+            .filter(|&n| {
+                let node = tree.node(n);
+                node.surface()
+                    .is_some_and(|surface| scene.surfaces[surface.0 as usize].object == object)
+            })
+            .max_by(|&p, &q| tree.node(p).area.total_cmp(&tree.node(q).area))
+            .unwrap()
+    };
+    let (floor, square) = (top("floor"), top("over"));
+    let polygon = tree.exact_outline(&mesh, square).unwrap().to_vec();
+    let mut scratch = Vec::new();
+    let estimate = link::estimate(
+        &tree,
+        &mesh,
+        floor,
+        square,
+        &mut scratch,
+        1e-6 * scene.scale(),
+        f32::INFINITY,
+    )
+    .unwrap();
+    // The square is within the floor's size, and both have outlines: weighed, not split.
+    assert!(estimate.near && estimate.bound.is_finite(), "{estimate:?}");
+    // Brute force: the largest factor over a 1 cm grid of the floor.
+    let mut peak = 0.0f32;
+    for i in 0..=200 {
+        for k in 0..=200 {
+            let x = Vec3::new(-1.0 + 0.01 * i as f32, 0.0, -1.0 + 0.01 * k as f32);
+            peak = peak.max(crate::form_factor::analytic::point_to_polygon(
+                x,
+                Vec3::Y,
+                &polygon,
+                &mut scratch,
+            ));
+        }
+    }
+    // The bound is the largest factor it evaluates times A_floor/A_square (F_sr from F_rs); the
+    // foot of the square's centre is the grid's peak point, so within f32 rounding.
+    let area_ratio = tree.node(floor).area / tree.node(square).area;
+    assert!(peak > 0.4, "peak {peak}");
+    assert!(
+        estimate.bound >= 0.999 * peak * area_ratio,
+        "bound {} vs peak {peak} × {area_ratio}",
+        estimate.bound
+    );
+}
+
+#[test]
 fn reach_counts_back_faces_as_blocked_at_every_distance() {
     use crate::scene::Shape;
     use crate::testing::catalogue::point_to_parallel_rectangle;
