@@ -58,8 +58,8 @@ pub const PARTIAL_WEIGHT: f32 = 8.0;
 /// Across such a receiver the factor varies by a multiple of its mean (toward a shared edge it
 /// grows without bound), and the push shares the mean out evenly. Splitting every such pair
 /// whatever its source's radiosity (as pairs without outlines must be) made a sixth of the 10k
-/// office's rays at ε 0.3; weighing it 16 times keeps the error within the seeds' spread
-/// there and in the mug in a box (4 times: +0.2 points in the mug at ε 0.3).
+/// office's links (8 % of its rays) at ε 0.3; weighing it 16 times keeps the error within the
+/// seeds' spread there and in the mug in a box (4 times: +0.2 points in the mug at ε 0.3).
 pub const NEAR_WEIGHT: f32 = 16.0;
 
 /// Squared distance over the source's squared box diagonal beyond which sampled transfers use the
