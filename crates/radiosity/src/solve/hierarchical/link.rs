@@ -175,16 +175,14 @@ pub fn estimate(
     // does not matter. The receiver's still does: its centre and corners no longer bound a
     // factor that peaks somewhere inside it. A receiver with an outline is bounded where the
     // factor peaks too (see below), so such a pair is only weighed more ([`NEAR_WEIGHT`]).
-    let exact = !nr.is_cluster() && (tree.leaf_element(s).is_some() || tree.outline(s).is_some());
-    let receiver_outlined = tree.leaf_element(r).is_some() || tree.outline(r).is_some();
+    let exact = !nr.is_cluster() && tree.has_exact_outline(s);
     let receiver_size2 = (nr.hi - nr.lo).length_squared();
-    let near = receiver_size2 > dist2;
-    let split = match (exact, receiver_outlined) {
-        (true, true) => false,
-        (true, false) => near,
-        (false, _) => receiver_size2.max((ns.hi - ns.lo).length_squared()) > dist2,
+    let closer_than_receiver = receiver_size2 > dist2;
+    let (split, near) = match (exact, tree.has_exact_outline(r)) {
+        (true, true) => (false, closer_than_receiver),
+        (true, false) => (closer_than_receiver, false),
+        (false, _) => (receiver_size2.max((ns.hi - ns.lo).length_squared()) > dist2, false),
     };
-    let near = near && !split;
     let finish = |bound: f32| {
         if split {
             f32::INFINITY

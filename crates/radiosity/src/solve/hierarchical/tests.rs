@@ -784,20 +784,33 @@ fn final_gather_halves_the_distance_to_the_full_matrix() {
     let mesh = testing::mesh(&scene, 0.1, 0.1);
     let reference = full_matrix(&scene, &mesh);
     for epsilon in [0.3f32, 0.1, 0.03] {
-        let (alone, gathered) = alone_and_gathered(&scene, &mesh, epsilon);
-        let (a, g) = (
-            relative_error(&mesh, &alone.radiosity, &reference),
-            relative_error(&mesh, &gathered.radiosity, &reference),
-        );
-        eprintln!("ε {epsilon}: alone {a:.5}, gathered {g:.5}");
         // The gather resolves every coarse link at the elements with the full matrix's kernel;
         // what remains is the sources' error after one reflection (ρ = 0.7) and one ray per
         // pair. Measured 2.1–3.5× lower (0.0278 → 0.0135, 0.0185 → 0.0060, 0.0091 → 0.0026):
         // half is the claim with margin, and 0.05·√ε the law of the test above, ten times
         // tighter, with 2–4× margin.
-        assert!(g < 0.5 * a, "ε {epsilon}: gathered {g} vs alone {a}");
-        assert!(g < 0.05 * (epsilon as f64).sqrt(), "ε {epsilon}: gathered {g}");
+        gather_halves_the_distance(&scene, &mesh, &reference, epsilon, "lamp");
     }
+}
+
+/// Solves alone and gathered at `epsilon`, asserts that the gathered solution is less than half
+/// as far from `reference` as the hierarchy alone and under 0.05·√ε, and returns both.
+fn gather_halves_the_distance(
+    scene: &PreparedScene,
+    mesh: &Mesh,
+    reference: &[Rgb],
+    epsilon: f32,
+    what: &str,
+) -> (Solution, Solution) {
+    let (alone, gathered) = alone_and_gathered(scene, mesh, epsilon);
+    let (a, g) = (
+        relative_error(mesh, &alone.radiosity, reference),
+        relative_error(mesh, &gathered.radiosity, reference),
+    );
+    eprintln!("{what}, ε {epsilon}: alone {a:.5}, gathered {g:.5}");
+    assert!(g < 0.5 * a, "{what}, ε {epsilon}: gathered {g} vs alone {a}");
+    assert!(g < 0.05 * (epsilon as f64).sqrt(), "{what}, ε {epsilon}: gathered {g}");
+    (alone, gathered)
 }
 
 #[test]
@@ -1002,17 +1015,9 @@ fn final_gather_keeps_point_lights_first_shot() {
     let scene = testing::prepare(&desc);
     let mesh = testing::mesh(&scene, 0.1, 0.1);
     let reference = full_matrix(&scene, &mesh);
-    let epsilon = 0.1;
-    let (alone, gathered) = alone_and_gathered(&scene, &mesh, epsilon);
-    let (a, g) = (
-        relative_error(&mesh, &alone.radiosity, &reference),
-        relative_error(&mesh, &gathered.radiosity, &reference),
-    );
-    eprintln!("point light, ε {epsilon}: alone {a:.5}, gathered {g:.5}");
     // As with the lamp (the test above): less than half the hierarchy's distance, and under
     // 0.05·√ε. Losing the first shot would be most of the light.
-    assert!(g < 0.5 * a, "gathered {g} vs alone {a}");
-    assert!(g < 0.05 * (epsilon as f64).sqrt(), "gathered {g}");
+    let (alone, gathered) = gather_halves_the_distance(&scene, &mesh, &reference, 0.1, "point light");
     // Direct light is the first shot alone, in both.
     for (x, y) in gathered.direct_irradiance.iter().zip(&alone.direct_irradiance) {
         assert!(

@@ -179,6 +179,11 @@ impl Tree {
         }
     }
 
+    /// Whether [`Tree::exact_outline`] has one for the node (without building it).
+    pub fn has_exact_outline(&self, id: NodeId) -> bool {
+        self.node(id).is_leaf() || self.outline(id).is_some()
+    }
+
     /// The element of a leaf node.
     pub fn leaf_element(&self, id: NodeId) -> Option<ElementId> {
         let n = self.node(id);
