@@ -13,6 +13,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use radiosity::enums::{FormFactorMethod, Meshing, RenderMode, Shading, Solver, VertexRadiosity};
 use radiosity::export;
+use radiosity::mesh::uniform;
 use radiosity::pipeline;
 use radiosity::prepared::PreparedScene;
 use radiosity::ray::RayBackend;
@@ -122,8 +123,8 @@ struct SceneArgs {
     /// (.radsol). Defaults to `cornell-box`.
     scene: Option<String>,
 
-    /// Target element count of a generated scene (`office`): the generator picks the desk grid
-    /// and the element size to meet it.
+    /// Target element count: a generated scene (`office`) picks its desk grid and element size
+    /// to meet it; any other scene its uniform element and patch edge (keeping their ratio).
     #[arg(long)]
     size: Option<usize>,
 
@@ -408,22 +409,48 @@ fn run() -> Result<()> {
     }
 }
 
-fn load_scene(spec: &str, size: Option<usize>) -> Result<(SceneDescription, String)> {
+/// The scene of `spec` and its name. A generated scene meets `size` itself; for any other the
+/// size is returned, for the uniform mesh to meet once the scene is prepared.
+fn load_scene(spec: &str, size: Option<usize>) -> Result<(SceneDescription, String, Option<usize>)> {
     let path = Path::new(spec);
     let is_file_like = path.extension().is_some() || path.exists();
     if is_file_like {
-        if size.is_some() {
-            bail!("--size applies to generated scenes (office), not to the file {spec}");
-        }
         let loaded = scene::load_file_with_warnings(path)?;
         for w in &loaded.warnings {
             eprintln!("warning: {w}");
         }
         let desc = loaded.description;
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
-        return Ok((desc, stem));
+        return Ok((desc, stem, size));
     }
-    Ok((scene::builtin::builtin_sized(spec, size)?, spec.to_string()))
+    if scene::builtin::GENERATED_SCENES.iter().any(|(name, _)| *name == spec) {
+        return Ok((scene::builtin::builtin_sized(spec, size)?, spec.to_string(), None));
+    }
+    Ok((scene::builtin::builtin(spec)?, spec.to_string(), size))
+}
+
+/// Largest `--size` of a scene that is not generated (the office's limit too).
+const MAX_MESH_SIZE: usize = radiosity::scene::office::SIZE_RANGE.1;
+
+/// Sets the uniform element and patch edges for about `target` elements (the patch edge keeps
+/// its ratio to the element edge), printing what they give.
+fn size_mesh(scene: &mut PreparedScene, target: usize) {
+    let s = &scene.settings;
+    let settings = uniform::sized_for(scene, target, s.patch_size / s.element_size);
+    let n = uniform::element_count(scene, settings);
+    scene.settings.element_size = settings.element_size;
+    scene.settings.patch_size = settings.patch_size;
+    say!(
+        "mesh size:     {n} uniform elements for --size {target}: element edge {:.4} m, patch edge {:.4} m",
+        settings.element_size,
+        settings.patch_size
+    );
+    if n as f64 > 1.25 * target as f64 {
+        eprintln!(
+            "warning: --size {target} is below what the scene's {} surfaces allow (one element per quad and per fan triangle): meshed to {n}",
+            scene.surfaces.len()
+        );
+    }
 }
 
 fn apply_overrides(desc: &mut SceneDescription, args: &SceneArgs) -> Result<()> {
@@ -524,19 +551,32 @@ fn load_solution(path: &Path, backend: RayBackend) -> Result<(PreparedScene, Sol
 
 /// Loads the scene of SceneArgs with its overrides and prepares it, printing a line.
 fn prepare_scene(args: &SceneArgs) -> Result<(SceneDescription, PreparedScene, String)> {
-    let (mut desc, stem) = load_scene(args.scene_spec(), args.size)?;
+    let (mut desc, stem, mesh_target) = load_scene(args.scene_spec(), args.size)?;
+    if let Some(target) = mesh_target {
+        if args.element_size.is_some() || args.patch_size.is_some() {
+            bail!(
+                "--size sets the element and patch size of {stem}: give --size or --element-size/--patch-size, not both"
+            );
+        }
+        if !(1..=MAX_MESH_SIZE).contains(&target) {
+            bail!("--size {target} is out of range: 1 to {MAX_MESH_SIZE} elements");
+        }
+    }
     apply_overrides(&mut desc, args)?;
     if args.matrix_memory_gib.is_some_and(|g| g.is_nan() || g <= 0.0) {
         bail!("--matrix-memory-gib must be positive");
     }
     let t = Instant::now();
-    let scene = PreparedScene::with_backend(&desc, args.backend()?)?;
+    let mut scene = PreparedScene::with_backend(&desc, args.backend()?)?;
     say!(
         "scene:         {stem} ({} surfaces, {} lights, prepared in {:.3} s)",
         scene.surfaces.len(),
         scene.lights.len(),
         t.elapsed().as_secs_f64()
     );
+    if let Some(target) = mesh_target {
+        size_mesh(&mut scene, target);
+    }
     Ok((desc, scene, stem))
 }
 

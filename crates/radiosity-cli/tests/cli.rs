@@ -578,7 +578,7 @@ fn renders_the_generated_office_with_the_hierarchical_solver() {
         .unwrap();
     assert!(alone.status.success(), "{}", String::from_utf8_lossy(&alone.stderr));
     assert_eq!(gathered(&String::from_utf8_lossy(&alone.stdout)), 0);
-    // Any scene takes the solver; a size only applies to generated scenes.
+    // Any scene takes the solver.
     let cornell = radiosity()
         .args([
             "solve",
@@ -594,16 +594,68 @@ fn renders_the_generated_office_with_the_hierarchical_solver() {
         .output()
         .unwrap();
     assert!(cornell.status.success(), "{}", String::from_utf8_lossy(&cornell.stderr));
-    let sized = radiosity()
-        .args(["render", "cornell-box", "--size", "1000"])
-        .output()
-        .unwrap();
-    assert!(!sized.status.success());
-    assert!(String::from_utf8_lossy(&sized.stderr).contains("not generated"));
     let bad = radiosity()
         .args(["render", "office", "--hierarchical-epsilon=-1"])
         .output()
         .unwrap();
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("hierarchical_epsilon"));
+}
+
+/// The element count of a `mesh:` line.
+fn meshed_elements(stdout: &str) -> usize {
+    let line = stdout.lines().find(|l| l.starts_with("mesh:")).expect("a mesh line");
+    line.split_whitespace()
+        .nth(1)
+        .unwrap()
+        .parse()
+        .expect("an element count")
+}
+
+#[test]
+fn sizes_the_mesh_of_any_scene_to_an_element_count() {
+    let dir = temp_dir("sized");
+    let obj = dir.join("box.obj");
+    let export = radiosity()
+        .args(["export", "cornell-box", "-o"])
+        .arg(&obj)
+        .output()
+        .unwrap();
+    assert!(export.status.success(), "{}", String::from_utf8_lossy(&export.stderr));
+    let solve = |scene: &std::ffi::OsStr, extra: &[&str]| {
+        radiosity()
+            .arg("solve")
+            .arg(scene)
+            .args(extra)
+            .args(["--quiet", "-o"])
+            .arg(dir.join("out.radsol"))
+            .output()
+            .unwrap()
+    };
+    for scene in [std::ffi::OsStr::new("cornell-box"), obj.as_os_str()] {
+        let out = solve(scene, &["--size", "2500"]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let n = meshed_elements(&String::from_utf8_lossy(&out.stdout));
+        // The box's five equal walls step the count together, 2186 to 2636 elements near
+        // 2500: the nearest is 5.4 % off (the library's test checks the search finds it).
+        assert!((n as f64 / 2500.0 - 1.0).abs() < 0.12, "{scene:?}: {n} elements");
+    }
+    // Fewer than the surfaces allow: the coarsest mesh, and a warning saying so.
+    let few = solve(obj.as_os_str(), &["--size", "3"]);
+    assert!(few.status.success(), "{}", String::from_utf8_lossy(&few.stderr));
+    assert!(meshed_elements(&String::from_utf8_lossy(&few.stdout)) >= 17);
+    assert!(String::from_utf8_lossy(&few.stderr).contains("below what the scene's 17 surfaces allow"));
+    for (args, says) in [
+        (&["--size", "2500", "--element-size", "0.1"][..], "not both"),
+        (&["--size", "0"][..], "out of range"),
+    ] {
+        let out = solve(obj.as_os_str(), args);
+        assert!(!out.status.success(), "{args:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(says),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(out.stdout.is_empty(), "{args:?} should fail before preparing");
+    }
 }

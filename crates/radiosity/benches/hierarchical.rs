@@ -3,7 +3,9 @@
 //! full matrix as far as each fits.
 //!
 //! `cargo bench -p radiosity --bench hierarchical` (1k, 10k, 100k, 1M elements; add
-//! `-- --quick` for 1k and 10k only, `-- --sizes 1000,50000` for others). Each configuration
+//! `-- --quick` for 1k and 10k only, `-- --sizes 1000,50000` for others, `-- --scene FILE`
+//! (a scene or mesh file, or a built-in name) for any scene instead of the office, its uniform
+//! mesh sized to each element count as `radiosity render FILE --size N` does). Each configuration
 //! runs in a child process, so its peak memory (VmHWM: resident high-water mark of the whole
 //! process, mesh and scene included) is its own.
 //!
@@ -31,12 +33,16 @@ use radiosity::enums::Solver;
 use radiosity::mesh::uniform;
 use radiosity::pipeline;
 use radiosity::prepared::PreparedScene;
+use radiosity::scene::builtin::builtin;
+use radiosity::scene::load::load_file;
 use radiosity::scene::office::office;
 use radiosity::solve::{self, Silent};
 
 /// One configuration: a solver and its accuracy knob (ε, or the unshot/residual threshold).
 #[derive(Clone, Debug)]
 struct Config {
+    /// `office` (generated at the size), or a scene file or built-in meshed to the size.
+    scene: String,
     size: usize,
     solver: Solver,
     knob: f32,
@@ -59,8 +65,32 @@ struct Outcome {
     error: Option<f64>,
 }
 
-fn reference_path(size: usize) -> PathBuf {
-    std::env::temp_dir().join(format!("radiosity-bench-hier-ref-{size}.f32"))
+fn reference_path(scene: &str, size: usize) -> PathBuf {
+    let name: String = scene
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    std::env::temp_dir().join(format!("radiosity-bench-hier-ref-{name}-{size}.f32"))
+}
+
+/// The scene of a configuration, prepared, with its uniform mesh sized to `size` elements
+/// unless it is the generated office (which meets the size itself).
+fn prepare(scene: &str, size: usize) -> PreparedScene {
+    if scene == "office" {
+        return PreparedScene::new(&office(size).expect("office size in range")).expect("the office prepares");
+    }
+    let path = std::path::Path::new(scene);
+    let desc = if path.exists() {
+        load_file(path).unwrap_or_else(|e| panic!("{e}"))
+    } else {
+        builtin(scene).unwrap_or_else(|e| panic!("{e}"))
+    };
+    let mut prepared = PreparedScene::new(&desc).unwrap_or_else(|e| panic!("{scene}: {e}"));
+    let s = &prepared.settings;
+    let sized = uniform::sized_for(&prepared, size, s.patch_size / s.element_size);
+    prepared.settings.element_size = sized.element_size;
+    prepared.settings.patch_size = sized.patch_size;
+    prepared
 }
 
 fn peak_mib() -> f64 {
@@ -74,8 +104,7 @@ fn peak_mib() -> f64 {
 
 /// Runs one configuration in this process and prints its RESULT line.
 fn child(c: &Config) {
-    let desc = office(c.size).expect("office size in range");
-    let scene = PreparedScene::new(&desc).expect("the office prepares");
+    let scene = prepare(&c.scene, c.size);
     let mut settings = pipeline::solve_settings(&scene.settings);
     settings.solver = c.solver;
     match c.solver {
@@ -96,7 +125,7 @@ fn child(c: &Config) {
     let mesh = uniform::mesh(&scene, pipeline::mesh_settings(&scene.settings));
     let sol = solve::solve(&scene, &mesh, &settings, &Silent).expect("solves");
     let seconds = t.elapsed().as_secs_f64();
-    let path = reference_path(c.size);
+    let path = reference_path(&c.scene, c.size);
     let error = if c.reference {
         let bytes: Vec<u8> = sol
             .radiosity
@@ -141,6 +170,7 @@ fn run(c: &Config) -> Option<Outcome> {
     let out = Command::new(exe)
         .args([
             "--child",
+            &c.scene,
             &c.size.to_string(),
             c.solver.name(),
             &c.knob.to_string(),
@@ -210,17 +240,23 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     if let Some(i) = args.iter().position(|a| a == "--child") {
         let c = Config {
-            size: args[i + 1].parse().expect("size"),
-            solver: args[i + 2].parse().expect("solver"),
-            knob: args[i + 3].parse().expect("knob"),
-            rays: args[i + 4].parse().expect("rays"),
-            reference: args[i + 5] == "ref",
-            gather: args[i + 6] == "gather",
+            scene: args[i + 1].clone(),
+            size: args[i + 2].parse().expect("size"),
+            solver: args[i + 3].parse().expect("solver"),
+            knob: args[i + 4].parse().expect("knob"),
+            rays: args[i + 5].parse().expect("rays"),
+            reference: args[i + 6] == "ref",
+            gather: args[i + 7] == "gather",
         };
         child(&c);
         return;
     }
     let quick = args.iter().any(|a| a == "--quick");
+    let scene = match args.iter().position(|a| a == "--scene") {
+        Some(i) => args.get(i + 1).expect("--scene FILE").clone(),
+        None => "office".to_string(),
+    };
+    println!("scene: {scene}");
     let sizes: Vec<usize> = match args.iter().position(|a| a == "--sizes") {
         Some(i) => args[i + 1].split(',').map(|s| s.parse().expect("size")).collect(),
         None if quick => vec![1_000, 10_000],
@@ -266,12 +302,13 @@ fn main() {
         std::io::stdout().flush().ok();
     };
     for &size in &sizes {
-        let _ = std::fs::remove_file(reference_path(size));
+        let _ = std::fs::remove_file(reference_path(&scene, size));
         // The reference is the system both solvers approximate: the full element matrix, solved
         // by Gauss–Seidel (n² floats: 1.6 GB at 20k elements), on its own random stream.
         let with_reference = size <= 20_000;
         if with_reference {
             let reference = Config {
+                scene: scene.clone(),
                 size,
                 solver: Solver::GaussSeidel,
                 knob: 1e-5,
@@ -290,6 +327,7 @@ fn main() {
             for rays in [1, 4, 16] {
                 for threshold in [0.1f32, 0.05, 0.03, 0.02, 0.01, 0.005, 0.003] {
                     let c = Config {
+                        scene: scene.clone(),
                         size,
                         solver: Solver::Progressive,
                         knob: threshold,
@@ -320,6 +358,7 @@ fn main() {
         for &(rays, gather) in runs {
             for &epsilon in epsilons {
                 let c = Config {
+                    scene: scene.clone(),
                     size,
                     solver: Solver::Hierarchical,
                     knob: epsilon,

@@ -80,15 +80,13 @@ fn element_size_for(scene: &PreparedScene, patch_size: f32, target: usize) -> f3
     let (mut lo, mut hi) = (0.001f32, 0.5f32);
     for _ in 0..30 {
         let mid = (lo * hi).sqrt();
-        let n = uniform::mesh(
+        let n = uniform::element_count(
             scene,
             UniformSettings {
                 element_size: mid,
                 patch_size,
             },
-        )
-        .elements
-        .len();
+        );
         if n > target { lo = mid } else { hi = mid }
     }
     hi

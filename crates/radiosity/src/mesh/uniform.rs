@@ -33,28 +33,116 @@ pub fn mesh(scene: &PreparedScene, settings: UniformSettings) -> Mesh {
         builder.index.clear();
         let id = SurfaceId(s as u32);
         let v = &surface.vertices;
-        if v.len() == 4 {
-            builder.quad(scene, id, [v[0], v[1], v[2], v[3]], patch_size, settings.element_size);
-        } else {
-            let longest = (1..v.len() - 1)
-                .flat_map(|i| {
-                    [
-                        (v[i] - v[0]).length(),
-                        (v[i + 1] - v[i]).length(),
-                        (v[i + 1] - v[0]).length(),
-                    ]
-                })
-                .fold(0.0f32, f32::max);
-            let patches = (longest / patch_size).ceil().max(1.0) as usize;
-            let per_patch = (longest / patches as f32 / settings.element_size).ceil().max(1.0) as usize;
-            for i in 1..v.len() - 1 {
-                builder.triangle(scene, id, [v[0], v[i], v[i + 1]], patches, per_patch);
+        match lattice(v, patch_size, settings.element_size) {
+            Lattice::Quad { patches, elements } => {
+                builder.quad(scene, id, [v[0], v[1], v[2], v[3]], patches, elements);
+            }
+            Lattice::Fan { patches, per_patch } => {
+                for i in 1..v.len() - 1 {
+                    builder.triangle(scene, id, [v[0], v[i], v[i + 1]], patches, per_patch);
+                }
             }
         }
     }
     let mut mesh = builder.mesh;
     mesh.build_adjacency();
     mesh
+}
+
+/// The number of elements [`mesh`] makes, without making them.
+pub fn element_count(scene: &PreparedScene, settings: UniformSettings) -> usize {
+    let patch_size = settings.patch_size.max(settings.element_size);
+    scene
+        .surfaces
+        .iter()
+        .map(|surface| lattice(&surface.vertices, patch_size, settings.element_size).elements(surface.vertices.len()))
+        .sum()
+}
+
+/// Settings for about `target` elements: the element edge found by bisection on the exact
+/// [`element_count`], the patch edge `patch_elements` times it (at least 1). The count cannot
+/// fall below one element per quad and per fan triangle, nor is it continuous in the edge (it
+/// steps where a lattice gains a row), so check [`element_count`] of the result where it
+/// matters.
+pub fn sized_for(scene: &PreparedScene, target: usize, patch_elements: f32) -> UniformSettings {
+    let ratio = if patch_elements.is_finite() {
+        patch_elements.max(1.0)
+    } else {
+        1.0
+    };
+    let at = |element_size: f32| UniformSettings {
+        element_size,
+        patch_size: element_size * ratio,
+    };
+    // Every surface fits in the scene's diagonal, so an edge that long gives the fewest elements;
+    // a millionth of it is finer than any target (the count is capped at 2³¹ by the mesh's ids).
+    let (mut lo, mut hi) = (scene.scale() * 1e-6, scene.scale());
+    for _ in 0..48 {
+        let mid = (lo * hi).sqrt();
+        if element_count(scene, at(mid)) > target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    // `hi` meets the target from below; `lo`, just finer, exceeds it: take the nearer.
+    let (below, above) = (element_count(scene, at(hi)), element_count(scene, at(lo)));
+    if above.abs_diff(target) < below.abs_diff(target) {
+        at(lo)
+    } else {
+        at(hi)
+    }
+}
+
+/// How a surface is cut: the shared logic of [`mesh`] and [`element_count`].
+enum Lattice {
+    /// A quad: patches along its two sides, and elements per patch along each.
+    Quad { patches: [usize; 2], elements: [usize; 2] },
+    /// Any other polygon, as a fan of triangles, each cut into `patches²` patches of
+    /// `per_patch²` elements (on the lattice of the polygon's longest edge or diagonal).
+    Fan { patches: usize, per_patch: usize },
+}
+
+impl Lattice {
+    /// Elements of a polygon of `vertices` corners cut this way.
+    fn elements(&self, vertices: usize) -> usize {
+        match *self {
+            Lattice::Quad { patches, elements } => patches[0] * elements[0] * patches[1] * elements[1],
+            Lattice::Fan { patches, per_patch } => vertices.saturating_sub(2) * (patches * per_patch).pow(2),
+        }
+    }
+}
+
+/// Cells of at most `size` along a length, at least one.
+fn cells(length: f32, size: f32) -> usize {
+    (length / size).ceil().max(1.0) as usize
+}
+
+fn lattice(v: &[Vec3], patch_size: f32, element_size: f32) -> Lattice {
+    if v.len() == 4 {
+        let len_u = (v[1] - v[0]).length().max((v[2] - v[3]).length());
+        let len_v = (v[3] - v[0]).length().max((v[2] - v[1]).length());
+        let patches = [cells(len_u, patch_size), cells(len_v, patch_size)];
+        let elements = [
+            cells(len_u / patches[0] as f32, element_size),
+            cells(len_v / patches[1] as f32, element_size),
+        ];
+        return Lattice::Quad { patches, elements };
+    }
+    let longest = (1..v.len().saturating_sub(1))
+        .flat_map(|i| {
+            [
+                (v[i] - v[0]).length(),
+                (v[i + 1] - v[i]).length(),
+                (v[i + 1] - v[0]).length(),
+            ]
+        })
+        .fold(0.0f32, f32::max);
+    let patches = cells(longest, patch_size);
+    Lattice::Fan {
+        patches,
+        per_patch: cells(longest / patches as f32, element_size),
+    }
 }
 
 struct Builder {
@@ -111,17 +199,16 @@ impl Builder {
         p.elements.end = self.mesh.elements.len() as u32;
     }
 
-    fn quad(&mut self, scene: &PreparedScene, surface: SurfaceId, q: [Vec3; 4], patch_size: f32, element_size: f32) {
-        let len_u = (q[1] - q[0]).length().max((q[2] - q[3]).length());
-        let len_v = (q[3] - q[0]).length().max((q[2] - q[1]).length());
-        let (pu, pv) = (
-            (len_u / patch_size).ceil().max(1.0) as usize,
-            (len_v / patch_size).ceil().max(1.0) as usize,
-        );
-        let (eu, ev) = (
-            (len_u / pu as f32 / element_size).ceil().max(1.0) as usize,
-            (len_v / pv as f32 / element_size).ceil().max(1.0) as usize,
-        );
+    /// A quad cut into `patches[0] × patches[1]` patches of `elements[0] × elements[1]` each.
+    fn quad(
+        &mut self,
+        scene: &PreparedScene,
+        surface: SurfaceId,
+        q: [Vec3; 4],
+        patches: [usize; 2],
+        elements: [usize; 2],
+    ) {
+        let ([pu, pv], [eu, ev]) = (patches, elements);
         let (nu, nv) = (pu * eu, pv * ev);
         let at = |i: usize, j: usize| geometry::sample_cell(&q, i as f32 / nu as f32, j as f32 / nv as f32);
         for pj in 0..pv {
@@ -233,5 +320,76 @@ mod tests {
             .flat_map(|e| e.corner_ids().to_vec())
             .collect();
         assert_eq!(used.len(), (n + 1) * (n + 2) / 2);
+    }
+
+    /// Every built-in scene: quads, fans of triangles (disks, polygons) and tessellated
+    /// primitives.
+    fn builtin_scenes() -> Vec<(&'static str, PreparedScene)> {
+        crate::scene::builtin::BUILTIN_SCENES
+            .iter()
+            .map(|(name, _, _)| (*name, testing::prepare(&crate::scene::builtin::builtin(name).unwrap())))
+            .collect()
+    }
+
+    #[test]
+    fn element_count_is_what_the_mesher_makes() {
+        for (name, scene) in builtin_scenes() {
+            for (element_size, patch_size) in [(0.3, 0.3), (0.1, 0.35), (0.04, 0.1), (0.013, 0.5)] {
+                let settings = UniformSettings {
+                    element_size: element_size * scene.scale(),
+                    patch_size: patch_size * scene.scale(),
+                };
+                assert_eq!(
+                    element_count(&scene, settings),
+                    mesh(&scene, settings).elements.len(),
+                    "{name} at {settings:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn sized_for_meets_the_target_or_the_fewest_the_surfaces_allow() {
+        for (name, scene) in builtin_scenes() {
+            // The fewest: one element per quad, one per fan triangle.
+            let fewest: usize = scene
+                .surfaces
+                .iter()
+                .map(|s| if s.vertices.len() == 4 { 1 } else { s.vertices.len() - 2 })
+                .sum();
+            let coarse = sized_for(&scene, 1, 4.0);
+            assert_eq!(mesh(&scene, coarse).elements.len(), fewest, "{name}");
+            for target in [2_500usize, 30_000] {
+                let settings = sized_for(&scene, target, 4.0);
+                assert_eq!(settings.patch_size, 4.0 * settings.element_size);
+                let n = mesh(&scene, settings).elements.len();
+                // Brute force: the count nearest the target over 4000 edges a factor 1.001
+                // apart around the one found. Lattices step together (the Cornell box's five
+                // equal walls gain a row at the same edge), so nothing near the target may
+                // exist, but the search must find the nearest count there is.
+                let nearest = (-2000..2000)
+                    .map(|k| {
+                        let edge = settings.element_size * 1.001f32.powi(k);
+                        element_count(
+                            &scene,
+                            UniformSettings {
+                                element_size: edge,
+                                patch_size: 4.0 * edge,
+                            },
+                        )
+                    })
+                    .min_by_key(|c| c.abs_diff(target))
+                    .unwrap();
+                assert!(
+                    n.abs_diff(target) <= nearest.abs_diff(target),
+                    "{name}: {n} elements for {target}, {nearest} reachable"
+                );
+                // And the lattices of dozens of surfaces step finely enough for 12 %.
+                assert!(
+                    (n as f64 / target as f64 - 1.0).abs() < 0.12,
+                    "{name}: {n} elements for {target}"
+                );
+            }
+        }
     }
 }
