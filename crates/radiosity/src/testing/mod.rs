@@ -138,6 +138,65 @@ pub fn closed_room(reflectance: f32) -> SceneDescription {
     }
 }
 
+/// `cubes` cubes of 0.1 m edge on a jittered grid filling a closed 4 × 3 × 4 m room of
+/// uniform reflectance ρ, lit by a 1 m² ceiling square: many small surfaces, each one element
+/// when the element size exceeds 0.1 m (the case clustering is for). Closed, so Σ B·A =
+/// Φ_e / (1 − ρ) as in [`closed_room`].
+pub fn cube_soup(cubes: usize, reflectance: f32) -> SceneDescription {
+    let mut objects = vec![
+        object(
+            "room",
+            "wall",
+            Shape::Box {
+                min: [0.0; 3],
+                max: [4.0, 3.0, 4.0],
+                inside: true,
+                faces: BoxFaces::default(),
+            },
+        ),
+        object(
+            "lamp",
+            "lamp",
+            Shape::Quad {
+                corner: [1.5, 2.999, 1.5],
+                edge_u: [1.0, 0.0, 0.0],
+                edge_v: [0.0, 0.0, 1.0],
+            },
+        ),
+    ];
+    // A cube grid over the room's lower 2.4 m, cells ≥ 0.2 m so cubes never touch; a fixed
+    // jitter (a hash of the index) keeps them off one lattice.
+    let side = (cubes as f64).cbrt().ceil() as usize;
+    let cell = [3.6 / side as f32, 2.4 / side as f32, 3.6 / side as f32];
+    for k in 0..cubes {
+        let (i, j, l) = (k % side, (k / side) % side, k / (side * side));
+        let jitter = |salt: u64| {
+            let h = (k as u64 ^ salt).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            ((h >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.5
+        };
+        let at = [
+            0.2 + (i as f32 + 0.5 + jitter(1)) * cell[0],
+            0.1 + (j as f32 + 0.5 + jitter(2)) * cell[1],
+            0.2 + (l as f32 + 0.5 + jitter(3)) * cell[2],
+        ];
+        objects.push(object(
+            &format!("cube {k}"),
+            "wall",
+            Shape::Box {
+                min: [at[0] - 0.05, at[1] - 0.05, at[2] - 0.05],
+                max: [at[0] + 0.05, at[1] + 0.05, at[2] + 0.05],
+                inside: false,
+                faces: BoxFaces::default(),
+            },
+        ));
+    }
+    SceneDescription {
+        materials: vec![material("wall", reflectance, 0.0), material("lamp", reflectance, 10.0)],
+        objects,
+        ..Default::default()
+    }
+}
+
 /// Solve settings for tests: tight threshold, generous limits.
 pub fn solve_settings(
     solver: crate::enums::Solver,

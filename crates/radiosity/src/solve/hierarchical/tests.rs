@@ -268,6 +268,60 @@ fn links_grow_linearly_while_matrix_pairs_grow_quadratically() {
     assert!(pair_slope > 1.8, "matrix pairs grow as n^{pair_slope:.2}: {pairs:?}");
 }
 
+#[test]
+fn clusters_keep_links_linear_in_the_number_of_small_surfaces() {
+    let rho = 0.5;
+    let (mut links, mut pairs) = (Vec::new(), Vec::new());
+    for cubes in [64usize, 128, 256, 512] {
+        let scene = testing::prepare(&testing::cube_soup(cubes, rho));
+        // 0.25 m elements: each cube face is one element, the room about 1300. (At 0.5 m the
+        // full matrix itself loses 4 % of the power at 512 cubes: a wall element's centre
+        // undersamples the 1/r² peak of a cube just in front of it.)
+        let mesh = testing::mesh(&scene, 0.25, 0.25);
+        let surfaces = scene.surfaces.len() as f64;
+        let sol = solve_any(&scene, &mesh, &gathered(0.05), &Silent).unwrap();
+        links.push((surfaces, sol.stats.hierarchy.unwrap().links as f64));
+        // Without clusters every pair of surfaces that face each other starts linked (brute force).
+        let facing = scene
+            .surfaces
+            .iter()
+            .map(|a| {
+                let ca = crate::geometry::centroid(&a.vertices);
+                scene
+                    .surfaces
+                    .iter()
+                    .filter(|b| {
+                        let cb = crate::geometry::centroid(&b.vertices);
+                        (cb - ca).dot(a.normal) > 0.0 && (ca - cb).dot(b.normal) > 0.0
+                    })
+                    .count()
+            })
+            .sum::<usize>();
+        pairs.push((surfaces, facing as f64));
+        if cubes == 512 {
+            // Thousands of one-element surfaces still conserve energy: the closed room's
+            // identity within the same ε/3 as `closed_room_radiates_emitted_power_over_one_minus_rho`.
+            let balance = EnergyBalance::of(&mesh, &sol);
+            let expected = balance.emitted / (1.0 - rho);
+            let err = ((balance.radiated - expected) / expected).abs().max_element();
+            assert!(
+                err < 0.05 / 3.0,
+                "radiated {} vs Φ/(1 − ρ) = {expected}",
+                balance.radiated
+            );
+        }
+    }
+    let (link_slope, pair_slope) = (log_log_slope(&links), log_log_slope(&pairs));
+    eprintln!("links {links:?} (n^{link_slope:.2}), facing surface pairs n^{pair_slope:.2}");
+    // Smits, Arvo & Greenberg; Sillion: clusters link distant groups of surfaces through one
+    // link, so the count grows with the surfaces, not with their pairs.
+    assert!(link_slope < 1.2, "links grow as s^{link_slope:.2}: {links:?}");
+    assert!(
+        pair_slope > 1.8,
+        "facing surface pairs grow as s^{pair_slope:.2}: {pairs:?}"
+    );
+}
+
 /// What cosine-weighted probe rays say about a solve's links (see [`probe_links`]).
 struct Probe {
     /// Probe samples (element, ray) that reached the front of another element.
