@@ -445,6 +445,14 @@ fn size_mesh(scene: &mut PreparedScene, target: usize) {
         settings.element_size,
         settings.patch_size
     );
+    // Past this, a solver other than the hierarchical one takes minutes to hours.
+    const LARGE: usize = 50_000;
+    if n > LARGE && scene.settings.solver != Solver::Hierarchical {
+        eprintln!(
+            "note: {n} elements: {}'s form factors grow as patches × elements; `--solver hierarchical` grows linearly",
+            scene.settings.solver
+        );
+    }
     if n as f64 > 1.25 * target as f64 {
         eprintln!(
             "warning: --size {target} is below what the scene's {} surfaces allow (one element per quad and per fan triangle): meshed to {n}",

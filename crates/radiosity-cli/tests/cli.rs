@@ -645,6 +645,10 @@ fn sizes_the_mesh_of_any_scene_to_an_element_count() {
     assert!(few.status.success(), "{}", String::from_utf8_lossy(&few.stderr));
     assert!(meshed_elements(&String::from_utf8_lossy(&few.stdout)) >= 17);
     assert!(String::from_utf8_lossy(&few.stderr).contains("below what the scene's 17 surfaces allow"));
+    // A large mesh for a solver that is not linear gets a note (one shot is enough to see it).
+    let large = solve(obj.as_os_str(), &["--size", "60000", "--max-iterations", "1"]);
+    assert!(large.status.success(), "{}", String::from_utf8_lossy(&large.stderr));
+    assert!(String::from_utf8_lossy(&large.stderr).contains("`--solver hierarchical` grows linearly"));
     for (args, says) in [
         (&["--size", "2500", "--element-size", "0.1"][..], "not both"),
         (&["--size", "0"][..], "out of range"),
