@@ -5,7 +5,8 @@
 //! The mesh's elements are the finest level. [`tree::Tree`] groups them into planar nodes per
 //! surface and volume clusters above the surfaces. Energy moves along links between nodes at
 //! whatever level the *BF oracle* accepts: starting from the root's self-link, a link r ← s is
-//! split (the larger node into its two children) while ρ_r·B_s·F̂ exceeds ε times the scene's
+//! split (the larger node into its two children; in a pair too close for its estimate, a cluster
+//! of few faces first, see `split_receiver`) while ρ_r·B_s·F̂ exceeds ε times the scene's
 //! mean initial radiosity, F̂ being a bound on the link's form factor (see [`link`]), and the
 //! nodes are larger than the minimum area. The first iterations, every power of two, and the
 //! iterations after B settled (until such a check splits under 1 % of the links) re-check every
@@ -469,6 +470,35 @@ fn converged_estimate(b: &[Rgb], previous: &[Rgb], bounce_ratio: f32) -> Vec<Rgb
         .collect()
 }
 
+/// Which side of a link `r ← s` being split to split: the receiver, or the source. The larger
+/// by area (Hanrahan et al.), of those that may be split; but a pair `forced` to split (a side
+/// without an exact outline within its size of the other, see [`link::estimate`]) whose other
+/// side has an outline splits the side without one while it has at most
+/// [`OUTLINED_FIRST_PARTS`] outlined parts ([`Tree::outlined_parts`]). A box's cluster next to a
+/// floor then becomes its faces in a few splits, and each face–floor pair is judged by B·F
+/// (weighed as near) instead of the floor being split down to the box's size against the
+/// whole cluster.
+fn split_receiver(tree: &Tree, r: NodeId, s: NodeId, forced: bool, r_splittable: bool, s_splittable: bool) -> bool {
+    if forced {
+        let few = |n: NodeId| tree.outlined_parts[n.0 as usize] <= OUTLINED_FIRST_PARTS;
+        match (tree.has_exact_outline(r), tree.has_exact_outline(s)) {
+            (false, true) if r_splittable && few(r) => return true,
+            (true, false) if s_splittable && few(s) => return false,
+            _ => {}
+        }
+    }
+    r_splittable && (!s_splittable || tree.node(r).area >= tree.node(s).area)
+}
+
+/// Most outlined parts of a side split first in a forced pair ([`split_receiver`]). Beyond it
+/// (a tessellated mug, a rock of twenty triangles under a fine mesh) each part would link to
+/// the other side on its own. Means of three seeds, 4 rays, ε 0.3 / 0.1, against the full
+/// matrices: 10k office 2.94 / 1.78 → 2.84 / 1.66 % with −29 % / −13 % links at the same time
+/// or less; Cornell box (four seeds) 2.13 / 1.18 → 1.66 / 1.01 % for +17 % time; the mug in a
+/// box and a field of 250 rocks move along their error–time curves. 16: office 2.91 / 1.71 %;
+/// 64: 2.82 / 1.64 %, the mug +40 % links; unlimited: the rock field's links double.
+const OUTLINED_FIRST_PARTS: u32 = 32;
+
 /// Whether iteration `iteration` (from 0) re-checks the links: the first five, then powers of
 /// two, and whenever the previous sweep changed B by less than the tolerance (until such a check
 /// splits under [`LAST_CHECK_SPLITS`] of the links). Between checks a sweep alone moves light:
@@ -687,8 +717,8 @@ impl Refiner<'_> {
                     out[k] = self.candidate(x, y, node_b, stop, scratch);
                 }
             } else {
-                let split_receiver =
-                    self.splittable(r) && (!self.splittable(s) || tree.node(r).area >= tree.node(s).area);
+                let forced = l.bound.is_infinite();
+                let split_receiver = split_receiver(tree, r, s, forced, self.splittable(r), self.splittable(s));
                 let [a, b] = if split_receiver { tree.node(r) } else { tree.node(s) }
                     .children()
                     .expect("splittable nodes have children");

@@ -1101,3 +1101,49 @@ fn a_lamp_just_under_the_ceiling_of_a_small_box_lights_it() {
         );
     }
 }
+
+#[test]
+fn a_forced_pair_splits_a_cluster_of_few_outlined_parts_first() {
+    let scene = testing::prepare(&crate::scene::office::office(1_000).unwrap());
+    let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&scene.settings));
+    let tree = Tree::build(&mesh);
+    tree.validate(&mesh).unwrap();
+    let ids = (0..tree.nodes.len() as u32).map(NodeId);
+    // The largest outlined node (a floor or wall), and a cluster of a few faces smaller than it.
+    let big = ids
+        .clone()
+        .filter(|&n| tree.has_exact_outline(n) && !tree.node(n).is_leaf())
+        .max_by(|&a, &b| tree.node(a).area.total_cmp(&tree.node(b).area))
+        .unwrap();
+    let few = ids
+        .clone()
+        .find(|&n| {
+            let parts = tree.outlined_parts[n.0 as usize];
+            tree.node(n).is_cluster() && (2..=OUTLINED_FIRST_PARTS).contains(&parts)
+        })
+        .expect("a box's cluster");
+    assert!(tree.node(few).area < tree.node(big).area);
+    // Its parts, counted down the tree to the first outlined nodes (brute force).
+    let mut stack = vec![few];
+    let mut parts = 0;
+    while let Some(n) = stack.pop() {
+        match tree.node(n).children() {
+            Some(c) if !tree.has_exact_outline(n) => stack.extend(c),
+            _ => parts += 1,
+        }
+    }
+    assert_eq!(parts, tree.outlined_parts[few.0 as usize]);
+    // Not forced: the larger by area, either way round. Forced: the cluster, either way round.
+    assert!(split_receiver(&tree, big, few, false, true, true));
+    assert!(!split_receiver(&tree, few, big, false, true, true));
+    assert!(!split_receiver(&tree, big, few, true, true, true));
+    assert!(split_receiver(&tree, few, big, true, true, true));
+    // Unless it may not be split (minimum area).
+    assert!(split_receiver(&tree, big, few, true, true, false));
+    // A cluster of many parts (the root) is split by area as before.
+    assert!(tree.outlined_parts[0] > OUTLINED_FIRST_PARTS);
+    assert_eq!(
+        split_receiver(&tree, big, NodeId(0), true, true, true),
+        tree.node(big).area >= tree.node(NodeId(0)).area
+    );
+}

@@ -92,6 +92,10 @@ pub struct Tree {
     /// `outline_points[outline_start[i]..outline_start[i + 1]]`, empty for other nodes.
     pub outline_start: Vec<u32>,
     pub outline_points: Vec<Vec3>,
+    /// Per node, the fewest nodes with an exact outline it splits into: 1 for a node that has
+    /// one ([`Tree::has_exact_outline`]), else the sum over its children (a box's cluster: its
+    /// faces).
+    pub outlined_parts: Vec<u32>,
 }
 
 impl Tree {
@@ -131,6 +135,7 @@ impl Tree {
                 leaf_area_cdf: Vec::new(),
                 outline_start: Vec::new(),
                 outline_points: Vec::new(),
+                outlined_parts: Vec::new(),
             },
             hulls: Vec::new(),
         };
@@ -154,6 +159,14 @@ impl Tree {
             cdf.push(sum);
         }
         tree.leaf_area_cdf = cdf;
+        tree.outlined_parts = vec![1; tree.nodes.len()];
+        for i in (0..tree.nodes.len()).rev() {
+            if let Some([a, b]) = tree.nodes[i].children()
+                && !tree.has_exact_outline(NodeId(i as u32))
+            {
+                tree.outlined_parts[i] = tree.outlined_parts[a.0 as usize] + tree.outlined_parts[b.0 as usize];
+            }
+        }
         tree
     }
 
@@ -223,6 +236,7 @@ impl Tree {
             + self.leaf_area_cdf.capacity() * 8
             + self.outline_start.capacity() * 4
             + self.outline_points.capacity() * 12
+            + self.outlined_parts.capacity() * 4
     }
 
     /// Checks the invariants: pre-order with two children per inner node, leaf ranges nested and
@@ -243,6 +257,9 @@ impl Tree {
                 return Err(format!("element {} maps to the wrong leaf", e.0));
             }
         }
+        if self.outlined_parts.len() != self.nodes.len() {
+            return Err("outlined parts do not match the node count".into());
+        }
         let root = self.nodes.first().ok_or("no root")?;
         if root.first != 0 || root.end as usize != n {
             return Err("root does not cover every element".into());
@@ -253,6 +270,9 @@ impl Tree {
                 None => {
                     if node.end != node.first + 1 {
                         return Err(format!("leaf {i} holds {} elements", node.end - node.first));
+                    }
+                    if self.outlined_parts[i] != 1 {
+                        return Err(format!("leaf {i}: {} outlined parts, not 1", self.outlined_parts[i]));
                     }
                     let e = &mesh.elements[self.leaf_elements[node.first as usize].0 as usize];
                     if (e.area - node.area).abs() > tol || node.surface != e.surface.0 {
@@ -274,6 +294,17 @@ impl Tree {
                         if c.lo.cmplt(node.lo).any() || c.hi.cmpgt(node.hi).any() {
                             return Err(format!("node {i}: a child is outside its bounds"));
                         }
+                    }
+                    let parts = if self.has_exact_outline(NodeId(i as u32)) {
+                        1
+                    } else {
+                        self.outlined_parts[a.0 as usize] + self.outlined_parts[b.0 as usize]
+                    };
+                    if self.outlined_parts[i] != parts {
+                        return Err(format!(
+                            "node {i}: {} outlined parts, not {parts}",
+                            self.outlined_parts[i]
+                        ));
                     }
                     match node.surface() {
                         Some(s) if ca.surface() != Some(s) || cb.surface() != Some(s) => {
