@@ -584,6 +584,9 @@ fn prepare_scene(args: &SceneArgs) -> Result<(SceneDescription, PreparedScene, S
     );
     if let Some(target) = mesh_target {
         size_mesh(&mut scene, target);
+        // A saved solution's scene then says how it was meshed.
+        desc.settings.element_size = scene.settings.element_size;
+        desc.settings.patch_size = scene.settings.patch_size;
     }
     Ok((desc, scene, stem))
 }

@@ -75,7 +75,7 @@ pub fn sized_for(scene: &PreparedScene, target: usize, patch_elements: f32) -> U
         patch_size: element_size * ratio,
     };
     // Every surface fits in the scene's diagonal, so an edge that long gives the fewest elements;
-    // a millionth of it is finer than any target (the count is capped at 2³¹ by the mesh's ids).
+    // a millionth of it cuts the largest surface alone into about 10¹² elements, beyond any target.
     let (mut lo, mut hi) = (scene.scale() * 1e-6, scene.scale());
     for _ in 0..48 {
         let mid = (lo * hi).sqrt();
