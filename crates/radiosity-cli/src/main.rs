@@ -13,7 +13,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use radiosity::enums::{FormFactorMethod, Meshing, RenderMode, Shading, Solver, VertexRadiosity};
 use radiosity::export;
-use radiosity::mesh::uniform;
 use radiosity::pipeline;
 use radiosity::prepared::PreparedScene;
 use radiosity::ray::RayBackend;
@@ -435,15 +434,11 @@ const MAX_MESH_SIZE: usize = radiosity::scene::office::SIZE_RANGE.1;
 /// Sets the uniform element and patch edges for about `target` elements (the patch edge keeps
 /// its ratio to the element edge), printing what they give.
 fn size_mesh(scene: &mut PreparedScene, target: usize) {
-    let s = &scene.settings;
-    let settings = uniform::sized_for(scene, target, s.patch_size / s.element_size);
-    let n = uniform::element_count(scene, settings);
-    scene.settings.element_size = settings.element_size;
-    scene.settings.patch_size = settings.patch_size;
+    let n = pipeline::size_uniform_mesh(scene, target);
     say!(
         "mesh size:     {n} uniform elements for --size {target}: element edge {:.4} m, patch edge {:.4} m",
-        settings.element_size,
-        settings.patch_size
+        scene.settings.element_size,
+        scene.settings.patch_size
     );
     // Past this, a solver other than the hierarchical one takes minutes to hours.
     const LARGE: usize = 50_000;

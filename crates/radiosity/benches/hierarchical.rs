@@ -74,23 +74,26 @@ fn reference_path(scene: &str, size: usize) -> PathBuf {
 }
 
 /// The scene of a configuration, prepared, with its uniform mesh sized to `size` elements
-/// unless it is the generated office (which meets the size itself).
-fn prepare(scene: &str, size: usize) -> PreparedScene {
-    if scene == "office" {
-        return PreparedScene::new(&office(size).expect("office size in range")).expect("the office prepares");
-    }
-    let path = std::path::Path::new(scene);
-    let desc = if path.exists() {
-        load_file(path).unwrap_or_else(|e| panic!("{e}"))
+/// unless it is the generated office (which meets the size itself); or what is wrong with it.
+fn prepare(scene: &str, size: usize) -> Result<PreparedScene, String> {
+    let desc = if scene == "office" {
+        office(size).map_err(|e| e.to_string())?
+    } else if std::path::Path::new(scene).exists() {
+        load_file(std::path::Path::new(scene)).map_err(|e| e.to_string())?
     } else {
-        builtin(scene).unwrap_or_else(|e| panic!("{e}"))
+        builtin(scene).map_err(|e| e.to_string())?
     };
-    let mut prepared = PreparedScene::new(&desc).unwrap_or_else(|e| panic!("{scene}: {e}"));
-    let s = &prepared.settings;
-    let sized = uniform::sized_for(&prepared, size, s.patch_size / s.element_size);
-    prepared.settings.element_size = sized.element_size;
-    prepared.settings.patch_size = sized.patch_size;
-    prepared
+    let mut prepared = PreparedScene::new(&desc).map_err(|e| format!("{scene}: {e}"))?;
+    if scene != "office" {
+        pipeline::size_uniform_mesh(&mut prepared, size);
+    }
+    Ok(prepared)
+}
+
+/// Prints a bad argument's or scene's error and exits, as the CLI does.
+fn fail(message: &str) -> ! {
+    eprintln!("error: {message}");
+    std::process::exit(2)
 }
 
 fn peak_mib() -> f64 {
@@ -104,7 +107,7 @@ fn peak_mib() -> f64 {
 
 /// Runs one configuration in this process and prints its RESULT line.
 fn child(c: &Config) {
-    let scene = prepare(&c.scene, c.size);
+    let scene = prepare(&c.scene, c.size).unwrap_or_else(|e| fail(&e));
     let mut settings = pipeline::solve_settings(&scene.settings);
     settings.solver = c.solver;
     match c.solver {
@@ -253,15 +256,40 @@ fn main() {
     }
     let quick = args.iter().any(|a| a == "--quick");
     let scene = match args.iter().position(|a| a == "--scene") {
-        Some(i) => args.get(i + 1).expect("--scene FILE").clone(),
+        Some(i) => args
+            .get(i + 1)
+            .cloned()
+            .unwrap_or_else(|| fail("--scene needs a scene file or built-in name")),
         None => "office".to_string(),
     };
     println!("scene: {scene}");
     let sizes: Vec<usize> = match args.iter().position(|a| a == "--sizes") {
-        Some(i) => args[i + 1].split(',').map(|s| s.parse().expect("size")).collect(),
+        Some(i) => args
+            .get(i + 1)
+            .map(|list| {
+                list.split(',')
+                    .map(|n| {
+                        n.parse()
+                            .unwrap_or_else(|_| fail(&format!("--sizes: `{n}` is not an element count")))
+                    })
+                    .collect()
+            })
+            .unwrap_or_else(|| fail("--sizes needs a list such as 1000,50000")),
         None if quick => vec![1_000, 10_000],
         None => vec![1_000, 10_000, 100_000, 1_000_000],
     };
+    // Bad input stops here with its error, not as a child that prints no result: the office
+    // checks each size, any other scene loads once.
+    let checked = if scene == "office" {
+        sizes
+            .iter()
+            .try_for_each(|&size| office(size).map(drop).map_err(|e| e.to_string()))
+    } else {
+        prepare(&scene, sizes.first().copied().unwrap_or(1)).map(drop)
+    };
+    if let Err(e) = checked {
+        fail(&e);
+    }
     println!(
         "threads: {} (set RAYON_NUM_THREADS to change)",
         rayon::current_num_threads()

@@ -29,6 +29,18 @@ pub fn mesh_settings(s: &Settings) -> UniformSettings {
     }
 }
 
+/// Sets the prepared scene's uniform element and patch edges for about `target` elements, the
+/// patch edge keeping its ratio to the element edge ([`uniform::sized_for`]); returns the
+/// element count they give. The count cannot fall below one element per quad and per fan
+/// triangle.
+pub fn size_uniform_mesh(scene: &mut PreparedScene, target: usize) -> usize {
+    let s = &scene.settings;
+    let sized = uniform::sized_for(scene, target, s.patch_size / s.element_size);
+    scene.settings.element_size = sized.element_size;
+    scene.settings.patch_size = sized.patch_size;
+    uniform::element_count(scene, sized)
+}
+
 /// The solve settings of a scene's settings.
 pub fn solve_settings(s: &Settings) -> SolveSettings {
     SolveSettings {

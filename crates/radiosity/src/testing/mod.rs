@@ -100,27 +100,9 @@ pub fn furnace_box(size: f32, reflectance: f32, emission: f32) -> SceneDescripti
 pub fn closed_room(reflectance: f32) -> SceneDescription {
     SceneDescription {
         materials: vec![material("wall", reflectance, 0.0), material("lamp", reflectance, 10.0)],
-        objects: vec![
-            object(
-                "room",
-                "wall",
-                Shape::Box {
-                    min: [0.0; 3],
-                    max: [1.0; 3],
-                    inside: true,
-                    faces: BoxFaces::default(),
-                },
-            ),
-            object(
-                "lamp",
-                "lamp",
-                Shape::Quad {
-                    corner: [0.35, 0.999, 0.35],
-                    edge_u: [0.3, 0.0, 0.0],
-                    edge_v: [0.0, 0.0, 0.3],
-                },
-            ),
-            object(
+        objects: [
+            room_and_lamp([1.0; 3], [0.35, 0.999, 0.35], 0.3).to_vec(),
+            vec![object(
                 "block",
                 "wall",
                 Shape::Box {
@@ -132,24 +114,23 @@ pub fn closed_room(reflectance: f32) -> SceneDescription {
                         ..Default::default()
                     },
                 },
-            ),
-        ],
+            )],
+        ]
+        .concat(),
         ..Default::default()
     }
 }
 
-/// `cubes` cubes of 0.1 m edge on a jittered grid filling a closed 4 × 3 × 4 m room of
-/// uniform reflectance ρ, lit by a 1 m² ceiling square: many small surfaces, each one element
-/// when the element size exceeds 0.1 m (the case clustering is for). Closed, so Σ B·A =
-/// Φ_e / (1 − ρ) as in [`closed_room`].
-pub fn cube_soup(cubes: usize, reflectance: f32) -> SceneDescription {
-    let mut objects = vec![
+/// A closed room from the origin to `size` of material `wall`, seen from inside, and a square
+/// `lamp` of edge `lamp_edge` facing down from `lamp_corner`.
+fn room_and_lamp(size: [f32; 3], lamp_corner: [f32; 3], lamp_edge: f32) -> [ObjectDesc; 2] {
+    [
         object(
             "room",
             "wall",
             Shape::Box {
                 min: [0.0; 3],
-                max: [4.0, 3.0, 4.0],
+                max: size,
                 inside: true,
                 faces: BoxFaces::default(),
             },
@@ -158,12 +139,20 @@ pub fn cube_soup(cubes: usize, reflectance: f32) -> SceneDescription {
             "lamp",
             "lamp",
             Shape::Quad {
-                corner: [1.5, 2.999, 1.5],
-                edge_u: [1.0, 0.0, 0.0],
-                edge_v: [0.0, 0.0, 1.0],
+                corner: lamp_corner,
+                edge_u: [lamp_edge, 0.0, 0.0],
+                edge_v: [0.0, 0.0, lamp_edge],
             },
         ),
-    ];
+    ]
+}
+
+/// `cubes` cubes of 0.1 m edge on a jittered grid filling a closed 4 × 3 × 4 m room of
+/// uniform reflectance ρ, lit by a 1 m² ceiling square: many small surfaces, each one element
+/// when the element size exceeds 0.1 m (the case clustering is for). Closed, so Σ B·A =
+/// Φ_e / (1 − ρ) as in [`closed_room`].
+pub fn cube_soup(cubes: usize, reflectance: f32) -> SceneDescription {
+    let mut objects = room_and_lamp([4.0, 3.0, 4.0], [1.5, 2.999, 1.5], 1.0).to_vec();
     // A cube grid over the room's lower 2.4 m, cells ≥ 0.2 m so cubes never touch; a fixed
     // jitter (a hash of the index) keeps them off one lattice.
     let side = (cubes as f64).cbrt().ceil() as usize;
