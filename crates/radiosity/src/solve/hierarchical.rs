@@ -19,7 +19,7 @@
 //! × the same reach (the push's adjoint). It stops when B changed by less than the tolerance
 //! times the mean radiosity after the last check. Then [`final_gather`] evaluates the last
 //! bounce per element: every link above an element again, as an element-to-node pair with its
-//! own shadow ray, from the converged source radiosities (up to a budget of pairs per link).
+//! own shadow rays, from the converged source radiosities (up to a budget of pairs per link).
 //!
 //! Links cost O(n) (Hanrahan et al.'s argument: a bounded number per node at a fixed ε), and
 //! clusters make the start O(1) instead of O(s²) links between s surfaces. Visibility is

@@ -8,7 +8,7 @@
 //! shared by every element below, so their noise is one error over a whole area, and a link
 //! whose rays all happened to be blocked carries nothing at all. The gather re-evaluates the
 //! links above each element as element-to-node pairs from the element's centre (the full
-//! matrix's receiving point), each with its own shadow ray, and keeps each source's converged
+//! matrix's receiving point), each with its own shadow rays, and keeps each source's converged
 //! radiosity:
 //!
 //! H_e = H_light,e + Σ_{links r ← s, r = e} T·B_s + Σ_{links r ← s, r ⊋ e} F(e → s)·V·B_s.
@@ -39,6 +39,14 @@ pub struct FinalGather {
     /// fixed multiple of the solve's whatever the tree's depth); the links that may carry the
     /// least irradiance are pushed beyond it.
     pub pairs_per_link: f32,
+    /// Shadow rays per pair whose source has an exact outline and is near enough for Lambert's
+    /// integral, stratified over the part of the source above the element's horizon (rounded to
+    /// a square: 4 is 2 × 2). Each ray weighs its point by the kernel over the kernel's sum, so
+    /// one ray gives the visible fraction of the source's *area*: near a shadow, where the
+    /// kernel varies across the source, that is biased (dark beside an occluder by 8 % of the
+    /// pair's factor on average in the test room), and the bias falls as 1/rays. Far pairs
+    /// (the point formula) take one ray: their kernel is about constant over the source.
+    pub pair_rays: u32,
     /// Sample points (and shadow rays) per pair whose source has no exact outline (a cluster):
     /// its factor is sampled, not integrated.
     pub cluster_samples: u32,
@@ -48,8 +56,16 @@ impl Default for FinalGather {
     fn default() -> Self {
         FinalGather {
             pairs_per_link: 6.0,
+            pair_rays: 4,
             cluster_samples: 2,
         }
+    }
+}
+
+impl FinalGather {
+    /// Strata per side of the grid of shadow rays of an outlined pair.
+    fn strata(&self) -> u32 {
+        (self.pair_rays.max(1) as f32).sqrt().round().max(1.0) as u32
     }
 }
 
@@ -201,9 +217,10 @@ fn for_links_above(tree: &Tree, offsets: &[u32], position: u32, mut visit: impl 
 /// (seed, e, s).
 ///
 /// - A source with an exact outline (an element, or a planar node tiling a convex polygon):
-///   Lambert's factor of the outline (the full matrix's kernel with one ray), or the point
-///   formula A_s·cos·cos/(π r²) when it is far (`FAR` source diagonals squared) and wholly above
-///   the horizon, times one shadow ray to a random point of the source.
+///   Lambert's factor of the outline times the visible share of [`FinalGather::pair_rays`]
+///   stratified rays (the full matrix's kernel), or the point formula A_s·cos·cos/(π r²) when
+///   it is far (`FAR` source diagonals squared) and wholly above the horizon, times one shadow
+///   ray to a random point of the source.
 /// - Otherwise (a cluster): `cluster_samples` stratified points y of the source's elements,
 ///   each A_s·cos·cos/(π r² + A_y) times its shadow ray, averaged.
 pub fn pair_transfer(
@@ -231,7 +248,7 @@ pub fn pair_transfer(
         }
         let source = ray_cast::Source {
             caster: visibility.caster,
-            strata: 1,
+            strata: settings.strata(),
             epsilon: visibility.epsilon,
         };
         return source.point_to_polygon(x, nx, polygon, ns.normal, &mut rng, scratch);

@@ -942,9 +942,9 @@ fn gathered_pairs_are_exact_factors_where_nothing_occludes() {
         let exact = exact_to_elements(el.center, el.normal, s, &mut scratch);
         if has_outline {
             let (f, rays) = pair_transfer(&settings, &visibility(1), &tree, &mesh, e, s, &mut scratch);
-            assert_eq!(rays, 1);
             let r2 = (node.center - el.center).length_squared();
             if r2 > super::link::FAR * (node.hi - node.lo).length_squared() {
+                assert_eq!(rays, 1, "far pairs cast one ray");
                 // The point formula beyond four source diagonals: a disk of radius a at distance
                 // d differs from it by about (a/d)² < 1/64, and the cosines vary across it by
                 // as much again; 5 % covers both.
@@ -956,6 +956,8 @@ fn gathered_pairs_are_exact_factors_where_nothing_occludes() {
                 );
             } else {
                 // Lambert's integral of the outline: the elements' factors summed, to rounding.
+                // The default is a square: every ray of its grid is cast.
+                assert_eq!(rays, settings.pair_rays as u64, "near pairs cast pair_rays");
                 near += 1;
                 assert!(
                     (f as f64 - exact).abs() < 1e-4 * exact.max(1e-3),
@@ -1146,4 +1148,114 @@ fn a_forced_pair_splits_a_cluster_of_few_outlined_parts_first() {
         split_receiver(&tree, big, NodeId(0), true, true, true),
         tree.node(big).area >= tree.node(NodeId(0)).area
     );
+}
+
+#[test]
+fn gathered_pairs_across_a_shadow_approach_the_visible_factor_as_rays_are_stratified() {
+    use super::final_gather::{FinalGather, pair_transfer};
+    use crate::form_factor::ray_cast::{Source, pair_rng};
+    use crate::mesh::ElementId;
+    // The closed room's block shadows floor elements beside it from parts of the walls and
+    // ceiling: pairs whose visibility is strictly between 0 and 1.
+    let scene = testing::prepare(&testing::closed_room(0.5));
+    let mesh = testing::mesh(&scene, 0.1, 0.1);
+    let tree = Tree::build(&mesh);
+    let visibility = |seed| Visibility {
+        caster: scene.caster.as_ref(),
+        epsilon: 1e-5,
+        seed,
+    };
+    let with_rays = |pair_rays| FinalGather {
+        pair_rays,
+        ..FinalGather::default()
+    };
+    let mut scratch = Vec::new();
+    // Per pair: |bias| with 1 ray and with 4 (fractions of the unoccluded factor), and the
+    // variance with 4 over that with 1.
+    let mut pairs: Vec<(f64, f64, f64)> = Vec::new();
+    for e in (0..mesh.elements.len() as u32).map(ElementId) {
+        let el = &mesh.elements[e.0 as usize];
+        if el.normal.y < 0.9 || el.center.y > 1e-3 {
+            continue;
+        }
+        let mut of_element = 0;
+        for s in (0..tree.nodes.len() as u32).map(NodeId) {
+            let node = tree.node(s);
+            let Some(outline) = tree.exact_outline(&mesh, s) else {
+                continue;
+            };
+            // Near pairs (Lambert's integral; far ones take one ray whatever `pair_rays`).
+            let near =
+                (node.center - el.center).length_squared() <= super::link::FAR * (node.hi - node.lo).length_squared();
+            if node.is_leaf() || !near || (el.center - node.center).dot(node.normal) <= 0.2 || of_element == 4 {
+                continue;
+            }
+            // The visible factor by brute force: the same kernel with 64 × 64 stratified rays.
+            let reference = Source {
+                caster: scene.caster.as_ref(),
+                strata: 64,
+                epsilon: 1e-5,
+            };
+            let mut rng = pair_rng(99, 7, e.0 as u64, s.0 as u64);
+            let (visible, _, open) =
+                reference.point_to_polygon_open(el.center, el.normal, &outline, node.normal, &mut rng, &mut scratch);
+            if open <= 0.0 || !(0.25..0.75).contains(&(visible / open)) {
+                continue;
+            }
+            let (visible, open) = (visible as f64, open as f64);
+            let stats = |pair_rays: u32, scratch: &mut Vec<Vec3>| {
+                let samples: Vec<f64> = (0..2000u64)
+                    .map(|seed| {
+                        pair_transfer(&with_rays(pair_rays), &visibility(seed), &tree, &mesh, e, s, scratch).0 as f64
+                    })
+                    .collect();
+                let mean = samples.iter().sum::<f64>() / samples.len() as f64;
+                let var = samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (samples.len() - 1) as f64;
+                (mean, var, (var / samples.len() as f64).sqrt())
+            };
+            let (mean1, var1, _) = stats(1, &mut scratch);
+            let (mean4, var4, sigma4) = stats(4, &mut scratch);
+            // Each shadow ray weighs its point by the kernel over the kernel's sum (a ratio
+            // estimator): one ray gives the visible fraction of the source's *area*, biased
+            // toward it (here by up to 12 % of the factor), and the bias falls as 1/n. With four
+            // stratified rays it stays within 6 % of the factor (beyond five standard errors).
+            assert!(
+                (mean4 - visible).abs() < 5.0 * sigma4 + 0.06 * open,
+                "element {} node {}: {mean4} ± {sigma4} vs {visible} (open {open})",
+                e.0,
+                s.0
+            );
+            // Four independent rays would give a quarter of one ray's variance; stratified ones
+            // no more. 0.4 leaves room for the variance estimates' own spread (2 000 samples).
+            // Four independent, equally weighted rays would give a quarter of one ray's variance.
+            // Unequal kernel weights leave fewer effective samples (down to ~2 where the source
+            // spans a wide angle), so a pair only has to halve it, and the pairs a quarter on
+            // average (0.4 and 0.3 leave room for the estimates' spread over 2 000 samples).
+            assert!(
+                var4 < 0.6 * var1,
+                "element {} node {}: variance {var4} vs {var1}",
+                e.0,
+                s.0
+            );
+            pairs.push((
+                (mean1 - visible).abs() / open,
+                (mean4 - visible).abs() / open,
+                var4 / var1,
+            ));
+            of_element += 1;
+        }
+        if pairs.len() >= 24 {
+            break;
+        }
+    }
+    assert!(pairs.len() >= 8, "only {} partly shadowed pairs found", pairs.len());
+    let mean = |f: fn(&(f64, f64, f64)) -> f64| pairs.iter().map(f).sum::<f64>() / pairs.len() as f64;
+    let (bias1, bias4, ratio) = (mean(|p| p.0), mean(|p| p.1), mean(|p| p.2));
+    eprintln!(
+        "{} pairs: mean |bias| {bias1:.4} with 1 ray, {bias4:.4} with 4; variance ratio {ratio:.3}",
+        pairs.len()
+    );
+    assert!(ratio < 0.3, "mean variance ratio {ratio}");
+    // The 1/n law predicts a quarter; 0.4 leaves room for the pairs' sampling noise.
+    assert!(bias4 < 0.4 * bias1, "mean |bias| {bias4} with 4 rays vs {bias1} with 1");
 }
