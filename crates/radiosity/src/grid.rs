@@ -29,7 +29,7 @@ use rayon::prelude::*;
 
 use crate::color::{Rgb, luminance};
 use crate::enums::Shading;
-use crate::form_factor::ray_cast::pair_rng;
+use crate::form_factor::ray_cast::{pair_rng, strata_for};
 use crate::mesh::Mesh;
 use crate::photometry::Units;
 use crate::prepared::PreparedScene;
@@ -377,7 +377,7 @@ pub fn illuminance_grid(
     let reflected = display.field(reflected_values);
     let epsilon = crate::render::trace::epsilon(scene);
     let n = plane.normal();
-    let strata = (settings.light_rays.max(1) as f32).sqrt().round().max(1.0) as u32;
+    let strata = strata_for(settings.light_rays);
     let inside: Vec<bool> = points.par_iter().map(|&p| inside_solid(&display, p)).collect();
     let (direct, total): (Vec<Rgb>, Vec<Rgb>) = points
         .par_iter()

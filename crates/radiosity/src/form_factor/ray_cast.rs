@@ -28,7 +28,7 @@ impl<'a> RayCastEngine<'a> {
         RayCastEngine {
             scene,
             mesh,
-            strata: (settings.shadow_rays.max(1) as f32).sqrt().round().max(1.0) as u32,
+            strata: strata_for(settings.shadow_rays),
             seed: settings.seed,
             epsilon: 1e-5 * scene.scale(),
         }
@@ -102,6 +102,12 @@ pub fn pair_rng(seed: u64, tag: u64, a: u64, b: u64) -> Pcg32 {
         h ^= h >> 31;
     }
     Pcg32::seed_from_u64(h)
+}
+
+/// Strata per side of the square grid for about `rays` shadow rays per pair: the nearest square,
+/// at least one ray.
+pub fn strata_for(rays: u32) -> u32 {
+    (rays.max(1) as f32).sqrt().round().max(1.0) as u32
 }
 
 /// The kernel: shadow-ray settings against one ray caster.

@@ -62,13 +62,6 @@ impl Default for FinalGather {
     }
 }
 
-impl FinalGather {
-    /// Strata per side of the grid of shadow rays of an outlined pair.
-    fn strata(&self) -> u32 {
-        (self.pair_rays.max(1) as f32).sqrt().round().max(1.0) as u32
-    }
-}
-
 /// The gathered solution per element.
 pub struct Gathered {
     /// B = E + ρH, W/m².
@@ -248,7 +241,7 @@ pub fn pair_transfer(
         }
         let source = ray_cast::Source {
             caster: visibility.caster,
-            strata: settings.strata(),
+            strata: ray_cast::strata_for(settings.pair_rays),
             epsilon: visibility.epsilon,
         };
         return source.point_to_polygon(x, nx, polygon, ns.normal, &mut rng, scratch);

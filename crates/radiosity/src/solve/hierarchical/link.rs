@@ -290,7 +290,7 @@ impl Visibility<'_> {
             let a = &mesh.elements[er.0 as usize];
             let source = ray_cast::Source {
                 caster: self.caster,
-                strata: (rays.max(1) as f32).sqrt().round().max(1.0) as u32,
+                strata: ray_cast::strata_for(rays),
                 epsilon: self.epsilon,
             };
             let mut rng = match tree.leaf_element(s) {

@@ -1187,7 +1187,7 @@ fn gathered_pairs_across_a_shadow_approach_the_visible_factor_as_rays_are_strati
             // Near pairs (Lambert's integral; far ones take one ray whatever `pair_rays`).
             let near =
                 (node.center - el.center).length_squared() <= super::link::FAR * (node.hi - node.lo).length_squared();
-            if node.is_leaf() || !near || (el.center - node.center).dot(node.normal) <= 0.2 || of_element == 4 {
+            if node.is_leaf() || !near || (el.center - node.center).dot(node.normal) <= 0.2 {
                 continue;
             }
             // The visible factor by brute force: the same kernel with 64 × 64 stratified rays.
@@ -1217,7 +1217,7 @@ fn gathered_pairs_across_a_shadow_approach_the_visible_factor_as_rays_are_strati
             let (mean4, var4, sigma4) = stats(4, &mut scratch);
             // Each shadow ray weighs its point by the kernel over the kernel's sum (a ratio
             // estimator): one ray gives the visible fraction of the source's *area*, biased
-            // toward it (here by up to 12 % of the factor), and the bias falls as 1/n. With four
+            // toward it (here by up to a fifth of the factor), and the bias falls as 1/n. With four
             // stratified rays it stays within 6 % of the factor (beyond five standard errors).
             assert!(
                 (mean4 - visible).abs() < 5.0 * sigma4 + 0.06 * open,
@@ -1225,8 +1225,6 @@ fn gathered_pairs_across_a_shadow_approach_the_visible_factor_as_rays_are_strati
                 e.0,
                 s.0
             );
-            // Four independent rays would give a quarter of one ray's variance; stratified ones
-            // no more. 0.4 leaves room for the variance estimates' own spread (2 000 samples).
             // Four independent, equally weighted rays would give a quarter of one ray's variance.
             // Unequal kernel weights leave fewer effective samples (down to ~2 where the source
             // spans a wide angle), so a pair only has to halve it, and the pairs a quarter on
@@ -1243,6 +1241,9 @@ fn gathered_pairs_across_a_shadow_approach_the_visible_factor_as_rays_are_strati
                 var4 / var1,
             ));
             of_element += 1;
+            if of_element == 4 {
+                break;
+            }
         }
         if pairs.len() >= 24 {
             break;
