@@ -5,12 +5,15 @@
 //! `cargo bench -p radiosity --bench hierarchical` (1k, 10k, 100k, 1M elements; add
 //! `-- --quick` for 1k and 10k only, `-- --sizes 1000,50000` for others, `-- --scene FILE`
 //! (a scene or mesh file, or a built-in name) for any scene instead of the office, its uniform
-//! mesh sized to each element count as `radiosity render FILE --size N` does). Each configuration
+//! mesh sized to each element count as `radiosity render FILE --size N` does, and
+//! `-- --reference-up-to N` for references and comparisons past 20k elements: at most 56k,
+//! where the matrix fills the children's 12 GiB, and slow: on 2 cores at 50k a one-ray matrix
+//! took 6.5 minutes, the reference casts 4 rays per pair, and progressive's runs take longer). Each configuration
 //! runs in a child process, so its peak memory (VmHWM: resident high-water mark of the whole
 //! process, mesh and scene included) is its own.
 //!
 //! Error: Σ|B − B_ref|·A / Σ B_ref·A over the elements of the same mesh. The reference, up to
-//! 20k elements, is the system every solver here approximates: the full element-to-element
+//! 20k elements (or `--reference-up-to`), is the system every solver here approximates: the full element-to-element
 //! matrix (4 shadow rays per pair, its own random stream) solved by Gauss–Seidel. Progressive
 //! refinement runs to decreasing unshot thresholds with 1, 4 and 16 shadow rays per pair, the
 //! hierarchical solver to decreasing ε with at most 2, 4 and 16 per link and its final gather
@@ -37,6 +40,9 @@ use radiosity::scene::builtin::builtin;
 use radiosity::scene::load::load_file;
 use radiosity::scene::office::office;
 use radiosity::solve::{self, Silent};
+
+/// Most bytes of form factors a child may hold (the full matrix of the reference).
+const MATRIX_LIMIT: u64 = 12 << 30;
 
 /// One configuration: a solver and its accuracy knob (ε, or the unshot/residual threshold).
 #[derive(Clone, Debug)]
@@ -123,7 +129,7 @@ fn child(c: &Config) {
         settings.form_factors.seed ^= 0x9E37_79B9_7F4A_7C15;
     }
     settings.max_iterations = 1_000_000;
-    settings.matrix_memory_limit = 12 << 30;
+    settings.matrix_memory_limit = MATRIX_LIMIT;
     let t = Instant::now();
     let mesh = uniform::mesh(&scene, pipeline::mesh_settings(&scene.settings));
     let sol = solve::solve(&scene, &mesh, &settings, &Silent).expect("solves");
@@ -278,6 +284,20 @@ fn main() {
         None if quick => vec![1_000, 10_000],
         None => vec![1_000, 10_000, 100_000, 1_000_000],
     };
+    // The full matrix (4 bytes per element pair) of the largest reference must fit a child.
+    let reference_up_to: usize = match args.iter().position(|a| a == "--reference-up-to") {
+        Some(i) => args
+            .get(i + 1)
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| fail("--reference-up-to needs an element count such as 50000")),
+        None => 20_000,
+    };
+    if (reference_up_to as u64).pow(2) * 4 > MATRIX_LIMIT {
+        fail(&format!(
+            "--reference-up-to {reference_up_to}: its full matrix would exceed the {} GiB a child may hold",
+            MATRIX_LIMIT >> 30
+        ));
+    }
     // Bad input stops here with its error, not as a child that prints no result: the office
     // checks each size, any other scene loads once.
     let checked = if scene == "office" {
@@ -333,7 +353,7 @@ fn main() {
         let _ = std::fs::remove_file(reference_path(&scene, size));
         // The reference is the system both solvers approximate: the full element matrix, solved
         // by Gauss–Seidel (n² floats: 1.6 GB at 20k elements), on its own random stream.
-        let with_reference = size <= 20_000;
+        let with_reference = size <= reference_up_to;
         if with_reference {
             let reference = Config {
                 scene: scene.clone(),
@@ -372,8 +392,8 @@ fn main() {
         }
         let epsilons: &[f32] = match size {
             // 1 and 0.5 reach progressive's cheapest errors (2–4 % at 10k).
-            0..=20_000 => &[1.0, 0.5, 0.3, 0.1, 0.05, 0.02, 0.01, 0.005],
-            20_001..=200_000 => &[0.1, 0.05],
+            _ if with_reference => &[1.0, 0.5, 0.3, 0.1, 0.05, 0.02, 0.01, 0.005],
+            0..=200_000 => &[0.1, 0.05],
             _ => &[0.1],
         };
         // Like progressive, at several ray counts: fewer rays per link and a smaller ε is the
