@@ -8,20 +8,20 @@
 //! mesh sized to each element count as `radiosity render FILE --size N` does, and
 //! `-- --reference-up-to N` for references and comparisons past 20k elements: at most 56k,
 //! where the matrix fills the children's 12 GiB, and slow: on 2 cores at 50k a one-ray matrix
-//! took 6.5 minutes, the reference casts 4 rays per pair, and progressive's runs take longer). Each configuration
-//! runs in a child process, so its peak memory (VmHWM: resident high-water mark of the whole
-//! process, mesh and scene included) is its own.
+//! took 6.5 minutes, the reference casts 4 rays per pair, and progressive's runs take longer).
+//! Each configuration runs in a child process, so its peak memory (VmHWM: resident high-water
+//! mark of the whole process, mesh and scene included) is its own.
 //!
 //! Error: Σ|B − B_ref|·A / Σ B_ref·A over the elements of the same mesh. The reference, up to
-//! 20k elements (or `--reference-up-to`), is the system every solver here approximates: the full element-to-element
-//! matrix (4 shadow rays per pair, its own random stream) solved by Gauss–Seidel. Progressive
-//! refinement runs to decreasing unshot thresholds with 1, 4 and 16 shadow rays per pair, the
-//! hierarchical solver to decreasing ε with at most 2, 4 and 16 per link and its final gather
-//! (4 only without a reference), and at 4 without the gather; "× vs progressive" is
-//! progressive's time to the hierarchical run's error
-//! over the hierarchical time: progressive's time is interpolated (log-log) along the frontier
-//! of its runs at any ray count; "≤" where even its cheapest run is more exact, "none as good"
-//! where no run is as exact. (Earlier versions took the cheapest progressive run at or below the
+//! 20k elements (or `--reference-up-to`), is the system every solver here approximates: the
+//! full element-to-element matrix (4 shadow rays per pair, its own random stream) solved by
+//! Gauss–Seidel. Progressive refinement runs to decreasing unshot thresholds with 1, 4 and 16
+//! shadow rays per pair, the hierarchical solver to decreasing ε with at most 2, 4 and 16 per
+//! link and its final gather (4 only without a reference), and at 4 without the gather;
+//! "× vs progressive" is progressive's time to the hierarchical run's error over the
+//! hierarchical time: progressive's time is interpolated (log-log) along the frontier of its
+//! runs at any ray count; "≤" where even its cheapest run is more exact, "none as good" where
+//! no run is as exact. (Earlier versions took the cheapest progressive run at or below the
 //! error, which credits progressive with the next, more exact run's time, and before that used
 //! 16 rays for progressive only and a hierarchical reference: both flattered the hierarchical
 //! solver.)
