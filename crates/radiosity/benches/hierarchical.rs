@@ -39,6 +39,7 @@ use radiosity::prepared::PreparedScene;
 use radiosity::scene::builtin::builtin;
 use radiosity::scene::load::load_file;
 use radiosity::scene::office::office;
+use radiosity::solve::matrix::FormFactorMatrix;
 use radiosity::solve::{self, Silent};
 
 /// Most bytes of form factors a child may hold (the full matrix of the reference).
@@ -284,7 +285,7 @@ fn main() {
         None if quick => vec![1_000, 10_000],
         None => vec![1_000, 10_000, 100_000, 1_000_000],
     };
-    // The full matrix (4 bytes per element pair) of the largest reference must fit a child.
+    // The full matrix of the largest reference must fit a child.
     let reference_up_to: usize = match args.iter().position(|a| a == "--reference-up-to") {
         Some(i) => args
             .get(i + 1)
@@ -292,7 +293,7 @@ fn main() {
             .unwrap_or_else(|| fail("--reference-up-to needs an element count such as 50000")),
         None => 20_000,
     };
-    if (reference_up_to as u64).pow(2) * 4 > MATRIX_LIMIT {
+    if FormFactorMatrix::bytes_for(reference_up_to) > MATRIX_LIMIT {
         fail(&format!(
             "--reference-up-to {reference_up_to}: its full matrix would exceed the {} GiB a child may hold",
             MATRIX_LIMIT >> 30

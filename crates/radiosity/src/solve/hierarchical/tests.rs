@@ -1227,8 +1227,8 @@ fn gathered_pairs_across_a_shadow_approach_the_visible_factor_as_rays_are_strati
             );
             // Four independent, equally weighted rays would give a quarter of one ray's variance.
             // Unequal kernel weights leave fewer effective samples (down to ~2 where the source
-            // spans a wide angle), so a pair only has to halve it, and the pairs a quarter on
-            // average (0.4 and 0.3 leave room for the estimates' spread over 2 000 samples).
+            // spans a wide angle), so a pair only has to bring it under 0.6, and the pairs under
+            // 0.3 on average (both leave room for the estimates' spread over 2 000 samples).
             assert!(
                 var4 < 0.6 * var1,
                 "element {} node {}: variance {var4} vs {var1}",
