@@ -1,27 +1,29 @@
 //! `radiosity`: render scenes by the radiosity method.
 //!
+//! A thin shell over the library: flags are parsed into the library's types (its enums are
+//! `clap::ValueEnum`s, its option docs are the help texts), every output path is checked before
+//! the solve, and the solve runs in a [`radiosity::Session`] whose events drive the progress bar.
+//!
 //! With no arguments it renders the built-in Cornell box to `cornell-box.png`.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use clap::{Args, Parser, Subcommand, builder::PossibleValuesParser};
+use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use radiosity::enums::{FormFactorMethod, Meshing, RenderMode, Shading, Solver, VertexRadiosity};
-use radiosity::export;
-use radiosity::pipeline;
-use radiosity::prepared::PreparedScene;
+use radiosity::grid::{Region, WorkPlane};
+use radiosity::options::help;
+use radiosity::output::{self, EXPORT_EXTENSIONS, IMAGE_EXTENSIONS};
 use radiosity::ray::RayBackend;
 use radiosity::render::{Exposure, ToneMap};
 use radiosity::scene::{
     self, SceneDescription,
     builtin::{BUILTIN_SCENES, GENERATED_SCENES},
 };
-use radiosity::solve::Progress;
+use radiosity::{Event, ImageSettings, PreparedScene, Session, StageSettings, export, pipeline};
 
 #[derive(Parser)]
 #[command(
@@ -63,7 +65,7 @@ struct GridArgs {
 
     /// The work plane: `y=H` (horizontal at height H m, facing up), or `x=…`/`z=…` (facing +x/+z).
     #[arg(long, allow_hyphen_values = true)]
-    plane: String,
+    plane: WorkPlane,
 
     /// Distance between grid points, m.
     #[arg(long, default_value_t = 0.25)]
@@ -72,7 +74,7 @@ struct GridArgs {
     /// The rectangle to cover, `u0,v0,u1,v1` in the plane's axes (x,z for `y=…`; z,y for `x=…`;
     /// x,y for `z=…`). Defaults to the scene's bounds.
     #[arg(long, allow_hyphen_values = true)]
-    region: Option<String>,
+    region: Option<Region>,
 
     /// CSV output (x, y, z, illuminance r, g, b and luminance). Defaults to SCENE-grid.csv.
     #[arg(short, long)]
@@ -113,8 +115,9 @@ struct GalleryArgs {
     gather_rays: u32,
 }
 
-/// Where the scene comes from and how it is meshed and solved: shared by `render`, `solve` and
-/// `export`.
+/// Where the scene comes from and how it is meshed and solved: shared by `render`, `solve`,
+/// `export` and `grid`. The options named like a `[settings]` key override it; their help is
+/// the library's doc of that key (`radiosity::options`).
 #[derive(Args)]
 struct SceneArgs {
     /// A scene file (.toml or .json), a mesh file with emitters (.obj, .gltf, .glb), or the name
@@ -127,85 +130,43 @@ struct SceneArgs {
     #[arg(long)]
     size: Option<usize>,
 
-    /// How to solve B = E + ρFB.
-    #[arg(long, value_parser = PossibleValuesParser::new(Solver::names()))]
-    solver: Option<String>,
-
-    /// How to compute form factors.
-    #[arg(long = "form-factors", value_parser = PossibleValuesParser::new(FormFactorMethod::names()))]
-    form_factors: Option<String>,
-
-    /// Largest element edge in metres (uniform meshing of receivers).
-    #[arg(long)]
+    #[arg(long, value_enum, help = help("solver"))]
+    solver: Option<Solver>,
+    #[arg(long = "form-factors", value_enum, help = help("form_factors"))]
+    form_factors: Option<FormFactorMethod>,
+    #[arg(long, help = help("element_size"))]
     element_size: Option<f32>,
-
-    /// Largest patch edge in metres (shooters of progressive refinement).
-    #[arg(long)]
+    #[arg(long, help = help("patch_size"))]
     patch_size: Option<f32>,
-
-    /// Stop when unshot (or residual) power falls below this fraction of the emitted power.
-    #[arg(long)]
+    #[arg(long, help = help("threshold"))]
     threshold: Option<f32>,
-
-    /// Most shots (progressive) or sweeps (matrix solvers).
-    #[arg(long)]
+    #[arg(long, help = help("max_iterations"))]
     max_iterations: Option<usize>,
-
-    /// Shadow rays per element–patch pair (ray-cast form factors).
-    #[arg(long)]
+    #[arg(long, help = help("shadow_rays"))]
     shadow_rays: Option<u32>,
-
-    /// Hemicube top-face resolution in pixels.
-    #[arg(long)]
+    #[arg(long, help = help("hemicube_resolution"))]
     hemicube_resolution: Option<u32>,
-
-    /// Seed for every random choice.
-    #[arg(long)]
+    #[arg(long, help = help("seed"))]
     seed: Option<u64>,
-
-    /// Meshing: uniform; adaptive (split where radiosity changes fast, re-solve); discontinuity
-    /// (shadow outlines and contact lines as element edges); discontinuity-adaptive (both).
-    #[arg(long, value_parser = PossibleValuesParser::new(Meshing::names()))]
-    meshing: Option<String>,
-
-    /// Gouraud vertex radiosities (and the adaptive criterion's): average of the elements
-    /// around each vertex, or gathered at the vertex from lights and the solution.
-    #[arg(long, value_parser = PossibleValuesParser::new(VertexRadiosity::names()))]
-    vertex_radiosity: Option<String>,
-
-    /// Adaptive meshing: relative threshold on the interpolation error of an element.
-    #[arg(long)]
+    #[arg(long, value_enum, help = help("meshing"))]
+    meshing: Option<Meshing>,
+    #[arg(long, value_enum, help = help("vertex_radiosity"))]
+    vertex_radiosity: Option<VertexRadiosity>,
+    #[arg(long, help = help("adaptive_threshold"))]
     adaptive_threshold: Option<f32>,
-
-    /// Adaptive meshing: absolute threshold, W/m².
-    #[arg(long)]
+    #[arg(long, help = help("adaptive_absolute"))]
     adaptive_absolute: Option<f32>,
-
-    /// Adaptive meshing: smallest element edge, metres.
-    #[arg(long)]
+    #[arg(long, help = help("min_element_size"))]
     min_element_size: Option<f32>,
-
-    /// Adaptive meshing: most splits of a start element.
-    #[arg(long)]
+    #[arg(long, help = help("max_subdivisions"))]
     max_subdivisions: Option<u8>,
-
-    /// Hierarchical solver: refine a link while the radiosity it may carry exceeds this fraction
-    /// of the mean initial radiosity (smaller: more links, less error).
-    #[arg(long)]
+    #[arg(long, help = help("hierarchical_epsilon"))]
     hierarchical_epsilon: Option<f32>,
-
-    /// Hierarchical solver: do not split nodes of at most this area, m².
-    #[arg(long)]
+    #[arg(long, help = help("hierarchical_min_area"))]
     hierarchical_min_area: Option<f32>,
-
-    /// Hierarchical solver: stop when no element's radiosity changes by more than this fraction
-    /// of the mean radiosity in an iteration.
-    #[arg(long)]
+    #[arg(long, help = help("hierarchical_tolerance"))]
     hierarchical_tolerance: Option<f32>,
-
-    /// Hierarchical solver: after convergence, gather every element from the links above it
-    /// (one more bounce at element resolution: less error, about twice the time) [default: true].
-    #[arg(long)]
+    #[arg(long, help = help("hierarchical_final_gather"))]
     hierarchical_final_gather: Option<bool>,
 
     /// Largest full form-factor matrix to allocate, in GiB (matrix solvers) [default: 8].
@@ -213,8 +174,8 @@ struct SceneArgs {
     matrix_memory_gib: Option<f64>,
 
     /// Ray-casting backend.
-    #[arg(long, default_value = "obvhs", value_parser = PossibleValuesParser::new(RayBackend::names()))]
-    ray_backend: String,
+    #[arg(long, value_enum, default_value = "obvhs")]
+    ray_backend: RayBackend,
 
     /// No progress bar.
     #[arg(short, long)]
@@ -222,43 +183,87 @@ struct SceneArgs {
 }
 
 impl SceneArgs {
-    /// The options that change the solve, by flag, where given: they make no sense for a
-    /// solution that is already solved.
-    fn solve_options_given(&self) -> Vec<&'static str> {
-        [
-            ("--solver", self.solver.is_some()),
-            ("--form-factors", self.form_factors.is_some()),
-            ("--element-size", self.element_size.is_some()),
-            ("--patch-size", self.patch_size.is_some()),
-            ("--threshold", self.threshold.is_some()),
-            ("--max-iterations", self.max_iterations.is_some()),
-            ("--shadow-rays", self.shadow_rays.is_some()),
-            ("--hemicube-resolution", self.hemicube_resolution.is_some()),
-            ("--seed", self.seed.is_some()),
-            ("--matrix-memory-gib", self.matrix_memory_gib.is_some()),
-            ("--meshing", self.meshing.is_some()),
-            ("--adaptive-threshold", self.adaptive_threshold.is_some()),
-            ("--adaptive-absolute", self.adaptive_absolute.is_some()),
-            ("--min-element-size", self.min_element_size.is_some()),
-            ("--max-subdivisions", self.max_subdivisions.is_some()),
-            ("--size", self.size.is_some()),
-            ("--hierarchical-epsilon", self.hierarchical_epsilon.is_some()),
-            ("--hierarchical-min-area", self.hierarchical_min_area.is_some()),
-            ("--hierarchical-tolerance", self.hierarchical_tolerance.is_some()),
-            ("--hierarchical-final-gather", self.hierarchical_final_gather.is_some()),
-        ]
-        .into_iter()
-        .filter_map(|(flag, given)| given.then_some(flag))
-        .collect()
+    /// The options that change the mesh or the solve, by flag, where given: they make no sense
+    /// for a solution that is already solved.
+    fn solve_options_given(&self) -> Vec<String> {
+        let mut given = Vec::new();
+        let mut check = |key: &str, is: bool| {
+            if is {
+                given.push(format!("--{}", key.replace('_', "-")));
+            }
+        };
+        check("size", self.size.is_some());
+        check("matrix_memory_gib", self.matrix_memory_gib.is_some());
+        let mut probe = scene::Settings::default();
+        let before = probe.clone();
+        // Every `[settings]` key of a meshing or solving stage that the flags would change.
+        self.apply(&mut probe);
+        for o in radiosity::options::OPTIONS {
+            if o.stage != radiosity::options::Stage::Display && changed(&before, &probe, o.key) {
+                check(o.key, true);
+            }
+        }
+        given
+    }
+
+    /// Copies the given overrides into a scene file's settings; an element size alone also
+    /// raises the patch size to it.
+    fn apply(&self, s: &mut scene::Settings) {
+        macro_rules! copy {
+            ($($field:ident),+) => {
+                $(if let Some(v) = self.$field {
+                    s.$field = v;
+                })+
+            };
+        }
+        if let Some(v) = self.element_size {
+            s.element_size = v;
+            if self.patch_size.is_none() {
+                s.patch_size = s.patch_size.max(v);
+            }
+        }
+        copy!(
+            solver,
+            form_factors,
+            meshing,
+            vertex_radiosity,
+            patch_size,
+            threshold,
+            max_iterations,
+            shadow_rays,
+            hemicube_resolution,
+            seed,
+            adaptive_threshold,
+            adaptive_absolute,
+            min_element_size,
+            max_subdivisions,
+            hierarchical_epsilon,
+            hierarchical_min_area,
+            hierarchical_tolerance,
+            hierarchical_final_gather
+        );
     }
 
     fn scene_spec(&self) -> &str {
         self.scene.as_deref().unwrap_or("cornell-box")
     }
 
-    fn backend(&self) -> Result<RayBackend> {
-        self.ray_backend.parse().map_err(anyhow::Error::msg)
+    /// The input files this command reads (an output must not be one of them).
+    fn inputs(&self) -> Vec<PathBuf> {
+        let path = PathBuf::from(self.scene_spec());
+        let mut inputs = vec![path.clone()];
+        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj")) {
+            inputs.push(path.with_extension("mtl"));
+        }
+        inputs
     }
+}
+
+/// Whether the setting `key` differs between `a` and `b` (compared as TOML values, so every
+/// key of [`radiosity::options::OPTIONS`] is covered without a list of its own).
+fn changed(a: &scene::Settings, b: &scene::Settings, key: &str) -> bool {
+    let table = |s: &scene::Settings| toml::Table::try_from(s).ok().and_then(|t| t.get(key).cloned());
+    table(a) != table(b)
 }
 
 #[derive(Args)]
@@ -279,9 +284,8 @@ struct RenderArgs {
     #[arg(long)]
     camera: Option<String>,
 
-    /// Display shading.
-    #[arg(long, value_parser = PossibleValuesParser::new(Shading::names()))]
-    shading: Option<String>,
+    #[arg(long, value_enum, help = help("shading"))]
+    shading: Option<Shading>,
 
     /// Image width in pixels.
     #[arg(long, default_value_t = 512)]
@@ -291,13 +295,13 @@ struct RenderArgs {
     #[arg(long, default_value_t = 512)]
     height: u32,
 
-    /// Supersampling: N×N primary rays per pixel.
+    /// Supersampling: N×N primary rays per pixel (1 to 16).
     #[arg(long, default_value_t = 2)]
     supersampling: u32,
 
     /// How to make the image from the solution (or, for `whitted` and `path`, from the scene alone).
-    #[arg(long, default_value = "radiosity", value_parser = PossibleValuesParser::new(RenderMode::names()))]
-    render: String,
+    #[arg(long, value_enum, default_value = "radiosity")]
+    render: RenderMode,
 
     /// Samples per pixel of the path tracer (`--render path`).
     #[arg(long, default_value_t = 256)]
@@ -309,15 +313,15 @@ struct RenderArgs {
 
     /// Exposure for PNG output: `auto`, or EV stops (radiance × 2^EV).
     #[arg(long, default_value = "auto", allow_hyphen_values = true)]
-    exposure: String,
+    exposure: Exposure,
 
     /// Draw the element edges over the image.
     #[arg(long)]
     show_mesh: bool,
 
     /// Tone curve for PNG output.
-    #[arg(long, default_value = "clamp", value_parser = PossibleValuesParser::new(ToneMap::names()))]
-    tonemap: String,
+    #[arg(long, value_enum, default_value = "clamp")]
+    tonemap: ToneMap,
 
     /// Do not add the ambient term to an unconverged progressive solution.
     #[arg(long)]
@@ -346,12 +350,12 @@ struct ExportArgs {
 
     /// `gouraud`: vertex radiosities averaged over the elements around each vertex; `flat`: every
     /// element its own vertices and colour. Defaults to the scene's shading.
-    #[arg(long, value_parser = PossibleValuesParser::new(Shading::names()))]
-    shading: Option<String>,
+    #[arg(long, value_enum)]
+    shading: Option<Shading>,
 
     /// Exposure of the baked colours: `auto`, or EV stops (radiance × 2^EV).
     #[arg(long, default_value = "auto", allow_hyphen_values = true)]
-    exposure: String,
+    exposure: Exposure,
 
     /// Do not add the ambient term to an unconverged progressive solution.
     #[arg(long)]
@@ -418,11 +422,10 @@ fn load_scene(spec: &str, size: Option<usize>) -> Result<(SceneDescription, Stri
         for w in &loaded.warnings {
             eprintln!("warning: {w}");
         }
-        let desc = loaded.description;
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
-        return Ok((desc, stem, size));
+        return Ok((loaded.description, stem, size));
     }
-    if scene::builtin::GENERATED_SCENES.iter().any(|(name, _)| *name == spec) {
+    if GENERATED_SCENES.iter().any(|(name, _)| *name == spec) {
         return Ok((scene::builtin::builtin_sized(spec, size)?, spec.to_string(), None));
     }
     Ok((scene::builtin::builtin(spec)?, spec.to_string(), size))
@@ -431,129 +434,18 @@ fn load_scene(spec: &str, size: Option<usize>) -> Result<(SceneDescription, Stri
 /// Largest `--size` of a scene that is not generated (the office's limit too).
 const MAX_MESH_SIZE: usize = radiosity::scene::office::SIZE_RANGE.1;
 
-/// Sets the uniform element and patch edges for about `target` elements (the patch edge keeps
-/// its ratio to the element edge), printing what they give.
-fn size_mesh(scene: &mut PreparedScene, target: usize) {
-    let n = pipeline::size_uniform_mesh(scene, target);
-    say!(
-        "mesh size:     {n} uniform elements for --size {target}: element edge {:.4} m, patch edge {:.4} m",
-        scene.settings.element_size,
-        scene.settings.patch_size
-    );
-    // Past this, a solver other than the hierarchical one takes minutes to hours.
-    const LARGE: usize = 50_000;
-    if n > LARGE && scene.settings.solver != Solver::Hierarchical {
-        eprintln!(
-            "note: {n} elements: {}'s form factors grow as patches × elements; `--solver hierarchical` grows linearly",
-            scene.settings.solver
-        );
-    }
-    if n as f64 > 1.25 * target as f64 {
-        eprintln!(
-            "warning: --size {target} is below what the scene's {} surfaces allow (one element per quad and per fan triangle): meshed to {n}",
-            scene.surfaces.len()
-        );
-    }
+/// A scene loaded, overridden, checked and prepared, with its stages' settings: everything
+/// before the mesh.
+struct Prepared {
+    desc: SceneDescription,
+    scene: PreparedScene,
+    settings: StageSettings,
+    stem: String,
 }
 
-fn apply_overrides(desc: &mut SceneDescription, args: &SceneArgs) -> Result<()> {
-    let s = &mut desc.settings;
-    // Options named like the settings they override: numbers copied, names parsed.
-    macro_rules! copy {
-        ($($field:ident),+) => {
-            $(if let Some(v) = args.$field {
-                s.$field = v;
-            })+
-        };
-    }
-    macro_rules! parse {
-        ($($field:ident),+) => {
-            $(if let Some(v) = &args.$field {
-                s.$field = v.parse().map_err(anyhow::Error::msg)?;
-            })+
-        };
-    }
-    parse!(solver, form_factors, meshing, vertex_radiosity);
-    if let Some(v) = args.element_size {
-        s.element_size = v;
-        if args.patch_size.is_none() {
-            s.patch_size = s.patch_size.max(v);
-        }
-    }
-    copy!(
-        patch_size,
-        threshold,
-        max_iterations,
-        shadow_rays,
-        hemicube_resolution,
-        seed,
-        adaptive_threshold,
-        adaptive_absolute,
-        min_element_size,
-        max_subdivisions,
-        hierarchical_epsilon,
-        hierarchical_min_area,
-        hierarchical_tolerance,
-        hierarchical_final_gather
-    );
-    // The overridden settings go through the same checks as a scene file's.
-    scene::load::check_description(desc).context("invalid option")?;
-    Ok(())
-}
-
-/// Progress bar plus Ctrl-C: the solver stops at the next iteration and keeps its work.
-struct CliProgress {
-    bar: ProgressBar,
-    stop: Arc<AtomicBool>,
-}
-
-impl Progress for CliProgress {
-    fn update(&self, iteration: usize, unshot_fraction: f32) {
-        self.bar.set_position(iteration as u64);
-        self.bar.set_message(format!("unshot {:.3} %", 100.0 * unshot_fraction));
-    }
-    fn stage(&self, name: &str, done: f32) {
-        self.bar.set_message(format!("{name} {:.0} %", 100.0 * done));
-    }
-    fn cancelled(&self) -> bool {
-        self.stop.load(Ordering::Relaxed)
-    }
-}
-
-fn parse_exposure(text: &str) -> Result<Exposure> {
-    Ok(match text {
-        "auto" => Exposure::Auto,
-        ev => Exposure::Ev(
-            ev.parse()
-                .with_context(|| format!("--exposure: `{ev}` is neither `auto` nor a number"))?,
-        ),
-    })
-}
-
-/// A mesh and its solution, solved now or loaded from a file.
-type Solved = (radiosity::mesh::Mesh, radiosity::solve::Solution);
-
-/// Reads a saved solution and prepares its scene, printing what it holds.
-fn load_solution(path: &Path, backend: RayBackend) -> Result<(PreparedScene, Solved)> {
-    let t = Instant::now();
-    let saved = export::solution::read(path)?;
-    let scene = saved.prepare(backend).with_context(|| path.display().to_string())?;
-    say!(
-        "solution:      {} ({} surfaces, {} lights, read and prepared in {:.3} s)",
-        path.display(),
-        scene.surfaces.len(),
-        scene.lights.len(),
-        t.elapsed().as_secs_f64()
-    );
-    say!(
-        "{}",
-        pipeline::summary(&saved.mesh, &saved.solution, &pipeline::solve_settings(&scene.settings))
-    );
-    Ok((scene, (saved.mesh, saved.solution)))
-}
-
-/// Loads the scene of SceneArgs with its overrides and prepares it, printing a line.
-fn prepare_scene(args: &SceneArgs) -> Result<(SceneDescription, PreparedScene, String)> {
+/// Loads the scene of SceneArgs with its overrides and prepares it, printing a line. `shading`
+/// is the display's (quadratic display also makes adaptive meshing judge quadratic elements).
+fn prepare_scene(args: &SceneArgs, shading: Option<Shading>) -> Result<Prepared> {
     let (mut desc, stem, mesh_target) = load_scene(args.scene_spec(), args.size)?;
     if let Some(target) = mesh_target {
         if args.element_size.is_some() || args.patch_size.is_some() {
@@ -565,12 +457,21 @@ fn prepare_scene(args: &SceneArgs) -> Result<(SceneDescription, PreparedScene, S
             bail!("--size {target} is out of range: 1 to {MAX_MESH_SIZE} elements");
         }
     }
-    apply_overrides(&mut desc, args)?;
-    if args.matrix_memory_gib.is_some_and(|g| g.is_nan() || g <= 0.0) {
-        bail!("--matrix-memory-gib must be positive");
+    args.apply(&mut desc.settings);
+    if let Some(shading) = shading {
+        desc.settings.shading = shading;
+    }
+    // The overridden settings go through the same checks as a scene file's.
+    scene::load::check_description(&desc).context("invalid option")?;
+    let mut settings = StageSettings::from_file(&desc.settings);
+    if let Some(gib) = args.matrix_memory_gib {
+        if !(gib.is_finite() && gib > 0.0) {
+            bail!("--matrix-memory-gib must be positive");
+        }
+        settings.solve.matrix_memory_limit = (gib * (1u64 << 30) as f64) as u64;
     }
     let t = Instant::now();
-    let mut scene = PreparedScene::with_backend(&desc, args.backend()?)?;
+    let scene = PreparedScene::with_backend(&desc, args.ray_backend)?;
     say!(
         "scene:         {stem} ({} surfaces, {} lights, prepared in {:.3} s)",
         scene.surfaces.len(),
@@ -578,114 +479,209 @@ fn prepare_scene(args: &SceneArgs) -> Result<(SceneDescription, PreparedScene, S
         t.elapsed().as_secs_f64()
     );
     if let Some(target) = mesh_target {
-        size_mesh(&mut scene, target);
-        // A saved solution's scene then says how it was meshed.
-        desc.settings.element_size = scene.settings.element_size;
-        desc.settings.patch_size = scene.settings.patch_size;
+        size_mesh(&scene, &mut settings, target);
     }
-    Ok((desc, scene, stem))
+    Ok(Prepared {
+        desc,
+        scene,
+        settings,
+        stem,
+    })
 }
 
-fn refuse_solve_options(args: &SceneArgs, what: &str) -> Result<()> {
+/// Sets the uniform element and patch edges for about `target` elements (the patch edge keeps
+/// its ratio to the element edge), printing what they give.
+fn size_mesh(scene: &PreparedScene, settings: &mut StageSettings, target: usize) {
+    let n = pipeline::size_uniform_mesh(scene, &mut settings.mesh, target);
+    say!(
+        "mesh size:     {n} uniform elements for --size {target}: element edge {:.4} m, patch edge {:.4} m",
+        settings.mesh.uniform.element_size,
+        settings.mesh.uniform.patch_size
+    );
+    // Past this, a solver other than the hierarchical one takes minutes to hours.
+    const LARGE: usize = 50_000;
+    let solver = settings.solve.solver;
+    if n > LARGE && solver != Solver::Hierarchical {
+        eprintln!(
+            "note: {n} elements: {solver}'s form factors grow as patches × elements; `--solver hierarchical` grows linearly"
+        );
+    }
+    if n as f64 > 1.25 * target as f64 {
+        eprintln!(
+            "warning: --size {target} is below what the scene's {} surfaces allow (one element per quad and per fan triangle): meshed to {n}",
+            scene.surfaces.len()
+        );
+    }
+}
+
+/// Meshes and solves in a session, with a progress bar and Ctrl-C handling, and prints the
+/// summary.
+fn solve_scene(p: Prepared, quiet: bool) -> Result<Session> {
+    let meshing = p.settings.mesh.meshing;
+    let mut session = Session::with_prepared(p.desc, p.scene, &p.settings)?;
+    let cancel = session.cancel_token();
+    // Without a handler (e.g. one already installed) Ctrl-C simply ends the process.
+    let _ = ctrlc::set_handler(move || cancel.cancel());
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new_spinner()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {prefix} {pos} iterations, {msg}")
+            .expect("static template"),
+    );
+    bar.set_prefix(format!("{} {}", p.settings.solve.solver, p.stem));
+    bar.enable_steady_tick(std::time::Duration::from_millis(120));
+    let shown = bar.clone();
+    session.on_event(move |e| match *e {
+        Event::Iteration {
+            iteration,
+            unshot_fraction,
+        } => {
+            shown.set_position(iteration as u64);
+            shown.set_message(format!("unshot {:.3} %", 100.0 * unshot_fraction));
+        }
+        Event::Stage { name, done } => shown.set_message(format!("{name} {:.0} %", 100.0 * done)),
+        Event::Refined { round, elements, .. } => {
+            shown.set_message(format!("adaptive round {round}: {elements} elements"))
+        }
+        _ => {}
+    });
+    session.run()?;
+    bar.finish_and_clear();
+    say!("meshing:       {meshing}, {:.3} s", session.mesh_time().as_secs_f64());
+    let snapshot = session.snapshot();
+    say!(
+        "{}",
+        pipeline::summary(session.mesh(), &snapshot.solution, &session.settings().solve)
+    );
+    if snapshot.solution.stats.cancelled {
+        say!("interrupted:   using the solution so far (with the ambient term)");
+    }
+    Ok(session)
+}
+
+/// Reads a saved solution into a finished session, printing what it holds.
+fn load_solution(path: &Path, args: &SceneArgs) -> Result<Session> {
     let given = args.solve_options_given();
     if !given.is_empty() {
         bail!(
-            "{} would change the solve, but {what} is solved already: solve the scene again instead",
+            "{} would change the solve, but a saved solution is solved already: solve the scene again instead",
             given.join(", ")
         );
     }
-    Ok(())
+    let t = Instant::now();
+    let saved = export::solution::read(path)?;
+    let session = Session::from_saved(saved, args.ray_backend).with_context(|| path.display().to_string())?;
+    say!(
+        "solution:      {} ({} surfaces, {} lights, read and prepared in {:.3} s)",
+        path.display(),
+        session.scene().surfaces.len(),
+        session.scene().lights.len(),
+        t.elapsed().as_secs_f64()
+    );
+    say!(
+        "{}",
+        pipeline::summary(session.mesh(), &session.snapshot().solution, &session.settings().solve)
+    );
+    Ok(session)
+}
+
+/// What an image is made from: a solved session, or the scene alone (Whitted, path tracing).
+enum Source {
+    Solved(Session),
+    Scene(PreparedScene, radiosity::ShadingSettings),
+}
+
+fn is_radsol(spec: &str) -> bool {
+    Path::new(spec).extension().is_some_and(|e| e == "radsol")
+}
+
+fn stem_of(path: &Path) -> String {
+    path.file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("solution")
+        .to_string()
 }
 
 fn render(args: RenderArgs) -> Result<()> {
-    let exposure = parse_exposure(&args.exposure)?;
-    if args.width == 0 || args.height == 0 || args.width > 16384 || args.height > 16384 {
-        bail!("--width and --height must be between 1 and 16384");
-    }
-    let mode: RenderMode = args.render.parse().map_err(anyhow::Error::msg)?;
-    let tone_map: ToneMap = args.tonemap.parse().map_err(anyhow::Error::msg)?;
-    let (scene, solved, stem) = match &args.solution {
-        Some(path) => {
-            refuse_solve_options(&args.scene, "a saved solution")?;
-            let (mut scene, solved) = load_solution(path, args.scene.backend()?)?;
-            // How vertex values are displayed does not change the saved solve.
-            if let Some(v) = &args.scene.vertex_radiosity {
-                scene.settings.vertex_radiosity = v.parse().map_err(anyhow::Error::msg)?;
-            }
-            let stem = path
-                .file_stem()
-                .and_then(|s| s.to_str())
-                .unwrap_or("solution")
-                .to_string();
-            (scene, Some(solved), stem)
-        }
-        None => {
-            let (_, mut scene, stem) = prepare_scene(&args.scene)?;
-            // Quadratic shading also changes what adaptive refinement checks.
-            if let Some(v) = &args.shading {
-                scene.settings.shading = v.parse().map_err(anyhow::Error::msg)?;
-            }
-            let solved = if mode.needs_solution() || args.show_mesh {
-                Some(solve_scene(&scene, &stem, &args.scene)?)
-            } else {
-                None
-            };
-            (scene, solved, stem)
-        }
-    };
-    let mut cameras = scene.cameras.clone();
-    if cameras.is_empty() {
-        cameras.push(pipeline::default_camera(&scene));
-    }
-    let chosen: Vec<_> = match args.camera.as_deref() {
-        None => vec![cameras[0].clone()],
-        Some("all") => cameras.clone(),
-        Some(name) => match cameras.iter().find(|c| c.name == name) {
-            Some(c) => vec![c.clone()],
-            None => bail!(
-                "no camera `{name}` in the scene; cameras: {}",
-                cameras.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join(", ")
-            ),
-        },
-    };
-    let shading = match &args.shading {
-        Some(v) => v.parse().map_err(anyhow::Error::msg)?,
-        None => scene.settings.shading,
-    };
-
-    let image_settings = pipeline::ImageSettings {
-        mode,
+    let mut image_settings = ImageSettings {
+        mode: args.render,
         width: args.width,
         height: args.height,
-        supersampling: args.supersampling.clamp(1, 16),
-        path_samples: args.spp.clamp(1, 1 << 20),
-        shading,
+        supersampling: args.supersampling,
+        path_samples: args.spp,
         ambient: !args.no_ambient,
-        gather_rays: args.gather_rays.clamp(1, 1 << 16),
-        seed: scene.settings.seed,
+        gather_rays: args.gather_rays,
         show_mesh: args.show_mesh,
+        ..ImageSettings::default()
+    };
+    image_settings.validate()?;
+    let stem = match &args.solution {
+        Some(path) => stem_of(path),
+        None => load_stem(args.scene.scene_spec()),
     };
     let base = args
         .output
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("{stem}.png")));
-    for camera in &chosen {
+    let mut inputs = args.scene.inputs();
+    inputs.extend(args.solution.clone());
+    output::check(
+        &base,
+        "an image",
+        IMAGE_EXTENSIONS,
+        &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+    )?;
+    let source = match &args.solution {
+        Some(path) => Source::Solved(load_solution(path, &args.scene)?),
+        None => {
+            let prepared = prepare_scene(&args.scene, args.shading)?;
+            if args.render.needs_solution() || args.show_mesh {
+                Source::Solved(solve_scene(prepared, args.scene.quiet)?)
+            } else {
+                // Whitted and path tracing read the scene alone: nothing to mesh or solve.
+                Source::Scene(prepared.scene, prepared.settings.display)
+            }
+        }
+    };
+    // How vertex values are displayed does not change the solve (a saved one included).
+    let mut display = match &source {
+        Source::Solved(session) => session.settings().display,
+        Source::Scene(_, display) => *display,
+    };
+    if let Some(v) = args.scene.vertex_radiosity {
+        display.vertex_radiosity = v;
+    }
+    if let Some(shading) = args.shading {
+        display.shading = shading;
+    }
+    image_settings = image_settings.with_display(&display);
+    let scene = match &source {
+        Source::Solved(session) => session.scene(),
+        Source::Scene(scene, _) => scene,
+    };
+    let cameras = pipeline::select_cameras(scene, args.camera.as_deref())?;
+    for camera in &cameras {
         let t = Instant::now();
-        let (image, error) =
-            pipeline::render_estimate(&scene, solved.as_ref().map(|(m, s)| (m, s)), camera, &image_settings)?;
-        let path = if chosen.len() > 1 {
+        let (image, error) = match &source {
+            Source::Solved(session) => session.render_estimate(camera, &image_settings)?,
+            Source::Scene(scene, _) => pipeline::render_estimate(scene, None, camera, &image_settings)?,
+        };
+        let path = if cameras.len() > 1 {
             with_suffix(&base, &camera.name)
         } else {
             base.clone()
         };
-        image.save_with(&path, exposure, tone_map)?;
+        image.save_with(&path, args.exposure, args.tonemap)?;
         say!(
             "image:         {} ({}×{}, camera `{}`, {} mode, {} shading, {:.3} s)",
             path.display(),
             args.width,
             args.height,
             camera.name,
-            mode,
+            args.render,
             image_settings.shading,
             t.elapsed().as_secs_f64()
         );
@@ -699,12 +695,29 @@ fn render(args: RenderArgs) -> Result<()> {
     Ok(())
 }
 
+/// The name outputs default to: a file's stem, or the built-in scene's name.
+fn load_stem(spec: &str) -> String {
+    let path = Path::new(spec);
+    if path.extension().is_some() || path.exists() {
+        path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string()
+    } else {
+        spec.to_string()
+    }
+}
+
 fn solve(args: SolveArgs) -> Result<()> {
-    let (desc, scene, stem) = prepare_scene(&args.scene)?;
-    let (mesh, solution) = solve_scene(&scene, &stem, &args.scene)?;
+    let stem = load_stem(args.scene.scene_spec());
     let path = args.output.unwrap_or_else(|| PathBuf::from(format!("{stem}.radsol")));
+    let inputs = args.scene.inputs();
+    output::check(
+        &path,
+        "a solution",
+        &["radsol"],
+        &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+    )?;
+    let session = solve_scene(prepare_scene(&args.scene, None)?, args.scene.quiet)?;
     let t = Instant::now();
-    export::solution::write(&path, &desc, &scene, &mesh, &solution)?;
+    session.save(&path)?;
     let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
     say!(
         "solution:      {} ({:.2} MiB, written in {:.3} s)",
@@ -716,14 +729,36 @@ fn solve(args: SolveArgs) -> Result<()> {
 }
 
 fn export(args: ExportArgs) -> Result<()> {
-    let exposure = parse_exposure(&args.exposure)?;
     let spec = args.scene.scene_spec();
-    if args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj")) {
+    let inputs = args.scene.inputs();
+    output::check(
+        &args.output,
+        "an export",
+        EXPORT_EXTENSIONS,
+        &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+    )?;
+    let obj = args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"));
+    if obj {
+        output::check(
+            &args.output.with_extension("mtl"),
+            "an export",
+            &["mtl"],
+            &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+        )?;
+    }
+    if args.lightmap {
+        let settings = export::lightmap::LightmapSettings {
+            texels_per_metre: args.texels_per_metre,
+            ..Default::default()
+        };
+        settings.validate()?;
+    }
+    if obj {
         // Geometry and materials only: no solve needed.
-        let scene = if Path::new(spec).extension().is_some_and(|e| e == "radsol") {
-            load_solution(Path::new(spec), args.scene.backend()?)?.0
+        let scene = if is_radsol(spec) {
+            load_solution(Path::new(spec), &args.scene)?.into_solved().0
         } else {
-            prepare_scene(&args.scene)?.1
+            prepare_scene(&args.scene, args.shading)?.scene
         };
         export::obj::write(&args.output, &scene)?;
         say!(
@@ -733,66 +768,42 @@ fn export(args: ExportArgs) -> Result<()> {
         );
         return Ok(());
     }
-    let (mut scene, (mesh, solution)) = if Path::new(spec).extension().is_some_and(|e| e == "radsol") {
-        refuse_solve_options(&args.scene, "a saved solution")?;
-        load_solution(Path::new(spec), args.scene.backend()?)?
+    let session = if is_radsol(spec) {
+        load_solution(Path::new(spec), &args.scene)?
     } else {
-        let (_, scene, stem) = prepare_scene(&args.scene)?;
-        let solved = solve_scene(&scene, &stem, &args.scene)?;
-        (scene, solved)
+        solve_scene(prepare_scene(&args.scene, args.shading)?, args.scene.quiet)?
     };
-    if args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj")) {
-        export::obj::write(&args.output, &scene)?;
-        say!(
-            "export:        {} and its .mtl ({} surfaces)",
-            args.output.display(),
-            scene.surfaces.len()
-        );
-        return Ok(());
+    let mut display = session.settings().display;
+    if let Some(shading) = args.shading {
+        display.shading = shading;
     }
-    let shading = match &args.shading {
-        Some(v) => v.parse().map_err(anyhow::Error::msg)?,
-        None => scene.settings.shading,
-    };
-    let t = Instant::now();
-    let vertex_radiosity = match &args.scene.vertex_radiosity {
-        Some(v) => v.parse().map_err(anyhow::Error::msg)?,
-        None => scene.settings.vertex_radiosity,
-    };
     // How vertex values are made does not change the solve (a saved one included).
-    scene.settings.vertex_radiosity = vertex_radiosity;
-    let gathered = ((vertex_radiosity == VertexRadiosity::Gather && shading == Shading::Gouraud)
-        || shading == Shading::Quadratic)
-        .then(|| {
-            let g = radiosity::solve::vertex_gather::gather(
-                &scene,
-                &mesh,
-                &solution,
-                &radiosity::solve::vertex_gather::settings_for(&scene),
-            );
-            radiosity::solve::vertex_gather::display_values(&mesh, &solution, &g, !args.no_ambient)
-        });
+    if let Some(v) = args.scene.vertex_radiosity {
+        display.vertex_radiosity = v;
+    }
+    let t = Instant::now();
+    let ambient = !args.no_ambient;
+    let (scene, mesh) = (session.scene(), session.mesh());
+    let solution = session.snapshot().solution;
+    let gathered = pipeline::gathered_vertex_values(scene, mesh, &solution, &display, ambient);
     let baked = export::BakedMesh::with_vertex_values(
-        &mesh,
+        mesh,
         &solution,
         &export::BakeSettings {
-            shading,
-            ambient: !args.no_ambient,
-            exposure,
+            shading: display.shading,
+            ambient,
+            exposure: args.exposure,
         },
         gathered.as_deref(),
     );
     let baked = if args.lightmap {
-        if !(args.texels_per_metre.is_finite() && args.texels_per_metre > 0.0 && args.texels_per_metre <= 10_000.0) {
-            bail!("--texels-per-metre must be in (0, 10000]");
-        }
         let settings = export::lightmap::LightmapSettings {
             texels_per_metre: args.texels_per_metre,
             ..Default::default()
         };
         // Texels show what the display shows: flat, Gouraud (averaged or gathered) or quadratic.
-        let display = pipeline::display_mesh(&scene, &mesh, &solution, shading, !args.no_ambient);
-        let map = export::lightmap::Lightmap::bake_display(&scene, &mesh, &display, shading, &settings);
+        let shown = pipeline::display_mesh(scene, mesh, &solution, &display, ambient);
+        let map = export::lightmap::Lightmap::bake_display(scene, mesh, &shown, display.shading, &settings);
         let path = args.output.with_extension("lightmap.exr");
         map.image.save(&path, Exposure::Auto)?;
         say!(
@@ -811,76 +822,39 @@ fn export(args: ExportArgs) -> Result<()> {
         args.output.display(),
         baked.positions.len(),
         baked.faces.len(),
-        shading,
+        display.shading,
         baked.exposure_scale,
         t.elapsed().as_secs_f64()
     );
     Ok(())
 }
 
-/// Meshes and solves, with a progress bar and Ctrl-C handling, and prints the summary.
-fn solve_scene(scene: &PreparedScene, stem: &str, args: &SceneArgs) -> Result<Solved> {
-    let mut solve_settings = pipeline::solve_settings(&scene.settings);
-    if let Some(gib) = args.matrix_memory_gib {
-        solve_settings.matrix_memory_limit = (gib * (1u64 << 30) as f64) as u64;
-    }
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        // Without a handler (e.g. one already installed) Ctrl-C simply ends the process.
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
-    }
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new_spinner()
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {prefix} {pos} iterations, {msg}")
-            .expect("static template"),
-    );
-    bar.set_prefix(format!("{} {}", scene.settings.solver, stem));
-    bar.enable_steady_tick(std::time::Duration::from_millis(120));
-    let progress = CliProgress { bar, stop };
-    let (mesh, solution, mesh_time) = pipeline::mesh_and_solve(scene, &solve_settings, &progress)?;
-    progress.bar.finish_and_clear();
-    say!(
-        "meshing:       {}, {:.3} s",
-        scene.settings.meshing,
-        mesh_time.as_secs_f64()
-    );
-    say!("{}", pipeline::summary(&mesh, &solution, &solve_settings));
-    if solution.stats.cancelled {
-        say!("interrupted:   using the solution so far (with the ambient term)");
-    }
-    Ok((mesh, solution))
-}
-
 fn grid(args: GridArgs) -> Result<()> {
-    use radiosity::grid::{GridSettings, Region, WorkPlane, illuminance_grid};
-    // Check the grid's own options before the (long) solve.
-    let plane: WorkPlane = args.plane.parse().context("--plane")?;
-    let region: Option<Region> = args.region.as_deref().map(str::parse).transpose().context("--region")?;
-    if !(args.spacing.is_finite() && args.spacing > 0.0) {
-        bail!("--spacing must be a positive number of metres, got {}", args.spacing);
-    }
-    let (_, scene, stem) = prepare_scene(&args.scene)?;
-    let (mesh, solution) = solve_scene(&scene, &stem, &args.scene)?;
-    let settings = GridSettings {
-        region,
-        light_rays: args.light_rays.clamp(1, 1 << 12),
-        gather_rays: args.gather_rays.clamp(1, 1 << 16),
-        shading: scene.settings.shading,
-        ambient: !args.no_ambient,
-        seed: scene.settings.seed,
-        ..GridSettings::new(plane, args.spacing)
-    };
-    let t = Instant::now();
-    let grid = illuminance_grid(&scene, &mesh, &solution, &settings)?;
+    use radiosity::grid::{GridSettings, illuminance_grid};
+    let stem = load_stem(args.scene.scene_spec());
     let csv = args.output.unwrap_or_else(|| PathBuf::from(format!("{stem}-grid.csv")));
     let png = args.png.unwrap_or_else(|| csv.with_extension("png"));
+    let inputs = args.scene.inputs();
+    let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    output::check(&csv, "a grid", &["csv"], &inputs)?;
+    output::check(&png, "a grid picture", &["png"], &inputs)?;
+    let mut settings = GridSettings {
+        region: args.region,
+        light_rays: args.light_rays,
+        gather_rays: args.gather_rays,
+        ambient: !args.no_ambient,
+        ..GridSettings::new(args.plane, args.spacing)
+    };
+    settings.validate()?;
+    let session = solve_scene(prepare_scene(&args.scene, None)?, args.scene.quiet)?;
+    settings.shading = session.settings().display.shading;
+    settings.seed = session.settings().display.seed;
+    let t = Instant::now();
+    let solution = session.snapshot().solution;
+    let grid = illuminance_grid(session.scene(), session.mesh(), &solution, &settings)?;
     grid.save_csv(&csv)?;
     grid.save_png(&png)?;
+    let plane = args.plane;
     let (u, v) = plane.in_plane_names();
     say!(
         "grid:          {} × {} points on {plane} ({u} {:.3}…{:.3} m, {v} {:.3}…{:.3} m, spacing {} m), {:.3} s",
@@ -911,15 +885,13 @@ fn grid(args: GridArgs) -> Result<()> {
 }
 
 fn gallery(args: GalleryArgs) -> Result<()> {
-    if args.width == 0 || args.height == 0 || args.width > 8192 || args.height > 8192 {
-        bail!("--width and --height must be between 1 and 8192");
-    }
     let settings = radiosity::gallery::GallerySettings {
         width: args.width,
         height: args.height,
-        path_samples: args.spp.clamp(1, 1 << 20),
-        gather_rays: args.gather_rays.clamp(1, 1 << 16),
+        path_samples: args.spp,
+        gather_rays: args.gather_rays,
     };
+    settings.validate()?;
     let t = Instant::now();
     let entries = radiosity::gallery::build(&args.out_dir, &settings, &mut |line| say!("  {line}"))?;
     say!(

@@ -32,6 +32,8 @@ use std::process::Command;
 use std::time::Instant;
 
 use radiosity::Rgb;
+use radiosity::mesh::MeshSettings;
+use radiosity::scene::SceneDescription;
 use radiosity::enums::Solver;
 use radiosity::mesh::uniform;
 use radiosity::pipeline;
@@ -82,7 +84,7 @@ fn reference_path(scene: &str, size: usize) -> PathBuf {
 
 /// The scene of a configuration, prepared, with its uniform mesh sized to `size` elements
 /// unless it is the generated office (which meets the size itself); or what is wrong with it.
-fn prepare(scene: &str, size: usize) -> Result<PreparedScene, String> {
+fn prepare(scene: &str, size: usize) -> Result<(SceneDescription, PreparedScene, MeshSettings), String> {
     let desc = if scene == "office" {
         office(size).map_err(|e| e.to_string())?
     } else if std::path::Path::new(scene).exists() {
@@ -90,11 +92,12 @@ fn prepare(scene: &str, size: usize) -> Result<PreparedScene, String> {
     } else {
         builtin(scene).map_err(|e| e.to_string())?
     };
-    let mut prepared = PreparedScene::new(&desc).map_err(|e| format!("{scene}: {e}"))?;
+    let prepared = PreparedScene::new(&desc).map_err(|e| format!("{scene}: {e}"))?;
+    let mut mesh = pipeline::mesh_settings(&desc.settings);
     if scene != "office" {
-        pipeline::size_uniform_mesh(&mut prepared, size);
+        pipeline::size_uniform_mesh(&prepared, &mut mesh, size);
     }
-    Ok(prepared)
+    Ok((desc, prepared, mesh))
 }
 
 /// Prints a bad argument's or scene's error and exits, as the CLI does.
@@ -114,8 +117,8 @@ fn peak_mib() -> f64 {
 
 /// Runs one configuration in this process and prints its RESULT line.
 fn child(c: &Config) {
-    let scene = prepare(&c.scene, c.size).unwrap_or_else(|e| fail(&e));
-    let mut settings = pipeline::solve_settings(&scene.settings);
+    let (desc, scene, mesh_settings) = prepare(&c.scene, c.size).unwrap_or_else(|e| fail(&e));
+    let mut settings = pipeline::solve_settings(&desc.settings);
     settings.solver = c.solver;
     match c.solver {
         Solver::Hierarchical => settings.hierarchical.epsilon = c.knob,
@@ -132,7 +135,7 @@ fn child(c: &Config) {
     settings.max_iterations = 1_000_000;
     settings.matrix_memory_limit = MATRIX_LIMIT;
     let t = Instant::now();
-    let mesh = uniform::mesh(&scene, pipeline::mesh_settings(&scene.settings));
+    let mesh = uniform::mesh(&scene, mesh_settings.uniform);
     let sol = solve::solve(&scene, &mesh, &settings, &Silent).expect("solves");
     let seconds = t.elapsed().as_secs_f64();
     let path = reference_path(&c.scene, c.size);

@@ -103,19 +103,19 @@ fn run(name: &str, meshing: Meshing, size: f32, variant: Variant, display: Displ
     desc.settings.threshold = threshold();
     let t = Instant::now();
     let scene = PreparedScene::new(&desc).expect("built-in scene prepares");
-    let solve_settings = pipeline::solve_settings(&scene.settings);
+    let solve_settings = pipeline::solve_settings(&desc.settings);
     let (mesh, solution, mesh_time) = if variant == Variant::NoSegments {
         let t = Instant::now();
         let settings = DiscontinuitySettings {
             max_segments_per_surface: 0,
-            ..pipeline::discontinuity_settings(&scene.settings)
+            ..pipeline::mesh_settings(&desc.settings).discontinuity
         };
         let (mesh, _) = discontinuity::mesh(&scene, &settings).expect("meshes");
         let mesh_time = t.elapsed();
         let solution = solve::solve(&scene, &mesh, &solve_settings, &Silent).expect("solves");
         (mesh, solution, mesh_time)
     } else {
-        pipeline::mesh_and_solve(&scene, &solve_settings, &Silent).expect("solves")
+        pipeline::mesh_and_solve(&scene, &pipeline::mesh_settings(&desc.settings), &solve_settings, &Silent).expect("solves")
     };
     let total_secs = t.elapsed().as_secs_f64();
     let settings = ImageSettings {
@@ -125,6 +125,7 @@ fn run(name: &str, meshing: Meshing, size: f32, variant: Variant, display: Displ
         supersampling: 2,
         path_samples: 1,
         shading,
+        vertex_radiosity: radiosity::enums::VertexRadiosity::Average,
         ambient: false,
         gather_rays: 0,
         seed: 1,

@@ -141,7 +141,7 @@ fn main() {
             settings.shadow_rays = n;
         }
         settings.element_size = element_size_for(&scene, settings.patch_size, target);
-        let mesh_settings = pipeline::mesh_settings(&settings);
+        let mesh_settings = pipeline::mesh_settings(&settings).uniform;
         let solve_settings = pipeline::solve_settings(&settings);
         reset_peak();
         let base = LIVE.load(Ordering::Relaxed);

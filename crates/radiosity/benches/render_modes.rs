@@ -32,7 +32,7 @@ fn main() {
     let scene = PreparedScene::new(&desc).expect("prepares");
     let t = Instant::now();
     let (mesh, solution, _) =
-        pipeline::mesh_and_solve(&scene, &pipeline::solve_settings(&scene.settings), &Silent).expect("solves");
+        pipeline::mesh_and_solve(&scene, &pipeline::mesh_settings(&desc.settings), &pipeline::solve_settings(&desc.settings), &Silent).expect("solves");
     println!(
         "threads: {}; solve: {} elements to {:.2} % unshot in {:.2} s",
         rayon::current_num_threads(),
@@ -47,7 +47,8 @@ fn main() {
         height: size,
         supersampling: 2,
         path_samples,
-        shading: scene.settings.shading,
+        shading: desc.settings.shading,
+        vertex_radiosity: desc.settings.vertex_radiosity,
         ambient: true,
         gather_rays: 64,
         seed: 1,

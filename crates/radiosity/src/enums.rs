@@ -1,5 +1,6 @@
 //! Closed sets of choices (solver, form-factor method, shading), each built from one table of
-//! `(variant, name, help)` so the scene file, the CLI and the docs agree on the spelling.
+//! `(variant, name, help)` so the scene file, the CLI and the docs agree on the spelling. With
+//! the `clap` feature each is a `clap::ValueEnum` (the CLI's typed flags).
 
 /// Declares a closed enum with its name table, `FromStr`, `Display` and serde by name.
 macro_rules! named_enum {
@@ -20,6 +21,18 @@ macro_rules! named_enum {
             /// All names, for error messages and CLI value lists.
             pub fn names() -> Vec<&'static str> {
                 Self::ALL.iter().map(|(_, n, _)| *n).collect()
+            }
+        }
+
+        #[cfg(feature = "clap")]
+        impl clap::ValueEnum for $name {
+            fn value_variants<'a>() -> &'a [Self] {
+                &[$($name::$variant),+]
+            }
+
+            fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+                let help = Self::ALL.iter().find(|(v, _, _)| v == self).map_or("", |(_, _, h)| *h);
+                Some(clap::builder::PossibleValue::new(self.name()).help(help))
             }
         }
 

@@ -27,6 +27,26 @@ pub struct GallerySettings {
     pub gather_rays: u32,
 }
 
+impl GallerySettings {
+    /// Checks the image size and sample counts.
+    pub fn validate(&self) -> Result<(), RenderError> {
+        ImageSettings {
+            width: self.width.min(8192),
+            height: self.height.min(8192),
+            path_samples: self.path_samples,
+            gather_rays: self.gather_rays,
+            ..ImageSettings::default()
+        }
+        .validate()?;
+        for (what, value) in [("width", self.width), ("height", self.height)] {
+            if value > 8192 {
+                return Err(RenderError::OutOfRange { what, value, max: 8192 });
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Default for GallerySettings {
     fn default() -> Self {
         GallerySettings {
@@ -84,6 +104,7 @@ struct Solved {
     scene: PreparedScene,
     mesh: Mesh,
     solution: Solution,
+    settings: crate::solve::SolveSettings,
     about: String,
 }
 
@@ -95,8 +116,8 @@ fn solve_builtin(name: &str, element_size: Option<f32>, solver: Solver) -> Resul
     desc.settings.solver = solver;
     desc.settings.threshold = 0.005;
     let scene = PreparedScene::new(&desc)?;
-    let mesh = uniform::mesh(&scene, pipeline::mesh_settings(&scene.settings));
-    let s = pipeline::solve_settings(&scene.settings);
+    let mesh = uniform::mesh(&scene, pipeline::mesh_settings(&desc.settings).uniform);
+    let s = pipeline::solve_settings(&desc.settings);
     let solution = solve::solve(&scene, &mesh, &s, &Silent)?;
     let about = format!(
         "{name}: {} elements, {} {}, {} iterations, {:.2} s form factors + {:.2} s solve",
@@ -111,6 +132,7 @@ fn solve_builtin(name: &str, element_size: Option<f32>, solver: Solver) -> Resul
         scene,
         mesh,
         solution,
+        settings: s,
         about,
     })
 }
@@ -124,6 +146,7 @@ impl Gallery<'_> {
             supersampling: 2,
             path_samples: self.settings.path_samples,
             shading,
+            vertex_radiosity: crate::enums::VertexRadiosity::Average,
             ambient: true,
             gather_rays: self.settings.gather_rays,
             seed: 1,
@@ -413,7 +436,7 @@ fn meshing(g: &mut Gallery, reference: &LinearImage, ev: Exposure) -> Result<(),
         let t = Instant::now();
         let scene = PreparedScene::new(&desc)?;
         let (mesh, solution, _) =
-            pipeline::mesh_and_solve(&scene, &pipeline::solve_settings(&scene.settings), &Silent)?;
+            pipeline::mesh_and_solve(&scene, &pipeline::mesh_settings(&desc.settings), &pipeline::solve_settings(&desc.settings), &Silent)?;
         let solve_secs = t.elapsed().as_secs_f64();
         let mut s = g.image_settings(RenderMode::Radiosity, shading);
         s.show_mesh = show_mesh;
@@ -439,7 +462,7 @@ fn bounces(g: &mut Gallery, solved: &Solved) -> Result<(), GalleryError> {
     use crate::form_factor;
     use crate::solve::{jacobi, matrix::FormFactorMatrix};
     const SECTION: &str = "Bounce by bounce";
-    let s = pipeline::solve_settings(&solved.scene.settings);
+    let s = solved.settings;
     let engine = form_factor::engine(&solved.scene, &solved.mesh, s.form_factors);
     let f = FormFactorMatrix::assemble(&solved.mesh, engine.as_ref(), s.matrix_memory_limit, &Silent)?;
     let sources = solve::Sources::none(solved.mesh.elements.len());

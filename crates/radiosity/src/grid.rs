@@ -201,6 +201,29 @@ impl GridSettings {
             seed: 1,
         }
     }
+
+    /// Checks the spacing, the ray counts and the region (the point count needs the scene: see
+    /// [`illuminance_grid`]).
+    pub fn validate(&self) -> Result<(), GridError> {
+        if !(self.spacing.is_finite() && self.spacing > 0.0) {
+            return Err(GridError::BadSpacing { value: self.spacing });
+        }
+        for (what, value, max) in [
+            ("light rays", self.light_rays, 1 << 12),
+            ("gather rays", self.gather_rays, 1 << 16),
+        ] {
+            if !(1..=max).contains(&value) {
+                return Err(GridError::BadRays { what, value, max });
+            }
+        }
+        if let Some(r) = self.region {
+            r.check().map_err(|reason| GridError::BadRegion {
+                text: format!("{},{},{},{}", r.u0, r.v0, r.u1, r.v1),
+                reason,
+            })?;
+        }
+        Ok(())
+    }
 }
 
 /// Minimum, maximum, mean and uniformity of a grid's scalar values.
@@ -455,6 +478,8 @@ pub enum GridError {
     BadRegion { text: String, reason: String },
     #[error("grid spacing must be a positive number of metres, got {value}")]
     BadSpacing { value: f32 },
+    #[error("{what} {value} is out of range: 1 to {max}")]
+    BadRays { what: &'static str, value: u32, max: u32 },
     #[error("the grid would have {count} points, more than {limit}; use a larger spacing or a smaller region")]
     TooManyPoints { count: usize, limit: usize },
     #[error("{file}: cannot write: {source}", file = .file.display())]

@@ -19,14 +19,49 @@ pub mod geometry;
 pub mod grid;
 pub mod import;
 pub mod mesh;
+pub mod options;
+pub mod output;
 pub mod photometry;
 pub mod pipeline;
 pub mod prepared;
 pub mod ray;
 pub mod render;
 pub mod scene;
+pub mod session;
 pub mod solve;
 pub mod testing;
 
 pub use color::Rgb;
-pub use error::{Location, SceneError};
+pub use enums::{FormFactorMethod, Meshing, RenderMode, Shading, Solver, VertexRadiosity};
+pub use error::{Location, SceneError, SolveError};
+pub use mesh::{Mesh, MeshSettings};
+pub use pipeline::{ImageSettings, RenderError, StageSettings};
+pub use prepared::{Camera, PreparedScene};
+pub use render::{Exposure, LinearImage, ShadingSettings, ToneMap};
+pub use scene::{SceneDescription, load_file};
+pub use session::{CancelToken, Event, Session, Snapshot, Status};
+pub use solve::{Solution, SolveSettings};
+
+/// Every error of the library, for callers that go through several stages (a scene loaded,
+/// solved, rendered and saved). Each stage also has its own error type.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error(transparent)]
+    Prepare(#[from] prepared::PrepareError),
+    #[error("invalid settings: {0}")]
+    Setting(#[from] options::SettingError),
+    #[error(transparent)]
+    Solve(#[from] SolveError),
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    #[error(transparent)]
+    SolutionFile(#[from] export::solution::SolutionFileError),
+    #[error(transparent)]
+    Export(#[from] export::ExportError),
+    #[error(transparent)]
+    Output(#[from] error::OutputError),
+    #[error(transparent)]
+    OutputPath(#[from] output::OutputPathError),
+}

@@ -1,44 +1,73 @@
-//! The stages wired together with one [`Settings`] value: what the CLI, the examples and the
-//! benchmarks run. Each function reads only the previous stage's output.
+//! The stages wired together: the scene file's flat `[settings]` split into each stage's
+//! settings ([`StageSettings`]), meshing and solving to the end ([`mesh_and_solve`], or step by
+//! step with [`crate::Session`]), display and images. Each function reads only the previous
+//! stage's output.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use crate::color::Rgb;
-use crate::enums::{Meshing, Shading, VertexRadiosity};
+use crate::enums::{Shading, VertexRadiosity};
 use crate::error::SolveError;
 use crate::form_factor::FormFactorSettings;
-use crate::mesh::Mesh;
-use crate::mesh::adaptive::{AdaptiveMesh, AdaptiveSettings};
-use crate::mesh::discontinuity::{self, DiscontinuitySettings};
+use crate::mesh::adaptive::{AdaptiveSettings, Criterion};
+use crate::mesh::discontinuity::DiscontinuitySettings;
 use crate::mesh::uniform::{self, UniformSettings};
+use crate::mesh::{Mesh, MeshSettings};
+use crate::options::SettingError;
 use crate::prepared::{Camera, PreparedScene};
-use crate::render::DisplayMesh;
+use crate::render::{DisplayMesh, ShadingSettings};
 use crate::scene::Settings;
+use crate::solve::hierarchical::{HierarchicalSettings, final_gather::FinalGather};
 use crate::solve::{self, EnergyBalance, Progress, Solution, SolveSettings, vertex_gather};
 
-/// Default cap on the full form-factor matrix, bytes (8 GiB).
-pub const DEFAULT_MATRIX_MEMORY_LIMIT: u64 = 8 << 30;
-/// Default cap on progressive refinement's cached columns, bytes (2 GiB).
-pub const DEFAULT_COLUMN_CACHE_LIMIT: u64 = 2 << 30;
+pub use crate::solve::{DEFAULT_COLUMN_CACHE_LIMIT, DEFAULT_MATRIX_MEMORY_LIMIT};
 
-/// The uniform meshing settings of a scene's settings.
-pub fn mesh_settings(s: &Settings) -> UniformSettings {
-    UniformSettings {
-        element_size: s.element_size,
-        patch_size: s.patch_size,
+/// The settings of every stage, each with its own `Default` and `validate()`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageSettings {
+    pub mesh: MeshSettings,
+    pub solve: SolveSettings,
+    /// How element radiosities become displayed values (images, exports, lightmaps).
+    pub display: ShadingSettings,
+}
+
+impl StageSettings {
+    /// The stages' settings of a scene file's flat `[settings]`: the one place that maps keys
+    /// to stages ([`crate::options::OPTIONS`] says which key steers which stage).
+    pub fn from_file(s: &Settings) -> Self {
+        StageSettings {
+            mesh: mesh_settings(s),
+            solve: solve_settings(s),
+            display: shading_settings(s),
+        }
+    }
+
+    /// Checks every stage's settings.
+    pub fn validate(&self) -> Result<(), SettingError> {
+        self.mesh.validate()?;
+        self.solve.validate()
     }
 }
 
-/// Sets the prepared scene's uniform element and patch edges for about `target` elements, the
-/// patch edge keeping its ratio to the element edge ([`uniform::sized_for`]); returns the
-/// element count they give. The count cannot fall below one element per quad and per fan
-/// triangle.
-pub fn size_uniform_mesh(scene: &mut PreparedScene, target: usize) -> usize {
-    let s = &scene.settings;
-    let sized = uniform::sized_for(scene, target, s.patch_size / s.element_size);
-    scene.settings.element_size = sized.element_size;
-    scene.settings.patch_size = sized.patch_size;
-    uniform::element_count(scene, sized)
+/// The meshing settings of a scene's settings. Adaptive refinement judges what `shading` and
+/// `vertex_radiosity` display.
+pub fn mesh_settings(s: &Settings) -> MeshSettings {
+    MeshSettings {
+        meshing: s.meshing,
+        uniform: UniformSettings {
+            element_size: s.element_size,
+            patch_size: s.patch_size,
+        },
+        adaptive: AdaptiveSettings {
+            relative_threshold: s.adaptive_threshold,
+            absolute_threshold: s.adaptive_absolute,
+            min_element_size: s.min_element_size,
+            max_level: s.max_subdivisions,
+            max_rounds: s.max_subdivisions as usize,
+            criterion: Criterion::for_display(s.shading, s.vertex_radiosity),
+        },
+        discontinuity: DiscontinuitySettings::new(s.element_size, s.patch_size, s.min_element_size),
+    }
 }
 
 /// The solve settings of a scene's settings.
@@ -55,108 +84,81 @@ pub fn solve_settings(s: &Settings) -> SolveSettings {
         max_iterations: s.max_iterations,
         matrix_memory_limit: DEFAULT_MATRIX_MEMORY_LIMIT,
         column_cache_limit: DEFAULT_COLUMN_CACHE_LIMIT,
-        hierarchical: crate::solve::hierarchical::HierarchicalSettings {
+        hierarchical: HierarchicalSettings {
             epsilon: s.hierarchical_epsilon,
             min_area: s.hierarchical_min_area,
             tolerance: s.hierarchical_tolerance,
-            final_gather: s
-                .hierarchical_final_gather
-                .then(crate::solve::hierarchical::final_gather::FinalGather::default),
+            final_gather: s.hierarchical_final_gather.then(FinalGather::default),
         },
     }
 }
 
-/// The adaptive meshing settings of a scene's settings.
-pub fn adaptive_settings(s: &Settings) -> AdaptiveSettings {
-    AdaptiveSettings {
-        relative_threshold: s.adaptive_threshold,
-        absolute_threshold: s.adaptive_absolute,
-        min_element_size: s.min_element_size,
-        max_level: s.max_subdivisions,
-        max_rounds: s.max_subdivisions as usize,
+/// The display settings of a scene's settings.
+pub fn shading_settings(s: &Settings) -> ShadingSettings {
+    ShadingSettings {
+        shading: s.shading,
+        vertex_radiosity: s.vertex_radiosity,
+        seed: s.seed,
     }
 }
 
-/// The discontinuity meshing settings of a scene's settings (the rest at their defaults).
-pub fn discontinuity_settings(s: &Settings) -> DiscontinuitySettings {
-    DiscontinuitySettings::new(s.element_size, s.patch_size, s.min_element_size)
+/// Writes the stages' settings back into a scene file's `[settings]` (a saved solution's scene
+/// then says how it was meshed and solved). The inverse of [`StageSettings::from_file`] for
+/// every key it maps.
+pub fn write_stage_settings(file: &mut Settings, st: &StageSettings) {
+    let (m, s, d) = (&st.mesh, &st.solve, &st.display);
+    file.meshing = m.meshing;
+    file.element_size = m.uniform.element_size;
+    file.patch_size = m.uniform.patch_size;
+    file.adaptive_threshold = m.adaptive.relative_threshold;
+    file.adaptive_absolute = m.adaptive.absolute_threshold;
+    file.min_element_size = m.adaptive.min_element_size;
+    file.max_subdivisions = m.adaptive.max_level;
+    file.solver = s.solver;
+    file.form_factors = s.form_factors.method;
+    file.shadow_rays = s.form_factors.shadow_rays;
+    file.hemicube_resolution = s.form_factors.hemicube_resolution;
+    file.seed = s.form_factors.seed;
+    file.threshold = s.threshold;
+    file.max_iterations = s.max_iterations;
+    file.hierarchical_epsilon = s.hierarchical.epsilon;
+    file.hierarchical_min_area = s.hierarchical.min_area;
+    file.hierarchical_tolerance = s.hierarchical.tolerance;
+    file.hierarchical_final_gather = s.hierarchical.final_gather.is_some();
+    file.shading = d.shading;
+    file.vertex_radiosity = d.vertex_radiosity;
 }
 
-/// Meshes and solves a prepared scene: a uniform or discontinuity start mesh, then for the
-/// adaptive kinds: solve, split where radiosity changes fast, re-solve, until nothing needs
-/// splitting or the limits are reached. Returns the mesh, its solution and the time spent
-/// meshing (solves excluded).
+/// Sets the uniform element and patch edges for about `target` elements, the patch edge
+/// keeping its ratio to the element edge ([`uniform::sized_for`]); returns the element count
+/// they give. The count cannot fall below one element per quad and per fan triangle.
+pub fn size_uniform_mesh(scene: &PreparedScene, mesh: &mut MeshSettings, target: usize) -> usize {
+    let u = mesh.uniform;
+    let sized = uniform::sized_for(scene, target, u.patch_size / u.element_size);
+    mesh.set_sizes(sized.element_size, sized.patch_size);
+    uniform::element_count(scene, sized)
+}
+
+/// Meshes and solves a prepared scene to the end: a uniform or discontinuity start mesh, then
+/// for the adaptive kinds: solve, split where radiosity changes fast, re-solve, until nothing
+/// needs splitting or the limits are reached. Returns the mesh, its solution and the time spent
+/// meshing (solves excluded). [`crate::Session`] does the same step by step.
 pub fn mesh_and_solve(
     scene: &PreparedScene,
+    mesh: &MeshSettings,
     solve: &SolveSettings,
     progress: &dyn Progress,
 ) -> Result<(Mesh, Solution, Duration), SolveError> {
-    let t = Instant::now();
-    let mesh = match scene.settings.meshing {
-        Meshing::Uniform | Meshing::Adaptive => uniform::mesh(scene, mesh_settings(&scene.settings)),
-        Meshing::Discontinuity | Meshing::DiscontinuityAdaptive => {
-            discontinuity::mesh(scene, &discontinuity_settings(&scene.settings))?.0
-        }
-    };
-    let mut mesh_time = t.elapsed();
-    let mut solution = solve::solve(scene, &mesh, solve, progress)?;
-    if matches!(scene.settings.meshing, Meshing::Uniform | Meshing::Discontinuity) {
-        return Ok((mesh, solution, mesh_time));
-    }
-    let adaptive = adaptive_settings(&scene.settings);
-    let mut refining = AdaptiveMesh::new(mesh);
-    for _ in 0..adaptive.max_rounds {
-        if solution.stats.cancelled {
-            break;
-        }
-        let t = Instant::now();
-        let marked = if scene.settings.shading == Shading::Quadratic {
-            // Quadratic elements: the value gathered at each centre against the quadratic
-            // prediction there from the element's other nodes.
-            let mesh = &refining.mesh;
-            let (nodes, node_values) = vertex_gather::gather_quadratic(scene, mesh, &solution, true);
-            let (observed, predicted): (Vec<Rgb>, Vec<Rgb>) = (0..mesh.elements.len())
-                .map(|e| {
-                    (
-                        node_values[nodes.centre_node(e)],
-                        nodes.centre_prediction(mesh, &node_values, e),
-                    )
-                })
-                .unzip();
-            refining.elements_to_refine_by(&observed, &predicted, &adaptive)
-        } else {
-            // The element's own value (its centre's, from the solve's ray-cast kernel) against
-            // the Gouraud interpolation of the (averaged or gathered) corners there.
-            let values: Vec<_> = (0..refining.mesh.elements.len())
-                .map(|e| solution.display_radiosity(&refining.mesh, e, true))
-                .collect();
-            let vertex = match scene.settings.vertex_radiosity {
-                VertexRadiosity::Average => refining.mesh.vertex_average(&values),
-                VertexRadiosity::Gather => {
-                    let gathered =
-                        vertex_gather::gather(scene, &refining.mesh, &solution, &vertex_gather::settings_for(scene));
-                    vertex_gather::display_values(&refining.mesh, &solution, &gathered, true)
-                }
-            };
-            refining.elements_to_refine_with(&values, &vertex, &adaptive)
-        };
-        let split = refining.refine(&marked);
-        mesh_time += t.elapsed();
-        if split == 0 {
-            break;
-        }
-        solution = solve::solve(scene, &refining.mesh, solve, progress)?;
-    }
-    Ok((refining.mesh, solution, mesh_time))
+    crate::session::drive(scene, mesh, solve, progress)
 }
 
-/// The display structure of a solution for `shading`: quadratic elements over gathered nodes,
-/// Gouraud over gathered vertices (with `vertex_radiosity = "gather"`), or over averaged ones.
+/// The display structure of a solution: quadratic elements over gathered nodes, Gouraud over
+/// gathered vertices (with `vertex_radiosity = "gather"`), or over averaged ones.
 pub fn display_mesh<'a>(
     scene: &PreparedScene,
     mesh: &'a Mesh,
     solution: &Solution,
-    shading: Shading,
+    display: &ShadingSettings,
     ambient: bool,
 ) -> DisplayMesh<'a> {
     let values = || {
@@ -164,13 +166,14 @@ pub fn display_mesh<'a>(
             .map(|e| solution.display_radiosity(mesh, e, ambient))
             .collect()
     };
-    match shading {
+    let gather = vertex_gather::settings_for(display.seed);
+    match display.shading {
         Shading::Quadratic => {
-            let (nodes, node_values) = vertex_gather::gather_quadratic(scene, mesh, solution, ambient);
+            let (nodes, node_values) = vertex_gather::gather_quadratic(scene, mesh, solution, &gather, ambient);
             DisplayMesh::with_quadratic(mesh, values(), nodes, node_values)
         }
-        Shading::Gouraud if scene.settings.vertex_radiosity == VertexRadiosity::Gather => {
-            let gathered = vertex_gather::gather(scene, mesh, solution, &vertex_gather::settings_for(scene));
+        Shading::Gouraud if display.vertex_radiosity == VertexRadiosity::Gather => {
+            let gathered = vertex_gather::gather(scene, mesh, solution, &gather);
             DisplayMesh::with_vertex_values(
                 mesh,
                 values(),
@@ -178,6 +181,49 @@ pub fn display_mesh<'a>(
             )
         }
         _ => DisplayMesh::new(mesh, solution, ambient),
+    }
+}
+
+/// The vertex values Gouraud display shows (gathered with `vertex_radiosity = "gather"`, else
+/// `None`: averaged from the elements), for exports that bake them.
+pub fn gathered_vertex_values(
+    scene: &PreparedScene,
+    mesh: &Mesh,
+    solution: &Solution,
+    display: &ShadingSettings,
+    ambient: bool,
+) -> Option<Vec<Rgb>> {
+    let gathers = (display.vertex_radiosity == VertexRadiosity::Gather && display.shading == Shading::Gouraud)
+        || display.shading == Shading::Quadratic;
+    gathers.then(|| {
+        let g = vertex_gather::gather(scene, mesh, solution, &vertex_gather::settings_for(display.seed));
+        vertex_gather::display_values(mesh, solution, &g, ambient)
+    })
+}
+
+/// The scene's cameras, or [`default_camera`] when it has none.
+pub fn cameras_or_default(scene: &PreparedScene) -> Vec<Camera> {
+    if scene.cameras.is_empty() {
+        vec![default_camera(scene)]
+    } else {
+        scene.cameras.clone()
+    }
+}
+
+/// The cameras `choice` names: the first when `None`, every one for `all`, else the one of
+/// that name.
+pub fn select_cameras(scene: &PreparedScene, choice: Option<&str>) -> Result<Vec<Camera>, RenderError> {
+    let cameras = cameras_or_default(scene);
+    match choice {
+        None => Ok(vec![cameras[0].clone()]),
+        Some("all") => Ok(cameras),
+        Some(name) => match cameras.iter().find(|c| c.name == name) {
+            Some(c) => Ok(vec![c.clone()]),
+            None => Err(RenderError::NoCamera {
+                name: name.to_string(),
+                cameras: cameras.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join(", "),
+            }),
+        },
     }
 }
 
@@ -269,6 +315,8 @@ pub struct ImageSettings {
     /// Samples per pixel of the path tracer (rounded up to a square).
     pub path_samples: u32,
     pub shading: crate::enums::Shading,
+    /// Gouraud vertex values of `radiosity` mode: averaged or gathered.
+    pub vertex_radiosity: VertexRadiosity,
     /// Ambient term for unconverged solutions.
     pub ambient: bool,
     /// Hemisphere rays per shading point for final gather.
@@ -276,6 +324,65 @@ pub struct ImageSettings {
     pub seed: u64,
     /// Draw the element edges over the image (when a mesh is given).
     pub show_mesh: bool,
+}
+
+/// Largest image side, pixels.
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+
+impl Default for ImageSettings {
+    /// The CLI's defaults: 512×512 radiosity display, 2×2 rays per pixel, Gouraud.
+    fn default() -> Self {
+        ImageSettings {
+            mode: crate::enums::RenderMode::Radiosity,
+            width: 512,
+            height: 512,
+            supersampling: 2,
+            path_samples: 256,
+            shading: Shading::Gouraud,
+            vertex_radiosity: VertexRadiosity::Average,
+            ambient: true,
+            gather_rays: 64,
+            seed: 1,
+            show_mesh: false,
+        }
+    }
+}
+
+impl ImageSettings {
+    /// With the display settings of a solve (shading, vertex values, seed).
+    pub fn with_display(self, display: &ShadingSettings) -> Self {
+        ImageSettings {
+            shading: display.shading,
+            vertex_radiosity: display.vertex_radiosity,
+            seed: display.seed,
+            ..self
+        }
+    }
+
+    /// The display settings this image uses.
+    pub fn display(&self) -> ShadingSettings {
+        ShadingSettings {
+            shading: self.shading,
+            vertex_radiosity: self.vertex_radiosity,
+            seed: self.seed,
+        }
+    }
+
+    /// Checks sizes and sample counts.
+    pub fn validate(&self) -> Result<(), RenderError> {
+        let check = |what: &'static str, value: u32, max: u32| {
+            if (1..=max).contains(&value) {
+                Ok(())
+            } else {
+                Err(RenderError::OutOfRange { what, value, max })
+            }
+        };
+        check("width", self.width, MAX_IMAGE_SIDE)?;
+        check("height", self.height, MAX_IMAGE_SIDE)?;
+        check("supersampling", self.supersampling, 16)?;
+        check("path samples per pixel", self.path_samples, 1 << 20)?;
+        check("gather rays", self.gather_rays, 1 << 16)
+    }
 }
 
 impl crate::enums::RenderMode {
@@ -347,7 +454,7 @@ fn render_modes(
     Ok(match s.mode {
         RenderMode::Radiosity => {
             let (mesh, solution) = need()?;
-            let display = display_mesh(scene, mesh, solution, s.shading, s.ambient);
+            let display = display_mesh(scene, mesh, solution, &s.display(), s.ambient);
             let image = display.render(
                 camera,
                 &DisplaySettings {
@@ -397,4 +504,8 @@ fn render_modes(
 pub enum RenderError {
     #[error("render mode `{0}` needs a radiosity solution")]
     NeedsSolution(crate::enums::RenderMode),
+    #[error("no camera `{name}` in the scene; cameras: {cameras}")]
+    NoCamera { name: String, cameras: String },
+    #[error("{what} {value} is out of range: 1 to {max}")]
+    OutOfRange { what: &'static str, value: u32, max: u32 },
 }

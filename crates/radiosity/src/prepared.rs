@@ -1,6 +1,6 @@
 //! The prepared scene: world-space planar convex surfaces with resolved materials, triangles
 //! for ray casting with their BVH, and cameras. Built once from a [`SceneDescription`]; read-only
-//! afterwards.
+//! afterwards. It holds no settings: each later stage takes its own.
 
 use glam::Vec3;
 
@@ -8,7 +8,7 @@ use crate::color::Rgb;
 use crate::error::SceneError;
 use crate::geometry;
 use crate::ray::{self, RayBackend, RayCaster, Triangle};
-use crate::scene::{LightDesc, LightOutput, SceneDescription, Settings, load::check_description};
+use crate::scene::{LightDesc, LightOutput, SceneDescription, load::check_description};
 
 /// Index of a material in [`PreparedScene::materials`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -126,7 +126,6 @@ pub struct PreparedScene {
     pub surfaces: Vec<Surface>,
     pub cameras: Vec<Camera>,
     pub lights: Vec<PointLight>,
-    pub settings: Settings,
     /// Fan triangulation of the surfaces, in surface order.
     pub triangles: Vec<Triangle>,
     /// The surface each triangle belongs to.
@@ -214,7 +213,6 @@ impl PreparedScene {
             surfaces,
             cameras,
             lights,
-            settings: desc.settings.clone(),
             triangles,
             triangle_surface,
             caster,

@@ -37,6 +37,24 @@ impl Default for LightmapSettings {
     }
 }
 
+impl LightmapSettings {
+    /// Checks the texel density.
+    pub fn validate(&self) -> Result<(), LightmapSettingsError> {
+        let t = self.texels_per_metre;
+        if !(t.is_finite() && t > 0.0 && t <= 10_000.0) {
+            return Err(LightmapSettingsError { texels_per_metre: t });
+        }
+        Ok(())
+    }
+}
+
+/// A texel density outside (0, 10000] texels per metre.
+#[derive(Debug, thiserror::Error)]
+#[error("texels per metre must be in (0, 10000], got {texels_per_metre}")]
+pub struct LightmapSettingsError {
+    pub texels_per_metre: f32,
+}
+
 /// One surface's place in the atlas.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Chart {
@@ -299,7 +317,7 @@ mod tests {
     #[test]
     fn lightmap_bakes_quadratic_elements_as_displayed() {
         let (scene, mesh, solution) = solved_cornell_box(0.12);
-        let display = crate::pipeline::display_mesh(&scene, &mesh, &solution, Shading::Quadratic, false);
+        let display = crate::pipeline::display_mesh(&scene, &mesh, &solution, &crate::render::ShadingSettings { shading: Shading::Quadratic, ..Default::default() }, false);
         let map = Lightmap::bake_display(
             &scene,
             &mesh,

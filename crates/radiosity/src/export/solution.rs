@@ -609,7 +609,7 @@ mod tests {
         let desc = crate::testing::closed_room(0.5);
         let scene = crate::testing::prepare(&desc);
         let mesh = crate::testing::mesh(&scene, 0.25, 0.5);
-        let settings = crate::pipeline::solve_settings(&scene.settings);
+        let settings = crate::pipeline::solve_settings(&desc.settings);
         let solution = crate::solve::solve(&scene, &mesh, &settings, &crate::solve::Silent).unwrap();
         (desc, scene, mesh, solution)
     }

@@ -27,6 +27,27 @@ pub struct AdaptiveSettings {
     pub max_level: u8,
     /// Most solve–refine rounds.
     pub max_rounds: usize,
+    /// Which interpolation the element's own value is judged against.
+    pub criterion: Criterion,
+}
+
+/// What adaptive refinement compares each element's value with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Criterion {
+    /// The Gouraud interpolation at its centre of its corner values, made as displayed.
+    Gouraud(crate::enums::VertexRadiosity),
+    /// The quadratic prediction at its centre from its other nodes (Lischinski et al. 1992).
+    Quadratic,
+}
+
+impl Criterion {
+    /// The criterion that judges what `shading` with `vertex_radiosity` displays.
+    pub fn for_display(shading: crate::enums::Shading, vertex_radiosity: crate::enums::VertexRadiosity) -> Self {
+        match shading {
+            crate::enums::Shading::Quadratic => Criterion::Quadratic,
+            _ => Criterion::Gouraud(vertex_radiosity),
+        }
+    }
 }
 
 impl Default for AdaptiveSettings {
@@ -37,6 +58,7 @@ impl Default for AdaptiveSettings {
             min_element_size: 0.005,
             max_level: 4,
             max_rounds: 4,
+            criterion: Criterion::Gouraud(crate::enums::VertexRadiosity::Average),
         }
     }
 }
@@ -392,7 +414,7 @@ mod tests {
         desc.settings.max_subdivisions = levels;
         let scene = testing::prepare(&desc);
         let s = testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-4);
-        let (mesh, solution, _) = crate::pipeline::mesh_and_solve(&scene, &s, &crate::solve::Silent).unwrap();
+        let (mesh, solution, _) = crate::pipeline::mesh_and_solve(&scene, &crate::pipeline::mesh_settings(&desc.settings), &s, &crate::solve::Silent).unwrap();
         mesh.validate().unwrap();
         let floor_elements = mesh.elements.iter().filter(|e| e.emission == Rgb::ZERO).count();
         (plate_error(&scene, &mesh, &solution), floor_elements, mesh)
@@ -449,10 +471,10 @@ mod tests {
             .map(|e| solution.display_radiosity(mesh, e, false))
             .collect();
         let display = if shading == crate::enums::Shading::Quadratic {
-            let (nodes, node_values) = vertex_gather::gather_quadratic(scene, mesh, solution, false);
+            let (nodes, node_values) = vertex_gather::gather_quadratic(scene, mesh, solution, &vertex_gather::settings_for(1), false);
             DisplayMesh::with_quadratic(mesh, values, nodes, node_values)
         } else {
-            let gathered = vertex_gather::gather(scene, mesh, solution, &vertex_gather::settings_for(scene));
+            let gathered = vertex_gather::gather(scene, mesh, solution, &vertex_gather::settings_for(1));
             let vertex = vertex_gather::display_values(mesh, solution, &gathered, false);
             DisplayMesh::with_vertex_values(mesh, values, vertex)
         };
@@ -475,7 +497,7 @@ mod tests {
             desc.settings.shading = shading;
             let scene = testing::prepare(&desc);
             let s = testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-4);
-            let (mesh, solution, _) = crate::pipeline::mesh_and_solve(&scene, &s, &crate::solve::Silent).unwrap();
+            let (mesh, solution, _) = crate::pipeline::mesh_and_solve(&scene, &crate::pipeline::mesh_settings(&desc.settings), &s, &crate::solve::Silent).unwrap();
             mesh.validate().unwrap();
             let floor = mesh.elements.iter().filter(|e| e.emission == Rgb::ZERO).count();
             (gathered_plate_error(&scene, &mesh, &solution, shading), floor)

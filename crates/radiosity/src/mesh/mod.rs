@@ -12,7 +12,73 @@ use std::ops::Range;
 use glam::Vec3;
 
 use crate::color::Rgb;
+use crate::enums::Meshing;
+use crate::options::{SettingError, check_setting};
 use crate::prepared::SurfaceId;
+
+/// Settings of the meshing stage: which mesher, and each mesher's own settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeshSettings {
+    pub meshing: Meshing,
+    /// The start mesh of `uniform` and `adaptive`, and the patch lattice of the others.
+    pub uniform: uniform::UniformSettings,
+    /// Refinement rounds of `adaptive` and `discontinuity-adaptive`.
+    pub adaptive: adaptive::AdaptiveSettings,
+    /// The start mesh of `discontinuity` and `discontinuity-adaptive`.
+    pub discontinuity: discontinuity::DiscontinuitySettings,
+}
+
+impl MeshSettings {
+    /// Uniform elements and patches of these edges, m, with the other meshers' defaults.
+    pub fn uniform(element_size: f32, patch_size: f32) -> Self {
+        let min_element_size = 0.004;
+        MeshSettings {
+            meshing: Meshing::Uniform,
+            uniform: uniform::UniformSettings {
+                element_size,
+                patch_size,
+            },
+            adaptive: adaptive::AdaptiveSettings {
+                relative_threshold: 0.1,
+                absolute_threshold: 0.05,
+                min_element_size,
+                max_level: 3,
+                max_rounds: 3,
+                criterion: adaptive::Criterion::Gouraud(crate::enums::VertexRadiosity::Average),
+            },
+            discontinuity: discontinuity::DiscontinuitySettings::new(element_size, patch_size, min_element_size),
+        }
+    }
+
+    /// Sets the element and patch edges of every mesher, m.
+    pub fn set_sizes(&mut self, element_size: f32, patch_size: f32) {
+        self.uniform.element_size = element_size;
+        self.uniform.patch_size = patch_size;
+        self.discontinuity.element_size = element_size;
+        self.discontinuity.patch_size = patch_size;
+    }
+
+    /// Checks every value against its rule in [`crate::options`].
+    pub fn validate(&self) -> Result<(), SettingError> {
+        let a = &self.adaptive;
+        check_setting("element_size", self.uniform.element_size as f64)?;
+        check_setting("patch_size", self.uniform.patch_size as f64)?;
+        check_setting("adaptive_threshold", a.relative_threshold as f64)?;
+        check_setting("adaptive_absolute", a.absolute_threshold as f64)?;
+        check_setting("min_element_size", a.min_element_size as f64)?;
+        check_setting("max_subdivisions", a.max_level as f64)?;
+        check_setting("element_size", self.discontinuity.element_size as f64)?;
+        check_setting("patch_size", self.discontinuity.patch_size as f64)?;
+        check_setting("min_element_size", self.discontinuity.min_element_size as f64)
+    }
+}
+
+impl Default for MeshSettings {
+    /// The scene file's defaults.
+    fn default() -> Self {
+        MeshSettings::uniform(0.05, 0.25)
+    }
+}
 
 /// Index of an element in [`Mesh::elements`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]

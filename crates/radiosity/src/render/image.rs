@@ -40,6 +40,22 @@ pub enum Exposure {
     Ev(f32),
 }
 
+impl std::str::FromStr for Exposure {
+    type Err = String;
+    /// `auto`, or EV stops as a number.
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "auto" => Ok(Exposure::Auto),
+            ev => ev
+                .parse()
+                .ok()
+                .filter(|v: &f32| v.is_finite())
+                .map(Exposure::Ev)
+                .ok_or_else(|| format!("`{ev}` is neither `auto` nor a number")),
+        }
+    }
+}
+
 impl LinearImage {
     pub fn new(width: u32, height: u32) -> Self {
         LinearImage {

@@ -18,3 +18,25 @@ pub mod whitted;
 pub use camera::CameraRays;
 pub use display::{DisplayMesh, DisplaySettings};
 pub use image::{Exposure, LinearImage, ToneMap};
+
+/// How element radiosities become displayed values: the display stage's settings of a solve,
+/// used by images, exports and lightmaps alike.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ShadingSettings {
+    pub shading: crate::enums::Shading,
+    /// Gouraud vertex values: averaged from the elements, or gathered at each vertex.
+    pub vertex_radiosity: crate::enums::VertexRadiosity,
+    /// Seed of the vertex gather's shadow rays and of pixel jitter.
+    pub seed: u64,
+}
+
+impl Default for ShadingSettings {
+    /// The scene file's defaults.
+    fn default() -> Self {
+        ShadingSettings {
+            shading: crate::enums::Shading::Gouraud,
+            vertex_radiosity: crate::enums::VertexRadiosity::Average,
+            seed: 1,
+        }
+    }
+}

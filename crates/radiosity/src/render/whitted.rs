@@ -69,7 +69,7 @@ impl WhittedSettings {
             ambient: scene_ambient(scene),
             use_ambient: true,
             supersampling: 1,
-            seed: scene.settings.seed,
+            seed: 1,
         }
     }
 }

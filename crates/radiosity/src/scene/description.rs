@@ -62,7 +62,9 @@ impl SceneDescription {
     }
 }
 
-/// Settings of the pipeline, with the defaults a first render should use.
+/// The scene file's `[settings]`: one flat table of every stage's options (documented in
+/// [`crate::options::OPTIONS`]), with the defaults a first render should use.
+/// `pipeline::StageSettings::from_file` splits it into each stage's own settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Settings {
@@ -127,12 +129,33 @@ impl Default for Settings {
             hemicube_resolution: 128,
             seed: 1,
             shading: Shading::Gouraud,
-            hierarchical_epsilon: crate::solve::hierarchical::HierarchicalSettings::default().epsilon,
+            hierarchical_epsilon: 0.05,
             hierarchical_min_area: 0.0,
-            hierarchical_tolerance: crate::solve::hierarchical::HierarchicalSettings::default().tolerance,
+            hierarchical_tolerance: 1e-3,
             hierarchical_final_gather: true,
             vertex_radiosity: VertexRadiosity::Average,
         }
+    }
+}
+
+impl Settings {
+    /// The numeric settings by key, for the rules of [`crate::options`].
+    pub fn numbers(&self) -> [(&'static str, f64); 13] {
+        [
+            ("element_size", self.element_size as f64),
+            ("patch_size", self.patch_size as f64),
+            ("adaptive_threshold", self.adaptive_threshold as f64),
+            ("adaptive_absolute", self.adaptive_absolute as f64),
+            ("min_element_size", self.min_element_size as f64),
+            ("max_subdivisions", self.max_subdivisions as f64),
+            ("threshold", self.threshold as f64),
+            ("max_iterations", self.max_iterations as f64),
+            ("shadow_rays", self.shadow_rays as f64),
+            ("hemicube_resolution", self.hemicube_resolution as f64),
+            ("hierarchical_epsilon", self.hierarchical_epsilon as f64),
+            ("hierarchical_min_area", self.hierarchical_min_area as f64),
+            ("hierarchical_tolerance", self.hierarchical_tolerance as f64),
+        ]
     }
 }
 

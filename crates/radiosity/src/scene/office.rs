@@ -289,7 +289,7 @@ mod tests {
         for target in [1_000usize, 5_000, 20_000] {
             let desc = office(target).unwrap();
             let scene = crate::testing::prepare(&desc);
-            let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&scene.settings));
+            let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&desc.settings).uniform);
             let n = mesh.elements.len();
             // The count is that of the same rectangles the mesher cuts; faces of at least one
             // element each make the bisection's steps coarse at small sizes: 25 % covers them.

@@ -573,77 +573,10 @@ fn check_light(c: &Checker, light: &LightDesc, path: &ValuePath) -> Result<()> {
 }
 
 fn check_settings(c: &Checker, s: &Settings, path: ValuePath) -> Result<()> {
-    c.positive(path.key("element_size"), "element_size", s.element_size)?;
-    c.positive(path.key("patch_size"), "patch_size", s.patch_size)?;
-    c.in_range(
-        path.key("adaptive_threshold"),
-        "adaptive_threshold",
-        "in (0, 1]",
-        s.adaptive_threshold as f64,
-        s.adaptive_threshold > 0.0 && s.adaptive_threshold <= 1.0,
-    )?;
-    c.in_range(
-        path.key("adaptive_absolute"),
-        "adaptive_absolute",
-        "≥ 0 W/m²",
-        s.adaptive_absolute as f64,
-        s.adaptive_absolute >= 0.0,
-    )?;
-    c.positive(path.key("min_element_size"), "min_element_size", s.min_element_size)?;
-    c.in_range(
-        path.key("max_subdivisions"),
-        "max_subdivisions",
-        "at most 8",
-        s.max_subdivisions as f64,
-        s.max_subdivisions <= 8,
-    )?;
-    c.in_range(
-        path.key("threshold"),
-        "threshold",
-        "in (0, 1)",
-        s.threshold as f64,
-        s.threshold > 0.0 && s.threshold < 1.0,
-    )?;
-    c.in_range(
-        path.key("max_iterations"),
-        "max_iterations",
-        "at least 1",
-        s.max_iterations as f64,
-        s.max_iterations >= 1,
-    )?;
-    c.in_range(
-        path.key("shadow_rays"),
-        "shadow_rays",
-        "between 1 and 1024",
-        s.shadow_rays as f64,
-        (1..=1024).contains(&s.shadow_rays),
-    )?;
-    c.in_range(
-        path.key("hemicube_resolution"),
-        "hemicube_resolution",
-        "between 8 and 4096",
-        s.hemicube_resolution as f64,
-        (8..=4096).contains(&s.hemicube_resolution),
-    )?;
-    c.positive(
-        path.key("hierarchical_epsilon"),
-        "hierarchical_epsilon",
-        s.hierarchical_epsilon,
-    )?;
-    c.in_range(
-        path.key("hierarchical_min_area"),
-        "hierarchical_min_area",
-        "≥ 0 m²",
-        s.hierarchical_min_area as f64,
-        s.hierarchical_min_area >= 0.0,
-    )?;
-    c.in_range(
-        path.key("hierarchical_tolerance"),
-        "hierarchical_tolerance",
-        "in (0, 1)",
-        s.hierarchical_tolerance as f64,
-        s.hierarchical_tolerance > 0.0 && s.hierarchical_tolerance < 1.0,
-    )
+    for (key, value) in s.numbers() {
+        crate::options::check(key, value).map_err(|kind| c.err(path.key(key), kind))?;
+    }
+    Ok(())
 }
 
 fn check_shape(c: &Checker, shape: &Shape, path: &ValuePath) -> Result<()> {

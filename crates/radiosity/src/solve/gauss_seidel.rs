@@ -4,6 +4,7 @@
 
 use super::matrix::{FormFactorMatrix, iterate};
 use super::{Progress, Solution, SolveSettings, Sources};
+use crate::color::Rgb;
 use crate::mesh::Mesh;
 
 /// Sweeps until the residual power is below `settings.threshold` of the emitted power.
@@ -14,10 +15,13 @@ pub fn solve(
     settings: &SolveSettings,
     progress: &dyn Progress,
 ) -> Solution {
-    iterate(mesh, f, sources, settings, progress, |b, _| {
-        for (i, e) in mesh.elements.iter().enumerate() {
-            // F_ii = 0 for planar elements, so B_i's old value does not enter.
-            b[i] = e.emission + e.reflectance * (f.gather(i, b) + sources.light_irradiance[i]);
-        }
-    })
+    iterate(mesh, f, sources, settings, progress, |b, _| update(mesh, f, sources, b))
+}
+
+/// One Gauss–Seidel sweep over the elements in order, in place.
+pub fn update(mesh: &Mesh, f: &FormFactorMatrix, sources: &Sources, b: &mut [Rgb]) {
+    for (i, e) in mesh.elements.iter().enumerate() {
+        // F_ii = 0 for planar elements, so B_i's old value does not enter.
+        b[i] = e.emission + e.reflectance * (f.gather(i, b) + sources.light_irradiance[i]);
+    }
 }

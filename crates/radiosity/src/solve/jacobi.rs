@@ -16,9 +16,12 @@ pub fn solve(
     settings: &SolveSettings,
     progress: &dyn Progress,
 ) -> Solution {
-    iterate(mesh, f, sources, settings, progress, |b, irradiance| {
-        *b = sweep(mesh, irradiance)
-    })
+    iterate(mesh, f, sources, settings, progress, |b, irradiance| update(mesh, b, irradiance))
+}
+
+/// One Jacobi sweep: B ← E + ρ H with H = F B of the previous iterate.
+pub fn update(mesh: &Mesh, b: &mut Vec<Rgb>, irradiance: &[Rgb]) {
+    *b = sweep(mesh, irradiance);
 }
 
 /// One Jacobi update from the irradiance H = F B of the previous iterate.

@@ -119,35 +119,87 @@ pub(crate) fn iterate(
     progress: &dyn Progress,
     mut sweep: impl FnMut(&mut Vec<Rgb>, &[Rgb]),
 ) -> Solution {
-    let start = Instant::now();
-    let mut b = sources.initial_radiosity(mesh);
-    let mut stats = SolveStats::default();
-    let (mut r, mut irradiance, mut fraction) = residual(mesh, f, sources, &b);
-    while fraction >= settings.threshold && stats.iterations < settings.max_iterations {
+    let mut sweeps = Sweeps::new(mesh, f, sources);
+    while sweeps.step(mesh, f, sources, settings, progress, &mut sweep) {
+        progress.update(sweeps.stats.iterations, sweeps.stats.unshot_fraction);
+    }
+    sweeps.solution(mesh, f, sources)
+}
+
+/// The state of a matrix solver between sweeps: the iterate B, its residual and irradiance.
+pub struct Sweeps {
+    b: Vec<Rgb>,
+    r: Vec<Rgb>,
+    irradiance: Vec<Rgb>,
+    /// Sweeps so far, the residual history and the time spent sweeping.
+    pub stats: SolveStats,
+}
+
+impl Sweeps {
+    /// B = E + ρ H_light, before the first sweep.
+    pub fn new(mesh: &Mesh, f: &FormFactorMatrix, sources: &Sources) -> Self {
+        let start = Instant::now();
+        let b = sources.initial_radiosity(mesh);
+        let (r, irradiance, fraction) = residual(mesh, f, sources, &b);
+        let stats = SolveStats {
+            unshot_fraction: fraction,
+            solve_time: start.elapsed(),
+            ..SolveStats::default()
+        };
+        Sweeps {
+            b,
+            r,
+            irradiance,
+            stats,
+        }
+    }
+
+    /// One sweep `sweep(B, F·B)`, unless the residual is below the threshold, the sweep limit
+    /// is reached or `progress` asks to stop; returns whether it swept.
+    pub fn step(
+        &mut self,
+        mesh: &Mesh,
+        f: &FormFactorMatrix,
+        sources: &Sources,
+        settings: &SolveSettings,
+        progress: &dyn Progress,
+        sweep: &mut dyn FnMut(&mut Vec<Rgb>, &[Rgb]),
+    ) -> bool {
+        let stats = &mut self.stats;
+        if stats.unshot_fraction < settings.threshold || stats.iterations >= settings.max_iterations {
+            return false;
+        }
         if progress.cancelled() {
             stats.cancelled = true;
-            break;
+            return false;
         }
-        sweep(&mut b, &irradiance);
-        (r, irradiance, fraction) = residual(mesh, f, sources, &b);
+        stats.cancelled = false;
+        let start = Instant::now();
+        sweep(&mut self.b, &self.irradiance);
+        let fraction;
+        (self.r, self.irradiance, fraction) = residual(mesh, f, sources, &self.b);
         stats.iterations += 1;
         stats.history.push(fraction);
-        progress.update(stats.iterations, fraction);
+        stats.unshot_fraction = fraction;
+        stats.solve_time += start.elapsed();
+        true
     }
-    stats.unshot_fraction = fraction;
-    stats.solve_time = start.elapsed();
-    let emission: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
-    let direct_irradiance = (0..f.n)
-        .into_par_iter()
-        .map(|i| f.gather(i, &emission) + sources.light_irradiance[i])
-        .collect();
-    Solution {
-        ambient: ambient_term(mesh, &r),
-        radiosity: b,
-        irradiance,
-        direct_irradiance,
-        light_power: sources.light_power,
-        unshot: r,
-        stats,
+
+    /// The solution as it stands; the residual stands in for the unshot radiosity.
+    pub fn solution(&self, mesh: &Mesh, f: &FormFactorMatrix, sources: &Sources) -> Solution {
+        let emission: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
+        let direct_irradiance = (0..f.n)
+            .into_par_iter()
+            .map(|i| f.gather(i, &emission) + sources.light_irradiance[i])
+            .collect();
+        Solution {
+            ambient: ambient_term(mesh, &self.r),
+            radiosity: self.b.clone(),
+            irradiance: self.irradiance.clone(),
+            direct_irradiance,
+            light_power: sources.light_power,
+            unshot: self.r.clone(),
+            stats: self.stats.clone(),
+        }
     }
 }

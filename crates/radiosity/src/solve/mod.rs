@@ -44,6 +44,46 @@ pub struct SolveSettings {
     pub hierarchical: hierarchical::HierarchicalSettings,
 }
 
+/// Default cap on the full form-factor matrix, bytes (8 GiB).
+pub const DEFAULT_MATRIX_MEMORY_LIMIT: u64 = 8 << 30;
+/// Default cap on progressive refinement's cached columns, bytes (2 GiB).
+pub const DEFAULT_COLUMN_CACHE_LIMIT: u64 = 2 << 30;
+
+impl Default for SolveSettings {
+    /// The scene file's defaults.
+    fn default() -> Self {
+        SolveSettings {
+            solver: Solver::Progressive,
+            form_factors: FormFactorSettings {
+                method: crate::enums::FormFactorMethod::RayCast,
+                shadow_rays: 16,
+                hemicube_resolution: 128,
+                seed: 1,
+            },
+            threshold: 0.01,
+            max_iterations: 100_000,
+            matrix_memory_limit: DEFAULT_MATRIX_MEMORY_LIMIT,
+            column_cache_limit: DEFAULT_COLUMN_CACHE_LIMIT,
+            hierarchical: hierarchical::HierarchicalSettings::default(),
+        }
+    }
+}
+
+impl SolveSettings {
+    /// Checks every value against its rule in [`crate::options`].
+    pub fn validate(&self) -> Result<(), crate::options::SettingError> {
+        use crate::options::check_setting;
+        let h = &self.hierarchical;
+        check_setting("threshold", self.threshold as f64)?;
+        check_setting("max_iterations", self.max_iterations as f64)?;
+        check_setting("shadow_rays", self.form_factors.shadow_rays as f64)?;
+        check_setting("hemicube_resolution", self.form_factors.hemicube_resolution as f64)?;
+        check_setting("hierarchical_epsilon", h.epsilon as f64)?;
+        check_setting("hierarchical_min_area", h.min_area as f64)?;
+        check_setting("hierarchical_tolerance", h.tolerance as f64)
+    }
+}
+
 /// The result of a solve: one radiosity per element and what it took.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Solution {

@@ -23,66 +23,130 @@ pub fn solve(
     settings: &SolveSettings,
     progress: &dyn Progress,
 ) -> Solution {
-    let start = Instant::now();
-    let n = mesh.elements.len();
-    // Point and spot lights have already shot: their irradiance is the start of H.
-    let mut radiosity = sources.initial_radiosity(mesh);
-    let mut unshot = radiosity.clone();
-    let mut irradiance = sources.light_irradiance.clone();
-    let mut direct_irradiance = irradiance.clone();
-    // Emission not yet shot, per element: what reaches receivers from it is direct light.
-    let mut unshot_emission: Vec<Rgb> = mesh.elements.iter().map(|e| e.emission).collect();
-    let emitted = sources.initial_power(mesh);
-    let mut patch_unshot: Vec<Rgb> = mesh
-        .patches
-        .iter()
-        .map(|p| {
-            p.elements
-                .clone()
-                .map(|j| unshot[j as usize] * mesh.elements[j as usize].area)
-                .sum()
-        })
-        .collect();
+    let mut shooter = Shooter::new(mesh, sources, settings);
+    loop {
+        match shooter.shoot(mesh, engine, settings, progress) {
+            Shot::Shot => progress.update(shooter.stats.iterations, shooter.stats.unshot_fraction),
+            Shot::Done => break,
+        }
+    }
+    shooter.solution(mesh)
+}
 
-    let mut cache = ColumnCache::new(mesh.patches.len(), n, settings.column_cache_limit);
-    let mut stats = SolveStats::default();
-    let mut ff_time = std::time::Duration::ZERO;
-    let mut total_unshot: f32 = patch_unshot.iter().map(|u| power(*u)).sum();
+/// What one call of [`Shooter::shoot`] did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shot {
+    /// One patch shot.
+    Shot,
+    /// Nothing shot: converged, at the shot limit, or cancelled (`stats.cancelled`).
+    Done,
+}
 
-    while stats.iterations < settings.max_iterations {
-        let fraction = if emitted > 0.0 { total_unshot / emitted } else { 0.0 };
-        stats.unshot_fraction = fraction;
-        if fraction < settings.threshold {
-            break;
+/// The state of progressive refinement between shots: radiosity and unshot radiosity per
+/// element, and the cached form-factor columns. Owns everything, so a caller may stop after
+/// any shot, look at [`Shooter::solution`], and go on.
+pub struct Shooter {
+    radiosity: Vec<Rgb>,
+    unshot: Vec<Rgb>,
+    irradiance: Vec<Rgb>,
+    direct_irradiance: Vec<Rgb>,
+    /// Emission not yet shot, per element: what reaches receivers from it is direct light.
+    unshot_emission: Vec<Rgb>,
+    patch_unshot: Vec<Rgb>,
+    total_unshot: f32,
+    emitted: f32,
+    light_power: Rgb,
+    cache: ColumnCache,
+    /// Shots so far, rays, times and the unshot history.
+    pub stats: SolveStats,
+    ff_time: std::time::Duration,
+    solve_time: std::time::Duration,
+}
+
+impl Shooter {
+    /// The state before the first shot: point and spot lights have already shot (their
+    /// irradiance is the start of H), every element's E + ρH is unshot.
+    pub fn new(mesh: &Mesh, sources: &Sources, settings: &SolveSettings) -> Self {
+        let radiosity = sources.initial_radiosity(mesh);
+        let unshot = radiosity.clone();
+        let irradiance = sources.light_irradiance.clone();
+        let patch_unshot: Vec<Rgb> = mesh
+            .patches
+            .iter()
+            .map(|p| {
+                p.elements
+                    .clone()
+                    .map(|j| unshot[j as usize] * mesh.elements[j as usize].area)
+                    .sum()
+            })
+            .collect();
+        let total_unshot = patch_unshot.iter().map(|u| power(*u)).sum();
+        let emitted = sources.initial_power(mesh);
+        let mut stats = SolveStats::default();
+        stats.unshot_fraction = if emitted > 0.0 { total_unshot / emitted } else { 0.0 };
+        Shooter {
+            direct_irradiance: irradiance.clone(),
+            irradiance,
+            unshot_emission: mesh.elements.iter().map(|e| e.emission).collect(),
+            radiosity,
+            unshot,
+            patch_unshot,
+            total_unshot,
+            emitted,
+            light_power: sources.light_power,
+            cache: ColumnCache::new(mesh.patches.len(), mesh.elements.len(), settings.column_cache_limit),
+            stats,
+            ff_time: std::time::Duration::ZERO,
+            solve_time: std::time::Duration::ZERO,
+        }
+    }
+
+    /// Shoots the patch with the most unshot power, unless the unshot fraction is below the
+    /// threshold, the shot limit is reached or `progress` asks to stop.
+    pub fn shoot(
+        &mut self,
+        mesh: &Mesh,
+        engine: &dyn FormFactorEngine,
+        settings: &SolveSettings,
+        progress: &dyn Progress,
+    ) -> Shot {
+        let start = Instant::now();
+        let stats = &mut self.stats;
+        if stats.iterations >= settings.max_iterations || stats.unshot_fraction < settings.threshold {
+            return Shot::Done;
         }
         if progress.cancelled() {
             stats.cancelled = true;
-            break;
+            return Shot::Done;
         }
-        let Some(p) = brightest(&patch_unshot) else { break };
+        stats.cancelled = false;
+        let Some(p) = brightest(&self.patch_unshot) else {
+            return Shot::Done;
+        };
         let patch = &mesh.patches[p.0 as usize];
-        let delta_b = patch_unshot[p.0 as usize] / patch.area;
+        let delta_b = self.patch_unshot[p.0 as usize] / patch.area;
         let delta_e: Rgb = patch
             .elements
             .clone()
-            .map(|j| unshot_emission[j as usize] * mesh.elements[j as usize].area)
+            .map(|j| self.unshot_emission[j as usize] * mesh.elements[j as usize].area)
             .sum::<Rgb>()
             / patch.area;
 
         let t = Instant::now();
-        let column = cache.column(p, engine, &mut stats.rays);
-        ff_time += t.elapsed();
+        let column = self.cache.column(p, engine, &mut stats.rays);
+        let ff = t.elapsed();
+        self.ff_time += ff;
 
         // The shooter's unshot radiosity is gone; receivers gain ρ ΔB_p F_jp.
         for j in patch.elements.clone() {
-            unshot[j as usize] = Rgb::ZERO;
-            unshot_emission[j as usize] = Rgb::ZERO;
+            self.unshot[j as usize] = Rgb::ZERO;
+            self.unshot_emission[j as usize] = Rgb::ZERO;
         }
-        radiosity
+        self.radiosity
             .par_iter_mut()
-            .zip(unshot.par_iter_mut())
-            .zip(irradiance.par_iter_mut())
-            .zip(direct_irradiance.par_iter_mut())
+            .zip(self.unshot.par_iter_mut())
+            .zip(self.irradiance.par_iter_mut())
+            .zip(self.direct_irradiance.par_iter_mut())
             .zip(column.par_iter())
             .enumerate()
             .with_min_len(256)
@@ -96,7 +160,8 @@ pub fn solve(
                     *u += dr;
                 }
             });
-        patch_unshot
+        let unshot = &self.unshot;
+        self.patch_unshot
             .par_iter_mut()
             .zip(mesh.patches.par_iter())
             .for_each(|(pu, q)| {
@@ -106,25 +171,34 @@ pub fn solve(
                     .map(|j| unshot[j as usize] * mesh.elements[j as usize].area)
                     .sum();
             });
-        total_unshot = patch_unshot.iter().map(|u| power(*u)).sum();
+        self.total_unshot = self.patch_unshot.iter().map(|u| power(*u)).sum();
         stats.iterations += 1;
-        let fraction = if emitted > 0.0 { total_unshot / emitted } else { 0.0 };
+        let fraction = if self.emitted > 0.0 {
+            self.total_unshot / self.emitted
+        } else {
+            0.0
+        };
         stats.history.push(fraction);
         stats.unshot_fraction = fraction;
-        progress.update(stats.iterations, fraction);
+        self.solve_time += start.elapsed().saturating_sub(ff);
+        Shot::Shot
     }
-    stats.form_factor_time = ff_time;
-    stats.solve_time = start.elapsed().saturating_sub(ff_time);
-    stats.form_factor_bytes = cache.peak_bytes;
-    let ambient = ambient_term(mesh, &unshot);
-    Solution {
-        radiosity,
-        irradiance,
-        direct_irradiance,
-        light_power: sources.light_power,
-        unshot,
-        ambient,
-        stats,
+
+    /// The solution as it stands, with the ambient term of what is still unshot.
+    pub fn solution(&self, mesh: &Mesh) -> Solution {
+        let mut stats = self.stats.clone();
+        stats.form_factor_time = self.ff_time;
+        stats.solve_time = self.solve_time;
+        stats.form_factor_bytes = self.cache.peak_bytes;
+        Solution {
+            radiosity: self.radiosity.clone(),
+            irradiance: self.irradiance.clone(),
+            direct_irradiance: self.direct_irradiance.clone(),
+            light_power: self.light_power,
+            ambient: ambient_term(mesh, &self.unshot),
+            unshot: self.unshot.clone(),
+            stats,
+        }
     }
 }
 

@@ -293,23 +293,24 @@ pub fn node_display_values(
 }
 
 /// Quadratic elements over `mesh` and their display values: the node layout, gathered at every
-/// node with the scene's gather settings ([`gather_nodes`], [`node_display_values`]).
+/// node with `settings` ([`gather_nodes`], [`node_display_values`]).
 pub fn gather_quadratic(
     scene: &PreparedScene,
     mesh: &Mesh,
     solution: &Solution,
+    settings: &VertexGatherSettings,
     ambient: bool,
 ) -> (QuadraticNodes, Vec<Rgb>) {
     let nodes = QuadraticNodes::new(mesh);
-    let gathered = gather_nodes(scene, mesh, solution, &settings_for(scene), &nodes);
+    let gathered = gather_nodes(scene, mesh, solution, settings, &nodes);
     let values = node_display_values(mesh, solution, &gathered, &nodes, ambient);
     (nodes, values)
 }
 
-/// The gather settings of a scene's settings: its seed, the default ray counts.
-pub fn settings_for(scene: &PreparedScene) -> VertexGatherSettings {
+/// The default ray counts with `seed`.
+pub fn settings_for(seed: u64) -> VertexGatherSettings {
     VertexGatherSettings {
-        seed: scene.settings.seed,
+        seed,
         ..Default::default()
     }
 }

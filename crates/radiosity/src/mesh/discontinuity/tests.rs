@@ -315,7 +315,7 @@ fn with_meshing(mut desc: SceneDescription, meshing: Meshing, element_size: f32,
 fn solve(desc: &SceneDescription) -> (crate::prepared::PreparedScene, Mesh, crate::solve::Solution) {
     let scene = testing::prepare(desc);
     let s = testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-4);
-    let (mesh, solution, _) = crate::pipeline::mesh_and_solve(&scene, &s, &crate::solve::Silent).unwrap();
+    let (mesh, solution, _) = crate::pipeline::mesh_and_solve(&scene, &crate::pipeline::mesh_settings(&desc.settings), &s, &crate::solve::Silent).unwrap();
     mesh.validate().unwrap();
     (scene, mesh, solution)
 }
@@ -406,7 +406,7 @@ fn shadow_region_error(mesh: &Mesh, solution: &crate::solve::Solution, floor: Su
 fn point_light_shadow_outline_is_made_of_mesh_edges() {
     let desc = with_meshing(shadow_scene(), Meshing::Discontinuity, 0.1, 0.5);
     let scene = testing::prepare(&desc);
-    let (mesh, stats) = mesh(&scene, &pipeline_settings(&scene)).unwrap();
+    let (mesh, stats) = mesh(&scene, &pipeline_settings(&desc)).unwrap();
     mesh.validate().unwrap();
     assert!(stats.shadow >= 4, "{stats:?}");
     let floor = floor_of(&scene);
@@ -428,8 +428,8 @@ fn point_light_shadow_outline_is_made_of_mesh_edges() {
     }
 }
 
-fn pipeline_settings(scene: &crate::prepared::PreparedScene) -> DiscontinuitySettings {
-    crate::pipeline::discontinuity_settings(&scene.settings)
+fn pipeline_settings(desc: &crate::scene::SceneDescription) -> DiscontinuitySettings {
+    crate::pipeline::mesh_settings(&desc.settings).discontinuity
 }
 
 #[test]
@@ -642,7 +642,7 @@ fn assert_gouraud_continuous(mesh: &Mesh) {
 fn discontinuity_mesh_and_its_refinement_validate_and_interpolate_continuously() {
     let desc = with_meshing(shadow_scene(), Meshing::Discontinuity, 0.1, 0.5);
     let scene = testing::prepare(&desc);
-    let (start, _) = mesh(&scene, &pipeline_settings(&scene)).unwrap();
+    let (start, _) = mesh(&scene, &pipeline_settings(&desc)).unwrap();
     start.validate().unwrap();
     assert_gouraud_continuous(&start);
     // Every floor triangle in exactly one lattice patch: the patches' elements cover them.
@@ -663,7 +663,7 @@ fn cornell_box_discontinuity_mesh_validates_with_contacts_and_shadows() {
     let mut desc = crate::scene::builtin::builtin("cornell-box").unwrap();
     desc.settings.element_size = 0.05;
     let scene = testing::prepare(&desc);
-    let (mesh, stats) = mesh(&scene, &pipeline_settings(&scene)).unwrap();
+    let (mesh, stats) = mesh(&scene, &pipeline_settings(&desc)).unwrap();
     mesh.validate().unwrap();
     let surface_area: f32 = scene.surfaces.iter().map(|s| s.area).sum();
     let element_area: f32 = mesh.elements.iter().map(|e| e.area).sum();
@@ -672,7 +672,7 @@ fn cornell_box_discontinuity_mesh_validates_with_contacts_and_shadows() {
     // light casts shadows from each of its 4 corners.
     assert!(stats.contact >= 8 && stats.shadow >= 16, "{stats:?}");
     let floor = floor_of(&scene);
-    let floor_segments = discontinuities(&scene, floor, &pipeline_settings(&scene));
+    let floor_segments = discontinuities(&scene, floor, &pipeline_settings(&desc));
     assert!(
         floor_segments
             .iter()
@@ -689,7 +689,7 @@ fn builtin_scenes_mesh_validly_at_several_sizes_without_exploding() {
             let mut desc = crate::scene::builtin::builtin(name).unwrap();
             desc.settings.element_size = size;
             let scene = testing::prepare(&desc);
-            let (mesh, stats) = mesh(&scene, &pipeline_settings(&scene)).unwrap();
+            let (mesh, stats) = mesh(&scene, &pipeline_settings(&desc)).unwrap();
             mesh.validate().unwrap_or_else(|e| panic!("{name} at {size} m: {e}"));
             assert!(stats.contact > 0 && stats.shadow > 0, "{name}: {stats:?}");
             // Steiner points are spaced for triangles of the uniform element's area; the

@@ -232,7 +232,7 @@ fn links_grow_linearly_while_matrix_pairs_grow_quadratically() {
     for size in [1_000usize, 2_000, 4_000] {
         let desc = crate::scene::office::office(size).unwrap();
         let scene = testing::prepare(&desc);
-        let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&scene.settings));
+        let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&desc.settings).uniform);
         let n = mesh.elements.len() as f64;
         let sol = solve_any(&scene, &mesh, &gathered(0.05), &Silent).unwrap();
         let h = sol.stats.hierarchy.unwrap();
@@ -482,7 +482,7 @@ fn office_links_cover_visible_pairs_once_and_carry_the_probed_flux() {
     desc.settings.element_size *= 4.0;
     desc.settings.patch_size *= 4.0;
     let scene = testing::prepare(&desc);
-    let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&scene.settings));
+    let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&desc.settings).uniform);
     let mut s = settings(0.1);
     s.hierarchical.tolerance = 1e-3;
     let sources = Sources::none(mesh.elements.len());
@@ -1090,7 +1090,7 @@ fn a_lamp_just_under_the_ceiling_of_a_small_box_lights_it() {
     // 0·∞ kept them unsplit: nothing left the lamp, the solve stopped after two sweeps, black.
     let desc = crate::scene::builtin::builtin("mug-in-a-box").unwrap();
     let scene = testing::prepare(&desc);
-    let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&scene.settings));
+    let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&desc.settings).uniform);
     for s in [settings(0.1), gathered(0.1)] {
         let sol = solve_any(&scene, &mesh, &s, &Silent).unwrap();
         let balance = EnergyBalance::of(&mesh, &sol);
@@ -1106,8 +1106,9 @@ fn a_lamp_just_under_the_ceiling_of_a_small_box_lights_it() {
 
 #[test]
 fn a_forced_pair_splits_a_cluster_of_few_outlined_parts_first() {
-    let scene = testing::prepare(&crate::scene::office::office(1_000).unwrap());
-    let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&scene.settings));
+    let desc = crate::scene::office::office(1_000).unwrap();
+    let scene = testing::prepare(&desc);
+    let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&desc.settings).uniform);
     let tree = Tree::build(&mesh);
     tree.validate(&mesh).unwrap();
     let ids = (0..tree.nodes.len() as u32).map(NodeId);

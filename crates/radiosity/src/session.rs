@@ -1,0 +1,696 @@
+//! The solve session: one value that owns a scene, its mesh and the solver's state, and drives
+//! meshing and solving step by step. Every front end stands on it: the CLI's progress bar,
+//! Python callbacks, the live viewer and checkpoints all consume its [`Event`]s and
+//! [`Snapshot`]s.
+//!
+//! A step is one shot of progressive refinement, one sweep of a matrix solver (the first step
+//! assembles the matrix), the whole hierarchical solve, or one round of adaptive refinement.
+//! Between steps the caller may look at the solution, render it, save it, or stop.
+//!
+//! ```no_run
+//! use radiosity::{Session, StageSettings, scene};
+//! let description = scene::builtin::builtin("cornell-box")?;
+//! let settings = StageSettings::from_file(&description.settings);
+//! let mut session = Session::new(description, &settings)?;
+//! session.on_event(|e| eprintln!("{e:?}"));
+//! session.run()?;
+//! println!("unshot {:.3} %", 100.0 * session.snapshot().unshot_fraction);
+//! # Ok::<(), radiosity::Error>(())
+//! ```
+
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use crate::color::Rgb;
+use crate::enums::{Meshing, Solver, VertexRadiosity};
+use crate::error::SolveError;
+use crate::export::solution::{SavedSolution, SolutionFileError};
+use crate::ray::RayBackend;
+use crate::form_factor;
+use crate::mesh::adaptive::{AdaptiveMesh, Criterion};
+use crate::mesh::{Mesh, MeshSettings, discontinuity, uniform};
+use crate::pipeline::{self, ImageSettings, RenderError, StageSettings};
+use crate::prepared::{Camera, PreparedScene};
+use crate::render::LinearImage;
+use crate::scene::SceneDescription;
+use crate::solve::matrix::{FormFactorMatrix, Sweeps};
+use crate::solve::progressive::{Shooter, Shot};
+use crate::solve::{self, Progress, Solution, SolveSettings, Sources, vertex_gather};
+
+/// A cloneable stop request: set it from any thread (a Ctrl-C handler, a button, a timer) and
+/// the session stops at the next check, keeping the work done so far. Long single steps
+/// (matrix assembly, the hierarchical solve, form-factor columns) check it inside too.
+#[derive(Clone, Debug, Default)]
+pub struct CancelToken(Arc<AtomicBool>);
+
+impl CancelToken {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Asks the session to stop.
+    pub fn cancel(&self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+
+    /// Whether a stop was asked for.
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+
+    /// Withdraws the request, so a stopped session can go on.
+    pub fn reset(&self) {
+        self.0.store(false, Ordering::Relaxed);
+    }
+}
+
+/// What a session reports while it works, in order: `Meshed`, then per step `Iteration`s (and
+/// `Stage`s inside long steps), `Refined` after each adaptive round, and `Finished` once.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Event<'a> {
+    /// The start mesh (or a refined one) is ready.
+    Meshed {
+        elements: usize,
+        patches: usize,
+        vertices: usize,
+        seconds: f64,
+    },
+    /// Part of a long step (form-factor matrix rows, the final gather), `done` from 0 to 1.
+    Stage { name: &'a str, done: f32 },
+    /// One shot or sweep is done; the unshot (or residual) power as a fraction of the emitted.
+    Iteration { iteration: usize, unshot_fraction: f32 },
+    /// An adaptive round split `split` elements, leaving `elements`.
+    Refined {
+        round: usize,
+        split: usize,
+        elements: usize,
+    },
+    /// The solve ended: converged, at a limit, or cancelled.
+    Finished {
+        iterations: usize,
+        unshot_fraction: f32,
+        cancelled: bool,
+    },
+}
+
+/// Where a session stands after a call.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// More steps would change the solution.
+    Running,
+    /// Converged, or at the iteration or refinement limits: more steps change nothing.
+    Finished,
+    /// Stopped by the [`CancelToken`]; [`CancelToken::reset`] and another call go on.
+    Cancelled,
+}
+
+/// The solution at one moment, owned, so it can be kept, sent to another thread or saved.
+#[derive(Clone, Debug)]
+pub struct Snapshot {
+    /// B, H, unshot ΔB per element and the ambient term (W/m²), with the solve's figures.
+    pub solution: Solution,
+    /// Displayed radiosity per mesh vertex, W/m²: the average of the elements around it,
+    /// with the ambient term (what Gouraud display of an unconverged solution shows).
+    pub vertex_radiosity: Vec<Rgb>,
+    /// Shots or sweeps so far, over all adaptive rounds.
+    pub iteration: usize,
+    /// Unshot (progressive) or residual (matrix solvers) power over emitted power.
+    pub unshot_fraction: f32,
+    /// Adaptive rounds done.
+    pub round: usize,
+    pub status: Status,
+}
+
+type Observer = Box<dyn Fn(&Event) + Send + Sync>;
+
+/// A scene being meshed and solved. See the [module docs](self).
+pub struct Session {
+    description: SceneDescription,
+    scene: PreparedScene,
+    settings: StageSettings,
+    driver: Driver,
+    cancel: CancelToken,
+    observer: Option<Observer>,
+}
+
+impl Session {
+    /// Checks the settings, prepares the scene and makes its start mesh.
+    pub fn new(description: SceneDescription, settings: &StageSettings) -> Result<Self, crate::Error> {
+        let scene = PreparedScene::new(&description)?;
+        Self::with_prepared(description, scene, settings)
+    }
+
+    /// [`Session::new`] with a scene prepared already (another ray backend, say); `scene` must
+    /// be prepared from `description`.
+    pub fn with_prepared(
+        description: SceneDescription,
+        scene: PreparedScene,
+        settings: &StageSettings,
+    ) -> Result<Self, crate::Error> {
+        settings.validate()?;
+        let driver = Driver::new(&scene, &settings.mesh, &settings.solve)?;
+        Ok(Session {
+            description,
+            scene,
+            settings: *settings,
+            driver,
+            cancel: CancelToken::new(),
+            observer: None,
+        })
+    }
+
+    /// A finished session over a saved solution (`.radsol`): render, export or save it; its
+    /// settings are those it was solved with.
+    pub fn from_saved(saved: SavedSolution, backend: RayBackend) -> Result<Self, crate::Error> {
+        let scene = saved.prepare(backend)?;
+        let settings = StageSettings::from_file(&saved.scene.settings);
+        Ok(Session {
+            description: saved.scene,
+            scene,
+            settings,
+            driver: Driver::loaded(saved.mesh, saved.solution),
+            cancel: CancelToken::new(),
+            observer: None,
+        })
+    }
+
+    /// Calls `f` with every [`Event`] from now on (from the thread that steps the session, and
+    /// from worker threads inside long steps: `f` must be cheap).
+    pub fn on_event(&mut self, f: impl Fn(&Event) + Send + Sync + 'static) {
+        let f: Observer = Box::new(f);
+        f(&self.driver.meshed_event());
+        self.observer = Some(f);
+    }
+
+    /// The token that stops this session.
+    pub fn cancel_token(&self) -> CancelToken {
+        self.cancel.clone()
+    }
+
+    /// One step (a shot, a sweep, an adaptive round: see the [module docs](self)).
+    pub fn step(&mut self) -> Result<Status, SolveError> {
+        let relay = Relay {
+            observer: self.observer.as_deref(),
+            cancel: &self.cancel,
+        };
+        self.driver
+            .step(&self.scene, &self.settings.solve, &relay, &|e: &Event| relay.emit(*e))
+    }
+
+    /// Steps until `budget` has passed (checked between steps), the solve ends or is cancelled.
+    pub fn run_for(&mut self, budget: Duration) -> Result<Status, SolveError> {
+        let start = Instant::now();
+        loop {
+            let status = self.step()?;
+            if status != Status::Running || start.elapsed() >= budget {
+                return Ok(status);
+            }
+        }
+    }
+
+    /// Steps until the solve ends or is cancelled.
+    pub fn run(&mut self) -> Result<Status, SolveError> {
+        self.run_for(Duration::MAX)
+    }
+
+    /// The current solution and where the solve stands.
+    pub fn snapshot(&self) -> Snapshot {
+        let solution = self.driver.solution();
+        let mesh = self.driver.mesh();
+        let displayed: Vec<Rgb> = (0..mesh.elements.len())
+            .map(|e| solution.display_radiosity(mesh, e, true))
+            .collect();
+        Snapshot {
+            vertex_radiosity: mesh.vertex_average(&displayed),
+            iteration: self.driver.iterations_before + solution.stats.iterations,
+            unshot_fraction: solution.stats.unshot_fraction,
+            round: self.driver.round,
+            status: self.driver.status,
+            solution,
+        }
+    }
+
+    /// Renders `camera` from the current solution.
+    pub fn render(&self, camera: &Camera, settings: &ImageSettings) -> Result<LinearImage, RenderError> {
+        let solution = self.driver.solution();
+        pipeline::render_image(&self.scene, Some((self.driver.mesh(), &solution)), camera, settings)
+    }
+
+    /// [`Session::render`] with the Monte Carlo modes' mean relative standard error of the
+    /// pixels (`None` for deterministic modes).
+    pub fn render_estimate(
+        &self,
+        camera: &Camera,
+        settings: &ImageSettings,
+    ) -> Result<(LinearImage, Option<f32>), RenderError> {
+        let solution = self.driver.solution();
+        pipeline::render_estimate(&self.scene, Some((self.driver.mesh(), &solution)), camera, settings)
+    }
+
+    /// Saves the current solution as a `.radsol` ([`crate::export::solution`]).
+    pub fn save(&self, path: &Path) -> Result<(), SolutionFileError> {
+        let mut description = self.description.clone();
+        // The saved scene says how it was meshed and solved.
+        pipeline::write_stage_settings(&mut description.settings, &self.settings);
+        crate::export::solution::write(path, &description, &self.scene, self.driver.mesh(), &self.driver.solution())
+    }
+
+    /// The scene as described (editable, serde).
+    pub fn description(&self) -> &SceneDescription {
+        &self.description
+    }
+
+    /// The prepared scene: surfaces, materials, lights, cameras, the ray caster.
+    pub fn scene(&self) -> &PreparedScene {
+        &self.scene
+    }
+
+    /// The settings of every stage.
+    pub fn settings(&self) -> &StageSettings {
+        &self.settings
+    }
+
+    /// The current mesh (it changes with adaptive rounds).
+    pub fn mesh(&self) -> &Mesh {
+        self.driver.mesh()
+    }
+
+    /// The scene's cameras, or one that frames the whole scene when it has none.
+    pub fn cameras(&self) -> Vec<Camera> {
+        pipeline::cameras_or_default(&self.scene)
+    }
+
+    /// Seconds spent meshing (start mesh and adaptive rounds).
+    pub fn mesh_time(&self) -> Duration {
+        self.driver.mesh_time
+    }
+
+    /// The mesh and the current solution, giving up the session.
+    pub fn into_solved(self) -> (PreparedScene, Mesh, Solution) {
+        let solution = self.driver.solution();
+        (self.scene, self.driver.into_mesh(), solution)
+    }
+}
+
+/// Forwards solver progress to the observer and the cancel token to the solver.
+struct Relay<'a> {
+    observer: Option<&'a (dyn Fn(&Event) + Send + Sync)>,
+    cancel: &'a CancelToken,
+}
+
+impl Relay<'_> {
+    fn emit(&self, e: Event) {
+        if let Some(f) = self.observer {
+            f(&e);
+        }
+    }
+}
+
+impl Progress for Relay<'_> {
+    fn update(&self, iteration: usize, unshot_fraction: f32) {
+        self.emit(Event::Iteration {
+            iteration,
+            unshot_fraction,
+        });
+    }
+    fn stage(&self, name: &str, done: f32) {
+        self.emit(Event::Stage { name, done });
+    }
+    fn cancelled(&self) -> bool {
+        self.cancel.is_cancelled()
+    }
+}
+
+/// Lends an existing [`Progress`] to the driver (for [`pipeline::mesh_and_solve`]).
+struct Lent<'a>(&'a dyn Progress);
+
+impl Progress for Lent<'_> {
+    fn update(&self, iteration: usize, unshot_fraction: f32) {
+        self.0.update(iteration, unshot_fraction)
+    }
+    fn stage(&self, name: &str, done: f32) {
+        self.0.stage(name, done)
+    }
+    fn cancelled(&self) -> bool {
+        self.0.cancelled()
+    }
+}
+
+/// The mesh: fixed, or under adaptive refinement.
+enum MeshState {
+    Fixed(Mesh),
+    Refining(AdaptiveMesh),
+}
+
+impl MeshState {
+    fn mesh(&self) -> &Mesh {
+        match self {
+            MeshState::Fixed(m) => m,
+            MeshState::Refining(a) => &a.mesh,
+        }
+    }
+}
+
+/// The solver's state on the current mesh.
+enum SolverState {
+    Progressive(Box<Shooter>),
+    /// The matrix (once assembled) and the sweeps on it.
+    Matrix {
+        matrix: Option<(FormFactorMatrix, Duration)>,
+        sweeps: Option<Sweeps>,
+    },
+    /// Solved as one step.
+    Hierarchical(Option<Solution>),
+    /// Read from a file: nothing left to solve.
+    Loaded(Solution),
+}
+
+/// Meshing and solving as steps, borrowing the scene per call so its owner can hold both.
+pub(crate) struct Driver {
+    mesh_settings: MeshSettings,
+    mesh: MeshState,
+    sources: Sources,
+    solver: SolverState,
+    /// Adaptive rounds done.
+    round: usize,
+    /// Iterations of the solves on earlier adaptive meshes.
+    iterations_before: usize,
+    mesh_time: Duration,
+    status: Status,
+    /// An empty solution of the current mesh, for snapshots before the first step.
+    start: Solution,
+}
+
+impl Driver {
+    pub(crate) fn new(scene: &PreparedScene, mesh: &MeshSettings, solve: &SolveSettings) -> Result<Self, SolveError> {
+        let t = Instant::now();
+        let start_mesh = match mesh.meshing {
+            Meshing::Uniform | Meshing::Adaptive => uniform::mesh(scene, mesh.uniform),
+            Meshing::Discontinuity | Meshing::DiscontinuityAdaptive => {
+                discontinuity::mesh(scene, &mesh.discontinuity)?.0
+            }
+        };
+        if start_mesh.elements.is_empty() {
+            return Err(SolveError::EmptyMesh);
+        }
+        let state = match mesh.meshing {
+            Meshing::Uniform | Meshing::Discontinuity => MeshState::Fixed(start_mesh),
+            Meshing::Adaptive | Meshing::DiscontinuityAdaptive => MeshState::Refining(AdaptiveMesh::new(start_mesh)),
+        };
+        let mesh_time = t.elapsed();
+        let (sources, solver, start) = Self::start(scene, state.mesh(), solve);
+        Ok(Driver {
+            mesh_settings: *mesh,
+            mesh: state,
+            sources,
+            solver,
+            round: 0,
+            iterations_before: 0,
+            mesh_time,
+            status: Status::Running,
+            start,
+        })
+    }
+
+    /// The point lights' first shot and a fresh solver on `mesh`.
+    fn start(scene: &PreparedScene, mesh: &Mesh, solve: &SolveSettings) -> (Sources, SolverState, Solution) {
+        let sources = Sources {
+            light_irradiance: form_factor::point_light::element_irradiance(scene, mesh),
+            light_power: scene.lights.iter().map(|l| l.power).sum(),
+        };
+        let solver = match solve.solver {
+            Solver::Progressive => SolverState::Progressive(Box::new(Shooter::new(mesh, &sources, solve))),
+            Solver::Jacobi | Solver::GaussSeidel => SolverState::Matrix {
+                matrix: None,
+                sweeps: None,
+            },
+            Solver::Hierarchical => SolverState::Hierarchical(None),
+        };
+        let b = sources.initial_radiosity(mesh);
+        let start = Solution {
+            irradiance: sources.light_irradiance.clone(),
+            direct_irradiance: sources.light_irradiance.clone(),
+            light_power: sources.light_power,
+            ambient: solve::ambient_term(mesh, &b),
+            unshot: b.clone(),
+            radiosity: b,
+            stats: solve::SolveStats {
+                unshot_fraction: 1.0,
+                ..Default::default()
+            },
+        };
+        (sources, solver, start)
+    }
+
+    /// A driver over a mesh solved already.
+    fn loaded(mesh: Mesh, solution: Solution) -> Self {
+        Driver {
+            mesh_settings: MeshSettings::default(),
+            sources: Sources::none(mesh.elements.len()),
+            mesh: MeshState::Fixed(mesh),
+            start: Solution {
+                radiosity: Vec::new(),
+                irradiance: Vec::new(),
+                direct_irradiance: Vec::new(),
+                light_power: solution.light_power,
+                unshot: Vec::new(),
+                ambient: Rgb::ZERO,
+                stats: Default::default(),
+            },
+            solver: SolverState::Loaded(solution),
+            round: 0,
+            iterations_before: 0,
+            mesh_time: Duration::ZERO,
+            status: Status::Finished,
+        }
+    }
+
+    fn meshed_event(&self) -> Event<'static> {
+        let m = self.mesh();
+        Event::Meshed {
+            elements: m.elements.len(),
+            patches: m.patches.len(),
+            vertices: m.vertices.len(),
+            seconds: self.mesh_time.as_secs_f64(),
+        }
+    }
+
+    pub(crate) fn mesh(&self) -> &Mesh {
+        self.mesh.mesh()
+    }
+
+    pub(crate) fn into_mesh(self) -> Mesh {
+        match self.mesh {
+            MeshState::Fixed(m) => m,
+            MeshState::Refining(a) => a.mesh,
+        }
+    }
+
+    pub(crate) fn mesh_time(&self) -> Duration {
+        self.mesh_time
+    }
+
+    /// The solution of the current mesh as it stands.
+    pub(crate) fn solution(&self) -> Solution {
+        let mesh = self.mesh.mesh();
+        match &self.solver {
+            SolverState::Progressive(s) => s.solution(mesh),
+            SolverState::Matrix {
+                matrix: Some((f, ff_time)),
+                sweeps: Some(sweeps),
+            } => {
+                let mut solution = sweeps.solution(mesh, f, &self.sources);
+                solution.stats.form_factor_time = *ff_time;
+                solution.stats.rays = f.rays;
+                solution.stats.form_factor_bytes = f.bytes();
+                solution
+            }
+            SolverState::Hierarchical(Some(solution)) | SolverState::Loaded(solution) => solution.clone(),
+            _ => self.start.clone(),
+        }
+    }
+
+    /// One step; see [`Session::step`].
+    pub(crate) fn step(
+        &mut self,
+        scene: &PreparedScene,
+        solve: &SolveSettings,
+        progress: &dyn Progress,
+        sink: &dyn Fn(&Event),
+    ) -> Result<Status, SolveError> {
+        if self.status == Status::Finished {
+            return Ok(Status::Finished);
+        }
+        let mesh = self.mesh.mesh();
+        let stepped = match &mut self.solver {
+            SolverState::Progressive(shooter) => {
+                let engine = form_factor::engine(scene, mesh, solve.form_factors);
+                let shot = shooter.shoot(mesh, engine.as_ref(), solve, progress);
+                if shot == Shot::Shot {
+                    progress.update(
+                        self.iterations_before + shooter.stats.iterations,
+                        shooter.stats.unshot_fraction,
+                    );
+                }
+                (shot == Shot::Shot, shooter.stats.cancelled)
+            }
+            SolverState::Matrix { matrix, sweeps } => {
+                if matrix.is_none() {
+                    let t = Instant::now();
+                    let engine = form_factor::engine(scene, mesh, solve.form_factors);
+                    match FormFactorMatrix::assemble(mesh, engine.as_ref(), solve.matrix_memory_limit, progress) {
+                        Ok(f) => *matrix = Some((f, t.elapsed())),
+                        Err(SolveError::Cancelled { .. }) => {
+                            self.status = Status::Cancelled;
+                            return Ok(self.status);
+                        }
+                        Err(e) => return Err(e),
+                    }
+                }
+                let (f, _) = matrix.as_ref().expect("assembled above");
+                let sweeps = sweeps.get_or_insert_with(|| Sweeps::new(mesh, f, &self.sources));
+                let sources = &self.sources;
+                let swept = match solve.solver {
+                    Solver::Jacobi => sweeps.step(mesh, f, sources, solve, progress, &mut |b, h| {
+                        solve::jacobi::update(mesh, b, h)
+                    }),
+                    _ => sweeps.step(mesh, f, sources, solve, progress, &mut |b, _| {
+                        solve::gauss_seidel::update(mesh, f, sources, b)
+                    }),
+                };
+                if swept {
+                    progress.update(
+                        self.iterations_before + sweeps.stats.iterations,
+                        sweeps.stats.unshot_fraction,
+                    );
+                }
+                (swept, sweeps.stats.cancelled)
+            }
+            SolverState::Loaded(_) => (false, false),
+            SolverState::Hierarchical(solved) => {
+                if progress.cancelled() {
+                    (false, true)
+                } else {
+                    let solution = solve::hierarchical::solve(scene, mesh, &self.sources, solve, progress);
+                    let cancelled = solution.stats.cancelled;
+                    *solved = Some(solution);
+                    // Solved as a whole: the next step refines or finishes.
+                    (!cancelled, cancelled)
+                }
+            }
+        };
+        self.status = match stepped {
+            (_, true) => Status::Cancelled,
+            (true, _) if !matches!(self.solver, SolverState::Hierarchical(_)) => Status::Running,
+            _ => self.refine_round(scene, solve, sink)?,
+        };
+        if self.status != Status::Running {
+            let s = self.solution();
+            sink(&Event::Finished {
+                iterations: self.iterations_before + s.stats.iterations,
+                unshot_fraction: s.stats.unshot_fraction,
+                cancelled: self.status == Status::Cancelled,
+            });
+        }
+        Ok(self.status)
+    }
+
+    /// After a solve on the current mesh: an adaptive round (split, re-solve from scratch), or
+    /// the end.
+    fn refine_round(
+        &mut self,
+        scene: &PreparedScene,
+        solve: &SolveSettings,
+        sink: &dyn Fn(&Event),
+    ) -> Result<Status, SolveError> {
+        let adaptive = self.mesh_settings.adaptive;
+        let MeshState::Refining(refining) = &self.mesh else {
+            return Ok(Status::Finished);
+        };
+        if self.round >= adaptive.max_rounds {
+            return Ok(Status::Finished);
+        }
+        let solution = self.solution();
+        let t = Instant::now();
+        let marked = marks(scene, refining, &solution, &adaptive, solve.form_factors.seed);
+        let MeshState::Refining(refining) = &mut self.mesh else {
+            unreachable!("matched above")
+        };
+        let split = refining.refine(&marked);
+        self.mesh_time += t.elapsed();
+        self.round += 1;
+        sink(&Event::Refined {
+            round: self.round,
+            split,
+            elements: refining.mesh.elements.len(),
+        });
+        if split == 0 {
+            return Ok(Status::Finished);
+        }
+        self.iterations_before += solution.stats.iterations;
+        let (sources, solver, start) = Self::start(scene, &refining.mesh, solve);
+        (self.sources, self.solver, self.start) = (sources, solver, start);
+        Ok(Status::Running)
+    }
+}
+
+/// The elements an adaptive round splits: those whose value differs from the interpolation
+/// the criterion names.
+fn marks(
+    scene: &PreparedScene,
+    refining: &AdaptiveMesh,
+    solution: &Solution,
+    adaptive: &crate::mesh::adaptive::AdaptiveSettings,
+    seed: u64,
+) -> Vec<bool> {
+    let mesh = &refining.mesh;
+    let gather = vertex_gather::settings_for(seed);
+    match adaptive.criterion {
+        Criterion::Quadratic => {
+            // The value gathered at each centre against the quadratic prediction there from the
+            // element's other nodes.
+            let (nodes, node_values) = vertex_gather::gather_quadratic(scene, mesh, solution, &gather, true);
+            let (observed, predicted): (Vec<Rgb>, Vec<Rgb>) = (0..mesh.elements.len())
+                .map(|e| {
+                    (
+                        node_values[nodes.centre_node(e)],
+                        nodes.centre_prediction(mesh, &node_values, e),
+                    )
+                })
+                .unzip();
+            refining.elements_to_refine_by(&observed, &predicted, adaptive)
+        }
+        Criterion::Gouraud(vertex_radiosity) => {
+            // The element's own value (its centre's, from the solve's ray-cast kernel) against
+            // the Gouraud interpolation of the (averaged or gathered) corners there.
+            let values: Vec<_> = (0..mesh.elements.len())
+                .map(|e| solution.display_radiosity(mesh, e, true))
+                .collect();
+            let vertex = match vertex_radiosity {
+                VertexRadiosity::Average => mesh.vertex_average(&values),
+                VertexRadiosity::Gather => {
+                    let gathered = vertex_gather::gather(scene, mesh, solution, &gather);
+                    vertex_gather::display_values(mesh, solution, &gathered, true)
+                }
+            };
+            refining.elements_to_refine_with(&values, &vertex, adaptive)
+        }
+    }
+}
+
+/// Meshes and solves to the end with `progress` (see [`pipeline::mesh_and_solve`]).
+pub(crate) fn drive(
+    scene: &PreparedScene,
+    mesh: &MeshSettings,
+    solve: &SolveSettings,
+    progress: &dyn Progress,
+) -> Result<(Mesh, Solution, Duration), SolveError> {
+    let mut driver = Driver::new(scene, mesh, solve)?;
+    let lent = Lent(progress);
+    while driver.step(scene, solve, &lent, &|_| {})? == Status::Running {}
+    let solution = driver.solution();
+    let mesh_time = driver.mesh_time();
+    Ok((driver.into_mesh(), solution, mesh_time))
+}
