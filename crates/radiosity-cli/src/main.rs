@@ -590,7 +590,7 @@ fn load_solution(path: &Path, args: &SceneArgs) -> Result<Session> {
 
 /// What an image is made from: a solved session, or the scene alone (Whitted, path tracing).
 enum Source {
-    Solved(Session),
+    Solved(Box<Session>),
     Scene(PreparedScene, radiosity::ShadingSettings),
 }
 
@@ -635,11 +635,11 @@ fn render(args: RenderArgs) -> Result<()> {
         &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
     )?;
     let source = match &args.solution {
-        Some(path) => Source::Solved(load_solution(path, &args.scene)?),
+        Some(path) => Source::Solved(Box::new(load_solution(path, &args.scene)?)),
         None => {
             let prepared = prepare_scene(&args.scene, args.shading)?;
             if args.render.needs_solution() || args.show_mesh {
-                Source::Solved(solve_scene(prepared, args.scene.quiet)?)
+                Source::Solved(Box::new(solve_scene(prepared, args.scene.quiet)?))
             } else {
                 // Whitted and path tracing read the scene alone: nothing to mesh or solve.
                 Source::Scene(prepared.scene, prepared.settings.display)

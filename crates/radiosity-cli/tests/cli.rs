@@ -523,10 +523,7 @@ fn grid_refuses_bad_planes_and_regions_before_solving() {
         (vec!["--plane", "y"], "expected AXIS=OFFSET"),
         (vec!["--plane", "y=high"], "the offset is not a number"),
         (vec!["--plane", "y=0.8", "--region", "0,0,1"], "expected four numbers"),
-        (
-            vec!["--plane", "y=0.8", "--spacing", "0"],
-            "--spacing must be a positive",
-        ),
+        (vec!["--plane", "y=0.8", "--spacing", "0"], "spacing must be a positive"),
     ] {
         let out = radiosity().args(["grid", "cornell-box"]).args(&args).output().unwrap();
         assert!(!out.status.success(), "{args:?}");

@@ -32,12 +32,12 @@ use std::process::Command;
 use std::time::Instant;
 
 use radiosity::Rgb;
-use radiosity::mesh::MeshSettings;
-use radiosity::scene::SceneDescription;
 use radiosity::enums::Solver;
+use radiosity::mesh::MeshSettings;
 use radiosity::mesh::uniform;
 use radiosity::pipeline;
 use radiosity::prepared::PreparedScene;
+use radiosity::scene::SceneDescription;
 use radiosity::scene::builtin::builtin;
 use radiosity::scene::load::load_file;
 use radiosity::scene::office::office;

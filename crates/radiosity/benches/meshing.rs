@@ -115,7 +115,13 @@ fn run(name: &str, meshing: Meshing, size: f32, variant: Variant, display: Displ
         let solution = solve::solve(&scene, &mesh, &solve_settings, &Silent).expect("solves");
         (mesh, solution, mesh_time)
     } else {
-        pipeline::mesh_and_solve(&scene, &pipeline::mesh_settings(&desc.settings), &solve_settings, &Silent).expect("solves")
+        pipeline::mesh_and_solve(
+            &scene,
+            &pipeline::mesh_settings(&desc.settings),
+            &solve_settings,
+            &Silent,
+        )
+        .expect("solves")
     };
     let total_secs = t.elapsed().as_secs_f64();
     let settings = ImageSettings {

@@ -31,8 +31,13 @@ fn main() {
     let desc = builtin("cornell-box").expect("built-in scene");
     let scene = PreparedScene::new(&desc).expect("prepares");
     let t = Instant::now();
-    let (mesh, solution, _) =
-        pipeline::mesh_and_solve(&scene, &pipeline::mesh_settings(&desc.settings), &pipeline::solve_settings(&desc.settings), &Silent).expect("solves");
+    let (mesh, solution, _) = pipeline::mesh_and_solve(
+        &scene,
+        &pipeline::mesh_settings(&desc.settings),
+        &pipeline::solve_settings(&desc.settings),
+        &Silent,
+    )
+    .expect("solves");
     println!(
         "threads: {}; solve: {} elements to {:.2} % unshot in {:.2} s",
         rayon::current_num_threads(),

@@ -435,8 +435,12 @@ fn meshing(g: &mut Gallery, reference: &LinearImage, ev: Exposure) -> Result<(),
         desc.settings.threshold = 0.005;
         let t = Instant::now();
         let scene = PreparedScene::new(&desc)?;
-        let (mesh, solution, _) =
-            pipeline::mesh_and_solve(&scene, &pipeline::mesh_settings(&desc.settings), &pipeline::solve_settings(&desc.settings), &Silent)?;
+        let (mesh, solution, _) = pipeline::mesh_and_solve(
+            &scene,
+            &pipeline::mesh_settings(&desc.settings),
+            &pipeline::solve_settings(&desc.settings),
+            &Silent,
+        )?;
         let solve_secs = t.elapsed().as_secs_f64();
         let mut s = g.image_settings(RenderMode::Radiosity, shading);
         s.show_mesh = show_mesh;

@@ -153,7 +153,10 @@ mod tests {
     fn rules_accept_and_refuse() {
         assert!(check("element_size", 0.1).is_ok());
         assert!(matches!(check("element_size", 0.0), Err(Invalid::OutOfRange { .. })));
-        assert!(matches!(check("element_size", f64::NAN), Err(Invalid::NonFinite { .. })));
+        assert!(matches!(
+            check("element_size", f64::NAN),
+            Err(Invalid::NonFinite { .. })
+        ));
         assert!(check("threshold", 1.0).is_err());
         assert!(check("shadow_rays", 1024.0).is_ok());
         assert!(check("shadow_rays", 1025.0).is_err());

@@ -31,7 +31,11 @@ pub fn check(path: &Path, what: &'static str, extensions: &[&str], inputs: &[&Pa
         return Err(OutputPathError::Extension {
             file: path.to_path_buf(),
             what,
-            expected: extensions.iter().map(|e| format!(".{e}")).collect::<Vec<_>>().join(", "),
+            expected: extensions
+                .iter()
+                .map(|e| format!(".{e}"))
+                .collect::<Vec<_>>()
+                .join(", "),
         });
     }
     let dir = match path.parent() {
@@ -49,7 +53,9 @@ pub fn check(path: &Path, what: &'static str, extensions: &[&str], inputs: &[&Pa
         _ => false,
     };
     if inputs.iter().any(|i| same(i)) {
-        return Err(OutputPathError::IsInput { file: path.to_path_buf() });
+        return Err(OutputPathError::IsInput {
+            file: path.to_path_buf(),
+        });
     }
     Ok(())
 }

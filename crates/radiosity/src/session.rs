@@ -27,12 +27,12 @@ use crate::color::Rgb;
 use crate::enums::{Meshing, Solver, VertexRadiosity};
 use crate::error::SolveError;
 use crate::export::solution::{SavedSolution, SolutionFileError};
-use crate::ray::RayBackend;
 use crate::form_factor;
 use crate::mesh::adaptive::{AdaptiveMesh, Criterion};
 use crate::mesh::{Mesh, MeshSettings, discontinuity, uniform};
 use crate::pipeline::{self, ImageSettings, RenderError, StageSettings};
 use crate::prepared::{Camera, PreparedScene};
+use crate::ray::RayBackend;
 use crate::render::LinearImage;
 use crate::scene::SceneDescription;
 use crate::solve::matrix::{FormFactorMatrix, Sweeps};
@@ -254,7 +254,27 @@ impl Session {
         let mut description = self.description.clone();
         // The saved scene says how it was meshed and solved.
         pipeline::write_stage_settings(&mut description.settings, &self.settings);
-        crate::export::solution::write(path, &description, &self.scene, self.driver.mesh(), &self.driver.solution())
+        crate::export::solution::write(
+            path,
+            &description,
+            &self.scene,
+            self.driver.mesh(),
+            &self.driver.solution(),
+        )
+    }
+
+    /// Bakes the current solution into vertex colours as the display settings show it (with
+    /// the ambient term) and writes a `.glb` or `.ply` ([`crate::export`]).
+    pub fn export(&self, path: &Path, exposure: crate::render::Exposure) -> Result<(), crate::Error> {
+        let (mesh, solution, display) = (self.driver.mesh(), self.driver.solution(), &self.settings.display);
+        let gathered = pipeline::gathered_vertex_values(&self.scene, mesh, &solution, display, true);
+        let settings = crate::export::BakeSettings {
+            shading: display.shading,
+            ambient: true,
+            exposure,
+        };
+        let baked = crate::export::BakedMesh::with_vertex_values(mesh, &solution, &settings, gathered.as_deref());
+        Ok(crate::export::write(path, &baked)?)
     }
 
     /// The scene as described (editable, serde).
@@ -694,3 +714,6 @@ pub(crate) fn drive(
     let mesh_time = driver.mesh_time();
     Ok((driver.into_mesh(), solution, mesh_time))
 }
+
+#[cfg(test)]
+mod tests;

@@ -21,7 +21,13 @@ fn solved() -> (SceneDescription, PreparedScene, Mesh, Solution) {
     desc.settings.threshold = 0.05;
     desc.settings.shadow_rays = 4;
     let scene = PreparedScene::new(&desc).unwrap();
-    let (mesh, sol, _) = pipeline::mesh_and_solve(&scene, &pipeline::mesh_settings(&desc.settings), &pipeline::solve_settings(&desc.settings), &Silent).unwrap();
+    let (mesh, sol, _) = pipeline::mesh_and_solve(
+        &scene,
+        &pipeline::mesh_settings(&desc.settings),
+        &pipeline::solve_settings(&desc.settings),
+        &Silent,
+    )
+    .unwrap();
     (desc, scene, mesh, sol)
 }
 
@@ -61,7 +67,13 @@ fn adaptive_mesh_round_trips_with_its_levels_and_hanging_vertices() {
     desc.settings.meshing = radiosity::enums::Meshing::Adaptive;
     desc.settings.threshold = 0.05;
     let scene = PreparedScene::new(&desc).unwrap();
-    let (mesh, sol, _) = pipeline::mesh_and_solve(&scene, &pipeline::mesh_settings(&desc.settings), &pipeline::solve_settings(&desc.settings), &Silent).unwrap();
+    let (mesh, sol, _) = pipeline::mesh_and_solve(
+        &scene,
+        &pipeline::mesh_settings(&desc.settings),
+        &pipeline::solve_settings(&desc.settings),
+        &Silent,
+    )
+    .unwrap();
     assert!(mesh.elements.iter().any(|e| e.level > 0) && !mesh.hanging.is_empty());
     let back = solution::decode(&solution::encode(&desc, &scene, &mesh, &sol).unwrap()).unwrap();
     assert_eq!(back.mesh, mesh);

@@ -512,8 +512,13 @@ materials = { white = "plaster" }
     assert!((power - Vec3::new(10.0, 20.0, 30.0)).length() < 1e-4);
 
     let settings = radiosity::pipeline::solve_settings(&desc.settings);
-    let (mesh, solution, _) =
-        radiosity::pipeline::mesh_and_solve(&scene, &radiosity::pipeline::mesh_settings(&desc.settings), &settings, &radiosity::solve::Silent).unwrap();
+    let (mesh, solution, _) = radiosity::pipeline::mesh_and_solve(
+        &scene,
+        &radiosity::pipeline::mesh_settings(&desc.settings),
+        &settings,
+        &radiosity::solve::Silent,
+    )
+    .unwrap();
     assert!(!mesh.elements.is_empty());
     assert!(solution.stats.iterations > 0);
 }

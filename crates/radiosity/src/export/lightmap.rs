@@ -317,7 +317,16 @@ mod tests {
     #[test]
     fn lightmap_bakes_quadratic_elements_as_displayed() {
         let (scene, mesh, solution) = solved_cornell_box(0.12);
-        let display = crate::pipeline::display_mesh(&scene, &mesh, &solution, &crate::render::ShadingSettings { shading: Shading::Quadratic, ..Default::default() }, false);
+        let display = crate::pipeline::display_mesh(
+            &scene,
+            &mesh,
+            &solution,
+            &crate::render::ShadingSettings {
+                shading: Shading::Quadratic,
+                ..Default::default()
+            },
+            false,
+        );
         let map = Lightmap::bake_display(
             &scene,
             &mesh,

@@ -414,7 +414,13 @@ mod tests {
         desc.settings.max_subdivisions = levels;
         let scene = testing::prepare(&desc);
         let s = testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-4);
-        let (mesh, solution, _) = crate::pipeline::mesh_and_solve(&scene, &crate::pipeline::mesh_settings(&desc.settings), &s, &crate::solve::Silent).unwrap();
+        let (mesh, solution, _) = crate::pipeline::mesh_and_solve(
+            &scene,
+            &crate::pipeline::mesh_settings(&desc.settings),
+            &s,
+            &crate::solve::Silent,
+        )
+        .unwrap();
         mesh.validate().unwrap();
         let floor_elements = mesh.elements.iter().filter(|e| e.emission == Rgb::ZERO).count();
         (plate_error(&scene, &mesh, &solution), floor_elements, mesh)
@@ -471,7 +477,8 @@ mod tests {
             .map(|e| solution.display_radiosity(mesh, e, false))
             .collect();
         let display = if shading == crate::enums::Shading::Quadratic {
-            let (nodes, node_values) = vertex_gather::gather_quadratic(scene, mesh, solution, &vertex_gather::settings_for(1), false);
+            let (nodes, node_values) =
+                vertex_gather::gather_quadratic(scene, mesh, solution, &vertex_gather::settings_for(1), false);
             DisplayMesh::with_quadratic(mesh, values, nodes, node_values)
         } else {
             let gathered = vertex_gather::gather(scene, mesh, solution, &vertex_gather::settings_for(1));
@@ -497,7 +504,13 @@ mod tests {
             desc.settings.shading = shading;
             let scene = testing::prepare(&desc);
             let s = testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-4);
-            let (mesh, solution, _) = crate::pipeline::mesh_and_solve(&scene, &crate::pipeline::mesh_settings(&desc.settings), &s, &crate::solve::Silent).unwrap();
+            let (mesh, solution, _) = crate::pipeline::mesh_and_solve(
+                &scene,
+                &crate::pipeline::mesh_settings(&desc.settings),
+                &s,
+                &crate::solve::Silent,
+            )
+            .unwrap();
             mesh.validate().unwrap();
             let floor = mesh.elements.iter().filter(|e| e.emission == Rgb::ZERO).count();
             (gathered_plate_error(&scene, &mesh, &solution, shading), floor)

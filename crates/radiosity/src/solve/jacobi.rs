@@ -16,7 +16,9 @@ pub fn solve(
     settings: &SolveSettings,
     progress: &dyn Progress,
 ) -> Solution {
-    iterate(mesh, f, sources, settings, progress, |b, irradiance| update(mesh, b, irradiance))
+    iterate(mesh, f, sources, settings, progress, |b, irradiance| {
+        update(mesh, b, irradiance)
+    })
 }
 
 /// One Jacobi sweep: B ← E + ρ H with H = F B of the previous iterate.

@@ -24,11 +24,8 @@ pub fn solve(
     progress: &dyn Progress,
 ) -> Solution {
     let mut shooter = Shooter::new(mesh, sources, settings);
-    loop {
-        match shooter.shoot(mesh, engine, settings, progress) {
-            Shot::Shot => progress.update(shooter.stats.iterations, shooter.stats.unshot_fraction),
-            Shot::Done => break,
-        }
+    while shooter.shoot(mesh, engine, settings, progress) == Shot::Shot {
+        progress.update(shooter.stats.iterations, shooter.stats.unshot_fraction);
     }
     shooter.solution(mesh)
 }
@@ -82,8 +79,10 @@ impl Shooter {
             .collect();
         let total_unshot = patch_unshot.iter().map(|u| power(*u)).sum();
         let emitted = sources.initial_power(mesh);
-        let mut stats = SolveStats::default();
-        stats.unshot_fraction = if emitted > 0.0 { total_unshot / emitted } else { 0.0 };
+        let stats = SolveStats {
+            unshot_fraction: if emitted > 0.0 { total_unshot / emitted } else { 0.0 },
+            ..SolveStats::default()
+        };
         Shooter {
             direct_irradiance: irradiance.clone(),
             irradiance,

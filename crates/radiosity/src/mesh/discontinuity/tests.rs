@@ -315,7 +315,13 @@ fn with_meshing(mut desc: SceneDescription, meshing: Meshing, element_size: f32,
 fn solve(desc: &SceneDescription) -> (crate::prepared::PreparedScene, Mesh, crate::solve::Solution) {
     let scene = testing::prepare(desc);
     let s = testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-4);
-    let (mesh, solution, _) = crate::pipeline::mesh_and_solve(&scene, &crate::pipeline::mesh_settings(&desc.settings), &s, &crate::solve::Silent).unwrap();
+    let (mesh, solution, _) = crate::pipeline::mesh_and_solve(
+        &scene,
+        &crate::pipeline::mesh_settings(&desc.settings),
+        &s,
+        &crate::solve::Silent,
+    )
+    .unwrap();
     mesh.validate().unwrap();
     (scene, mesh, solution)
 }

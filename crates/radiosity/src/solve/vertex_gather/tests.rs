@@ -199,7 +199,13 @@ fn each_side_of_a_contact_line_gathers_its_own_light() {
     desc.settings.patch_size = 0.25;
     let scene = testing::prepare(&desc);
     let s = testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-4);
-    let (mesh, solution, _) = crate::pipeline::mesh_and_solve(&scene, &crate::pipeline::mesh_settings(&desc.settings), &s, &crate::solve::Silent).unwrap();
+    let (mesh, solution, _) = crate::pipeline::mesh_and_solve(
+        &scene,
+        &crate::pipeline::mesh_settings(&desc.settings),
+        &s,
+        &crate::solve::Silent,
+    )
+    .unwrap();
     let gathered = gather(&scene, &mesh, &solution, &VertexGatherSettings::default());
     let floor = floor_of(&scene);
     let mut pairs = 0;

@@ -1,0 +1,209 @@
+use std::sync::{Arc, Mutex};
+
+use super::*;
+use crate::enums::FormFactorMethod;
+use crate::testing;
+
+/// The closed room with coarse elements: small enough for the matrix solvers.
+fn room() -> (SceneDescription, StageSettings) {
+    let desc = testing::closed_room(0.5);
+    let mut settings = StageSettings::from_file(&desc.settings);
+    settings.mesh.set_sizes(0.25, 0.5);
+    settings.solve.threshold = 1e-3;
+    settings.solve.form_factors.shadow_rays = 4;
+    (desc, settings)
+}
+
+#[test]
+fn stepping_gives_the_one_call_solve_of_every_solver() {
+    for solver in [
+        Solver::Progressive,
+        Solver::Jacobi,
+        Solver::GaussSeidel,
+        Solver::Hierarchical,
+    ] {
+        let (desc, mut settings) = room();
+        settings.solve.solver = solver;
+        let mut session = Session::new(desc.clone(), &settings).unwrap();
+        assert_eq!(session.run().unwrap(), Status::Finished, "{solver}");
+        // The brute-force twin: mesh and solve in one call each, no session.
+        let scene = testing::prepare(&desc);
+        let mesh = uniform::mesh(&scene, settings.mesh.uniform);
+        let direct = solve::solve(&scene, &mesh, &settings.solve, &solve::Silent).unwrap();
+        let stepped = session.snapshot();
+        assert_eq!(session.mesh(), &mesh, "{solver}");
+        assert_eq!(stepped.solution.radiosity, direct.radiosity, "{solver}");
+        assert_eq!(stepped.solution.unshot, direct.unshot, "{solver}");
+        assert_eq!(stepped.solution.stats.iterations, direct.stats.iterations, "{solver}");
+    }
+}
+
+#[test]
+fn a_stop_and_a_cancel_lose_nothing() {
+    let (desc, settings) = room();
+    let mut whole = Session::new(desc.clone(), &settings).unwrap();
+    whole.run().unwrap();
+    let whole = whole.snapshot();
+
+    let mut parts = Session::new(desc, &settings).unwrap();
+    let cancel = parts.cancel_token();
+    cancel.cancel();
+    assert_eq!(parts.run().unwrap(), Status::Cancelled);
+    assert_eq!(parts.snapshot().iteration, 0, "a cancelled session shoots nothing");
+    cancel.reset();
+    for _ in 0..5 {
+        assert_eq!(parts.step().unwrap(), Status::Running);
+    }
+    let early = parts.snapshot();
+    assert_eq!(early.iteration, 5);
+    assert!(early.unshot_fraction > whole.unshot_fraction);
+    assert_eq!(
+        parts.run_for(Duration::ZERO).unwrap(),
+        Status::Running,
+        "one step per call at least"
+    );
+    assert_eq!(parts.run().unwrap(), Status::Finished);
+    let rest = parts.snapshot();
+    assert_eq!(rest.solution.radiosity, whole.solution.radiosity);
+    assert_eq!(rest.iteration, whole.iteration);
+    assert_eq!(
+        parts.step().unwrap(),
+        Status::Finished,
+        "a finished session stays finished"
+    );
+}
+
+#[test]
+fn events_arrive_in_order() {
+    let (desc, mut settings) = room();
+    settings.mesh.meshing = Meshing::Adaptive;
+    settings.mesh.adaptive.max_rounds = 2;
+    settings.mesh.adaptive.max_level = 2;
+    let mut session = Session::new(desc, &settings).unwrap();
+    let seen: Arc<Mutex<Vec<String>>> = Arc::default();
+    let log = seen.clone();
+    let iterations = Arc::new(Mutex::new(Vec::new()));
+    let its = iterations.clone();
+    session.on_event(move |e| {
+        let kind = format!("{e:?}");
+        log.lock()
+            .unwrap()
+            .push(kind.split([' ', '{']).next().unwrap_or("").to_string());
+        if let Event::Iteration { iteration, .. } = e {
+            its.lock().unwrap().push(*iteration);
+        }
+    });
+    session.run().unwrap();
+    let seen = seen.lock().unwrap();
+    assert_eq!(seen.first().map(String::as_str), Some("Meshed"));
+    assert_eq!(seen.last().map(String::as_str), Some("Finished"));
+    assert_eq!(seen.iter().filter(|k| *k == "Finished").count(), 1);
+    assert!(seen.iter().any(|k| k == "Refined"), "{seen:?}");
+    let its = iterations.lock().unwrap();
+    assert!(
+        its.windows(2).all(|w| w[1] == w[0] + 1),
+        "iterations count up across rounds"
+    );
+    assert_eq!(*its.last().unwrap(), session.snapshot().iteration);
+}
+
+#[test]
+fn the_ambient_term_shows_an_early_furnace_at_its_final_brightness() {
+    // In a closed box of uniform ρ every element's factors sum to 1, so after any number of
+    // shots Σ(B + ρ·ambient)·A = E·A / (1 − ρ) exactly (Cohen et al. 1988, §4).
+    let (e, rho) = (1.0f32, 0.6f32);
+    let desc = testing::furnace_box(1.0, rho, e);
+    let mut settings = StageSettings::from_file(&desc.settings);
+    settings.mesh.set_sizes(0.25, 0.25);
+    settings.solve.form_factors.method = FormFactorMethod::RayCast;
+    let mut session = Session::new(desc, &settings).unwrap();
+    for _ in 0..5 {
+        session.step().unwrap();
+    }
+    let snap = session.snapshot();
+    let mesh = session.mesh();
+    let area: f32 = mesh.elements.iter().map(|el| el.area).sum();
+    let mean = |ambient: bool| {
+        (0..mesh.elements.len())
+            .map(|i| snap.solution.display_radiosity(mesh, i, ambient).x * mesh.elements[i].area)
+            .sum::<f32>()
+            / area
+    };
+    let exact = e / (1.0 - rho);
+    // 1 %: the ray-cast factors of an element sum to 1 within a few tenths of a percent.
+    assert!((mean(true) - exact).abs() < 0.01 * exact, "{} vs {exact}", mean(true));
+    assert!(
+        mean(false) < 0.9 * exact,
+        "five shots are far from converged: {}",
+        mean(false)
+    );
+    // Vertex values average the displayed elements around them.
+    let shown: Vec<f32> = (0..mesh.elements.len())
+        .map(|i| snap.solution.display_radiosity(mesh, i, true).x)
+        .collect();
+    let (lo, hi) = shown
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
+    assert_eq!(snap.vertex_radiosity.len(), mesh.vertices.len());
+    assert!(
+        snap.vertex_radiosity
+            .iter()
+            .all(|v| v.x >= lo - 1e-4 && v.x <= hi + 1e-4)
+    );
+}
+
+#[test]
+fn a_saved_session_comes_back_finished_with_its_solution() {
+    let (desc, settings) = room();
+    let mut session = Session::new(desc, &settings).unwrap();
+    session.run().unwrap();
+    let path = std::env::temp_dir().join(format!("radiosity-session-{}.radsol", std::process::id()));
+    session.save(&path).unwrap();
+    let saved = crate::export::solution::read(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    let mut back = Session::from_saved(saved, RayBackend::Obvhs).unwrap();
+    assert_eq!(back.step().unwrap(), Status::Finished);
+    assert_eq!(back.mesh(), session.mesh());
+    assert_eq!(
+        back.snapshot().solution.radiosity,
+        session.snapshot().solution.radiosity
+    );
+    assert_eq!(
+        back.settings().mesh.uniform,
+        settings.mesh.uniform,
+        "the saved scene says how it was meshed"
+    );
+}
+
+#[test]
+fn file_defaults_are_the_stage_defaults_and_write_back_inverts_from_file() {
+    let file = crate::scene::Settings::default();
+    assert_eq!(StageSettings::from_file(&file), StageSettings::default());
+    let mut changed = crate::scene::Settings {
+        element_size: 0.07,
+        meshing: Meshing::DiscontinuityAdaptive,
+        solver: Solver::GaussSeidel,
+        shadow_rays: 9,
+        hierarchical_final_gather: false,
+        shading: crate::enums::Shading::Flat,
+        ..file
+    };
+    let stages = StageSettings::from_file(&changed);
+    let mut back = crate::scene::Settings::default();
+    pipeline::write_stage_settings(&mut back, &stages);
+    assert_eq!(StageSettings::from_file(&back), stages);
+    changed.patch_size = 0.3;
+    assert_ne!(StageSettings::from_file(&changed), stages);
+}
+
+#[test]
+fn bad_settings_are_refused_before_meshing() {
+    let (desc, mut settings) = room();
+    settings.mesh.set_sizes(0.0, 0.5);
+    let err = Session::new(desc.clone(), &settings).err().expect("refused");
+    assert!(err.to_string().contains("element_size"), "{err}");
+    let (_, mut settings) = room();
+    settings.solve.form_factors.shadow_rays = 0;
+    let err = Session::new(desc, &settings).err().expect("refused");
+    assert!(err.to_string().contains("shadow_rays"), "{err}");
+}
