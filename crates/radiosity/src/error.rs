@@ -170,9 +170,17 @@ pub enum SolveError {
     #[error("the mesh has no elements")]
     EmptyMesh,
     #[error(transparent)]
-    Discontinuity(#[from] crate::mesh::discontinuity::DiscontinuityError),
+    Discontinuity(#[from] DiscontinuityError),
     #[error("interrupted while assembling the form-factor matrix ({rows_done} of {rows} rows)")]
     Cancelled { rows_done: usize, rows: usize },
+}
+
+/// Errors of discontinuity meshing ([`crate::mesh::discontinuity`]). Defined here, below the
+/// mesh stage, so that [`SolveError`] can carry it; the mesh module re-exports it.
+#[derive(Debug, thiserror::Error)]
+pub enum DiscontinuityError {
+    #[error("discontinuity meshing: surface {surface} cannot be triangulated: {reason}")]
+    Triangulation { surface: u32, reason: String },
 }
 
 /// Errors from writing images.

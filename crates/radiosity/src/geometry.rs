@@ -1,4 +1,5 @@
-//! Planar convex polygons in 3-D: the geometric kernels shared by every stage.
+//! Planar convex polygons in 3-D: the geometric kernels shared by every stage, with the
+//! coordinates of a point in a triangle or quad and the sampling of cells and hemispheres.
 //! Units are metres; normals follow the right-hand rule on the vertex order.
 
 use glam::Vec3;
@@ -164,6 +165,63 @@ pub fn sample_cell(corners: &[Vec3], u: f32, v: f32) -> Vec3 {
     }
 }
 
+/// Barycentric (u, v) of `p` in triangle (a, b, c): p ≈ (1 − u − v) a + u b + v c.
+pub fn barycentric(a: Vec3, b: Vec3, c: Vec3, p: Vec3) -> (f32, f32) {
+    let (e1, e2, d) = (b - a, c - a, p - a);
+    let (d11, d12, d22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+    let (d1, d2) = (d.dot(e1), d.dot(e2));
+    let det = d11 * d22 - d12 * d12;
+    if det.abs() < 1e-30 {
+        return (0.0, 0.0);
+    }
+    ((d22 * d1 - d12 * d2) / det, (d11 * d2 - d12 * d1) / det)
+}
+
+/// Bilinear coordinates (u, v) ∈ [0, 1]² of `p` in the planar quad `q` (the inverse of
+/// [`sample_cell`] for quads), by solving the quadratic in v in the quad's plane.
+pub fn inverse_bilinear(q: [Vec3; 4], normal: Vec3, p: Vec3) -> (f32, f32) {
+    let (t, b) = orthonormal_basis(normal);
+    let to2 = |x: Vec3| glam::Vec2::new((x - q[0]).dot(t), (x - q[0]).dot(b));
+    let (a, bb, c, d, pp) = (to2(q[0]), to2(q[1]), to2(q[2]), to2(q[3]), to2(p));
+    let e = bb - a;
+    let f = d - a;
+    let g = a - bb + c - d;
+    let h = pp - a;
+    let cross = |x: glam::Vec2, y: glam::Vec2| x.x * y.y - x.y * y.x;
+    let k2 = cross(g, f);
+    let k1 = cross(e, f) + cross(h, g);
+    let k0 = cross(h, e);
+    // Numerically stable roots of k2 v² + k1 v + k0 = 0 (no cancellation when k2 → 0, as for
+    // parallelograms): q = −(k1 + sign(k1)·√disc)/2, roots q/k2 and k0/q.
+    let disc = (k1 * k1 - 4.0 * k0 * k2).max(0.0).sqrt();
+    let q = -0.5 * (k1 + disc.copysign(k1));
+    let near = if q != 0.0 { k0 / q } else { 0.0 };
+    let far = if k2 != 0.0 { q / k2 } else { f32::INFINITY };
+    let v = if (-1e-3..=1.001).contains(&near) || !(-1e-3..=1.001).contains(&far) {
+        near
+    } else {
+        far
+    };
+    let denom = e + g * v;
+    let num = h - f * v;
+    let u = if denom.x.abs() > denom.y.abs() {
+        num.x / denom.x
+    } else {
+        num.y / denom.y
+    };
+    (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0))
+}
+
+/// Cosine-weighted direction on the hemisphere around `n` from two uniform numbers in [0, 1)
+/// (Malley's method: uniform on the disk, projected up); pdf = cos θ / π.
+pub fn cosine_hemisphere(n: Vec3, u1: f32, u2: f32) -> Vec3 {
+    let r = u1.sqrt();
+    let phi = std::f32::consts::TAU * u2;
+    let (t, b) = orthonormal_basis(n);
+    let z = (1.0 - u1).max(0.0).sqrt();
+    (t * (r * phi.cos()) + b * (r * phi.sin()) + n * z).normalize()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -228,5 +286,40 @@ mod tests {
         ];
         assert_eq!(non_convex_vertex(&p, Vec3::Z), Some(2));
         assert_eq!(non_convex_vertex(&unit_square(), Vec3::Z), None);
+    }
+
+    #[test]
+    fn inverse_bilinear_inverts_sample_cell() {
+        let q = [
+            Vec3::new(0.0, 0.0, 1.0),
+            Vec3::new(2.0, 0.1, 1.0),
+            Vec3::new(1.6, 1.5, 1.0),
+            Vec3::new(-0.2, 1.0, 1.0),
+        ];
+        let n = normal(&q).unwrap();
+        for (u, v) in [(0.1, 0.2), (0.5, 0.5), (0.9, 0.05), (0.0, 1.0), (0.77, 0.91)] {
+            let p = sample_cell(&q, u, v);
+            let (iu, iv) = inverse_bilinear(q, n, p);
+            assert!(
+                (iu - u).abs() < 1e-4 && (iv - v).abs() < 1e-4,
+                "({u}, {v}) -> ({iu}, {iv})"
+            );
+        }
+    }
+
+    #[test]
+    fn cosine_samples_have_the_cosine_mean() {
+        // E[cos θ] under pdf cos θ/π is 2/3.
+        let n = Vec3::new(0.3, -0.5, 0.8).normalize();
+        let k = 64;
+        let mut sum = 0.0;
+        for i in 0..k {
+            for j in 0..k {
+                let d = cosine_hemisphere(n, (i as f32 + 0.5) / k as f32, (j as f32 + 0.5) / k as f32);
+                assert!(d.dot(n) >= 0.0);
+                sum += d.dot(n);
+            }
+        }
+        assert!((sum / (k * k) as f32 - 2.0 / 3.0).abs() < 1e-3);
     }
 }

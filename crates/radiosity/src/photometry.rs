@@ -18,6 +18,8 @@
 //! spectra, so the convention only makes the numbers a lighting designer types in (and reads
 //! back) consistent with each other: lumens in, lux out, whatever K is.
 
+use glam::Vec3;
+
 use crate::color::{Rgb, luminance};
 
 /// Luminous efficacy of the convention, lm/W (exact at 555 nm only).
@@ -48,16 +50,6 @@ pub enum Units {
 }
 
 impl Units {
-    /// The units of a scene: photometric when it gives any light or emitter in lumens, candela or
-    /// lm/m², radiometric otherwise.
-    pub fn of(desc: &crate::scene::SceneDescription) -> Units {
-        if desc.is_photometric() {
-            Units::Photometric
-        } else {
-            Units::Radiometric
-        }
-    }
-
     /// The symbol of an illuminance (or irradiance) in these units, in ASCII: `lx` or `W/m^2`.
     pub fn symbol(self) -> &'static str {
         match self {
@@ -73,6 +65,36 @@ impl Units {
             Units::Radiometric => irradiance,
             Units::Photometric => irradiance * LUMINOUS_EFFICACY,
         }
+    }
+}
+
+/// The cone of a spot light: full intensity within `cos_falloff` of the axis, smoothly (in
+/// cos θ) down to zero at `cos_cone`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpotCone {
+    pub axis: Vec3,
+    pub cos_cone: f32,
+    pub cos_falloff: f32,
+}
+
+impl SpotCone {
+    /// Relative intensity in [0, 1] toward the unit direction `dir` from the light.
+    pub fn profile(&self, dir: Vec3) -> f32 {
+        let mu = dir.dot(self.axis);
+        if mu >= self.cos_falloff {
+            1.0
+        } else if mu <= self.cos_cone {
+            0.0
+        } else {
+            let t = (mu - self.cos_cone) / (self.cos_falloff - self.cos_cone);
+            t * t * (3.0 - 2.0 * t)
+        }
+    }
+
+    /// ∫ profile dω over the sphere, sr: 2π[(1 − cos_falloff) + (cos_falloff − cos_cone)/2],
+    /// since the smoothstep in cos θ integrates to one half over its interval.
+    pub fn solid_angle(&self) -> f32 {
+        std::f32::consts::TAU * ((1.0 - self.cos_falloff) + 0.5 * (self.cos_falloff - self.cos_cone))
     }
 }
 

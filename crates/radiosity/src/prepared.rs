@@ -10,6 +10,8 @@ use crate::geometry;
 use crate::ray::{self, RayBackend, RayCaster, Triangle};
 use crate::scene::{LightDesc, LightOutput, SceneDescription, Settings, load::check_description};
 
+pub use crate::photometry::SpotCone;
+
 /// Index of a material in [`PreparedScene::materials`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct MaterialId(pub u32);
@@ -55,36 +57,6 @@ pub struct PointLight {
     /// Radiant intensity on the axis (everywhere for a point light), W/sr.
     pub intensity: Rgb,
     pub spot: Option<SpotCone>,
-}
-
-/// The cone of a spot light: full intensity within `cos_falloff` of the axis, smoothly (in
-/// cos θ) down to zero at `cos_cone`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SpotCone {
-    pub axis: Vec3,
-    pub cos_cone: f32,
-    pub cos_falloff: f32,
-}
-
-impl SpotCone {
-    /// Relative intensity in [0, 1] toward the unit direction `dir` from the light.
-    pub fn profile(&self, dir: Vec3) -> f32 {
-        let mu = dir.dot(self.axis);
-        if mu >= self.cos_falloff {
-            1.0
-        } else if mu <= self.cos_cone {
-            0.0
-        } else {
-            let t = (mu - self.cos_cone) / (self.cos_falloff - self.cos_cone);
-            t * t * (3.0 - 2.0 * t)
-        }
-    }
-
-    /// ∫ profile dω over the sphere, sr: 2π[(1 − cos_falloff) + (cos_falloff − cos_cone)/2],
-    /// since the smoothstep in cos θ integrates to one half over its interval.
-    pub fn solid_angle(&self) -> f32 {
-        std::f32::consts::TAU * ((1.0 - self.cos_falloff) + 0.5 * (self.cos_falloff - self.cos_cone))
-    }
 }
 
 impl PointLight {

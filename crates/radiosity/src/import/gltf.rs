@@ -11,7 +11,7 @@
 //! - `KHR_lights_punctual` point lights: intensity (candela) × colour is read as a radiant
 //!   intensity I in W/sr, so the power is 4π·I W. Spot lights: the same I on the axis, with
 //!   `cone_deg` = outer cone angle and `falloff_deg` = inner cone angle; power is I times the solid
-//!   angle of that cone profile ([`crate::prepared::SpotCone::solid_angle`]), so the prepared
+//!   angle of that cone profile ([`crate::photometry::SpotCone::solid_angle`]), so the prepared
 //!   light's intensity on the axis is I again. `range` is ignored; directional lights are skipped.
 //! - Emissive exitance and light powers are multiplied by [`ImportOptions::emission_scale`].
 //! - Perspective cameras: position, view direction (−z) and up (+y) from the node's world
@@ -31,8 +31,8 @@ use glam::{Mat4, Vec3};
 
 use super::{Builder, ImportOptions, Imported, Limits, error, read_limited};
 use crate::error::SceneError;
-use crate::prepared::SpotCone;
-use crate::scene::{CameraDesc, LightDesc};
+use crate::photometry::SpotCone;
+use crate::scene::description::{CameraDesc, LightDesc};
 
 /// Deepest node hierarchy followed (a cycle would otherwise recurse forever).
 const MAX_DEPTH: usize = 128;

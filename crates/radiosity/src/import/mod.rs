@@ -25,8 +25,8 @@ use glam::Vec3;
 
 use crate::error::SceneError;
 use crate::geometry;
+use crate::scene::description::{CameraDesc, LightDesc, MaterialDesc, ObjectDesc, SceneDescription, Shape, Transform};
 use crate::scene::primitives::MAX_SEGMENTS;
-use crate::scene::{CameraDesc, LightDesc, MaterialDesc, ObjectDesc, SceneDescription, Shape, Transform};
 
 /// Reflectance of the material given to faces whose material is missing: a grey with a magenta
 /// cast, visible in a render without being mistaken for a real surface.

@@ -29,6 +29,7 @@ use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
 
 use super::uniform::{self, UniformSettings};
 use super::{Element, Mesh, Patch, PatchId, VertexId};
+pub use crate::error::DiscontinuityError;
 use crate::geometry;
 use crate::prepared::{PreparedScene, SurfaceId};
 
@@ -97,13 +98,6 @@ pub struct DiscontinuityStats {
     pub culled: usize,
     /// Surfaces that had more segments than the cap.
     pub capped_surfaces: usize,
-}
-
-/// Errors of discontinuity meshing.
-#[derive(Debug, thiserror::Error)]
-pub enum DiscontinuityError {
-    #[error("discontinuity meshing: surface {surface} cannot be triangulated: {reason}")]
-    Triangulation { surface: u32, reason: String },
 }
 
 // ---------------------------------------------------------------------------------------------

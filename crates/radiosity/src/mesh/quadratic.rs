@@ -152,14 +152,14 @@ impl QuadraticNodes {
         let p = mesh.element_polygon(element);
         let c = p.as_slice();
         if c.len() == 3 {
-            let (u, v) = crate::render::display::barycentric(c[0], c[1], c[2], point);
+            let (u, v) = geometry::barycentric(c[0], c[1], c[2], point);
             return quadratic_triangle(
                 [vertex(ids[0]), vertex(ids[1]), vertex(ids[2])],
                 [value(ring[0]), value(ring[1]), value(ring[2])],
                 [1.0 - u - v, u, v],
             );
         }
-        let (u, v) = crate::render::display::inverse_bilinear([c[0], c[1], c[2], c[3]], element.normal, point);
+        let (u, v) = geometry::inverse_bilinear([c[0], c[1], c[2], c[3]], element.normal, point);
         let (lu, lv) = (lagrange(u), lagrange(v));
         // Node (i, j) at (u, v) = (i/2, j/2).
         let grid = [
@@ -188,7 +188,7 @@ impl QuadraticNodes {
             let k1 = (k + 1) % outline.len();
             let (a, b) = (outline[k], outline[k1]);
             let (pa, pb) = (mesh.vertices[a.0 as usize], mesh.vertices[b.0 as usize]);
-            let (u, v) = crate::render::display::barycentric(centre, pa, pb, point);
+            let (u, v) = geometry::barycentric(centre, pa, pb, point);
             let w = 1.0 - u - v;
             let outside = (-u).max(-v).max(-w).max(0.0);
             if outside < best.0 {

@@ -193,11 +193,11 @@ impl<'a> DisplayMesh<'a> {
         let c = poly.as_slice();
         match c.len() {
             3 => {
-                let (u, v) = barycentric(c[0], c[1], c[2], point);
+                let (u, v) = geometry::barycentric(c[0], c[1], c[2], point);
                 value(0) * (1.0 - u - v) + value(1) * u + value(2) * v
             }
             _ => {
-                let (u, v) = inverse_bilinear([c[0], c[1], c[2], c[3]], element.normal, point);
+                let (u, v) = geometry::inverse_bilinear([c[0], c[1], c[2], c[3]], element.normal, point);
                 (value(0) * (1.0 - u) + value(1) * u) * (1.0 - v) + (value(3) * (1.0 - u) + value(2) * u) * v
             }
         }
@@ -216,7 +216,7 @@ impl<'a> DisplayMesh<'a> {
         for k in 0..outline.len() {
             let (a, b) = (outline[k], outline[(k + 1) % outline.len()]);
             let (pa, pb) = (self.mesh.vertices[a.0 as usize], self.mesh.vertices[b.0 as usize]);
-            let (u, v) = barycentric(centre, pa, pb, point);
+            let (u, v) = geometry::barycentric(centre, pa, pb, point);
             let w = 1.0 - u - v;
             // The containing triangle has all weights ≥ 0; otherwise keep the least outside.
             let outside = (-u).max(-v).max(-w).max(0.0);
@@ -267,75 +267,9 @@ pub fn vertex_average(mesh: &Mesh, element_values: &[Rgb]) -> Vec<Rgb> {
     mesh.vertex_average(element_values)
 }
 
-/// Barycentric (u, v) of `p` in triangle (a, b, c): p ≈ (1 − u − v) a + u b + v c.
-pub fn barycentric(a: Vec3, b: Vec3, c: Vec3, p: Vec3) -> (f32, f32) {
-    let (e1, e2, d) = (b - a, c - a, p - a);
-    let (d11, d12, d22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
-    let (d1, d2) = (d.dot(e1), d.dot(e2));
-    let det = d11 * d22 - d12 * d12;
-    if det.abs() < 1e-30 {
-        return (0.0, 0.0);
-    }
-    ((d22 * d1 - d12 * d2) / det, (d11 * d2 - d12 * d1) / det)
-}
-
-/// Bilinear coordinates (u, v) ∈ [0, 1]² of `p` in the planar quad `q` (the inverse of
-/// [`geometry::sample_cell`] for quads), by solving the quadratic in v in the quad's plane.
-pub fn inverse_bilinear(q: [Vec3; 4], normal: Vec3, p: Vec3) -> (f32, f32) {
-    let (t, b) = geometry::orthonormal_basis(normal);
-    let to2 = |x: Vec3| glam::Vec2::new((x - q[0]).dot(t), (x - q[0]).dot(b));
-    let (a, bb, c, d, pp) = (to2(q[0]), to2(q[1]), to2(q[2]), to2(q[3]), to2(p));
-    let e = bb - a;
-    let f = d - a;
-    let g = a - bb + c - d;
-    let h = pp - a;
-    let cross = |x: glam::Vec2, y: glam::Vec2| x.x * y.y - x.y * y.x;
-    let k2 = cross(g, f);
-    let k1 = cross(e, f) + cross(h, g);
-    let k0 = cross(h, e);
-    // Numerically stable roots of k2 v² + k1 v + k0 = 0 (no cancellation when k2 → 0, as for
-    // parallelograms): q = −(k1 + sign(k1)·√disc)/2, roots q/k2 and k0/q.
-    let disc = (k1 * k1 - 4.0 * k0 * k2).max(0.0).sqrt();
-    let q = -0.5 * (k1 + disc.copysign(k1));
-    let near = if q != 0.0 { k0 / q } else { 0.0 };
-    let far = if k2 != 0.0 { q / k2 } else { f32::INFINITY };
-    let v = if (-1e-3..=1.001).contains(&near) || !(-1e-3..=1.001).contains(&far) {
-        near
-    } else {
-        far
-    };
-    let denom = e + g * v;
-    let num = h - f * v;
-    let u = if denom.x.abs() > denom.y.abs() {
-        num.x / denom.x
-    } else {
-        num.y / denom.y
-    };
-    (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn inverse_bilinear_inverts_sample_cell() {
-        let q = [
-            Vec3::new(0.0, 0.0, 1.0),
-            Vec3::new(2.0, 0.1, 1.0),
-            Vec3::new(1.6, 1.5, 1.0),
-            Vec3::new(-0.2, 1.0, 1.0),
-        ];
-        let n = geometry::normal(&q).unwrap();
-        for (u, v) in [(0.1, 0.2), (0.5, 0.5), (0.9, 0.05), (0.0, 1.0), (0.77, 0.91)] {
-            let p = geometry::sample_cell(&q, u, v);
-            let (iu, iv) = inverse_bilinear(q, n, p);
-            assert!(
-                (iu - u).abs() < 1e-4 && (iv - v).abs() < 1e-4,
-                "({u}, {v}) -> ({iu}, {iv})"
-            );
-        }
-    }
 
     #[test]
     fn gouraud_is_continuous_across_shared_edges_and_exact_at_vertices() {

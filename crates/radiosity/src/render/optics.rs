@@ -1,9 +1,8 @@
-//! Pure kernels of specular optics and sampling, shared by the ray-traced passes.
+//! Pure kernels of specular optics, shared by the ray-traced passes (cosine-weighted hemisphere
+//! sampling is [`crate::geometry::cosine_hemisphere`]).
 //! Directions are unit vectors; `incident` points toward the surface, results away from it.
 
 use glam::Vec3;
-
-use crate::geometry::orthonormal_basis;
 
 /// Mirror reflection of `incident` about the unit normal `n` (law of reflection).
 pub fn reflect(incident: Vec3, n: Vec3) -> Vec3 {
@@ -37,16 +36,6 @@ pub fn fresnel_dielectric(cos_i: f32, eta_i: f32, eta_t: f32) -> f32 {
     let r_s = (eta_i * cos_i - eta_t * cos_t) / (eta_i * cos_i + eta_t * cos_t);
     let r_p = (eta_t * cos_i - eta_i * cos_t) / (eta_t * cos_i + eta_i * cos_t);
     0.5 * (r_s * r_s + r_p * r_p)
-}
-
-/// Cosine-weighted direction on the hemisphere around `n` from two uniform numbers in [0, 1)
-/// (Malley's method: uniform on the disk, projected up); pdf = cos θ / π.
-pub fn cosine_hemisphere(n: Vec3, u1: f32, u2: f32) -> Vec3 {
-    let r = u1.sqrt();
-    let phi = std::f32::consts::TAU * u2;
-    let (t, b) = orthonormal_basis(n);
-    let z = (1.0 - u1).max(0.0).sqrt();
-    (t * (r * phi.cos()) + b * (r * phi.sin()) + n * z).normalize()
 }
 
 /// Modified (energy-normalised) Phong lobe value for exponent `exponent` between the mirror
@@ -103,21 +92,5 @@ mod tests {
         assert!((fresnel_dielectric(tb.cos(), 1.0, 1.5) - 0.5 * rs).abs() < 1e-5);
         // Grazing incidence reflects everything.
         assert!(fresnel_dielectric(0.0, 1.0, 1.5) > 0.999);
-    }
-
-    #[test]
-    fn cosine_samples_have_the_cosine_mean() {
-        // E[cos θ] under pdf cos θ/π is 2/3.
-        let n = Vec3::new(0.3, -0.5, 0.8).normalize();
-        let k = 64;
-        let mut sum = 0.0;
-        for i in 0..k {
-            for j in 0..k {
-                let d = cosine_hemisphere(n, (i as f32 + 0.5) / k as f32, (j as f32 + 0.5) / k as f32);
-                assert!(d.dot(n) >= 0.0);
-                sum += d.dot(n);
-            }
-        }
-        assert!((sum / (k * k) as f32 - 2.0 / 3.0).abs() < 1e-3);
     }
 }

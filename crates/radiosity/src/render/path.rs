@@ -49,7 +49,7 @@ use super::optics;
 use super::pixels::{self, Estimate};
 use super::trace;
 use crate::color::Rgb;
-use crate::geometry::orthonormal_basis;
+use crate::geometry::{cosine_hemisphere, orthonormal_basis};
 use crate::prepared::{Camera, Material, PreparedScene};
 
 /// Bounces after which Russian roulette on the throughput starts.
@@ -242,7 +242,7 @@ impl<'a> PathTracer<'a> {
         let glossy = lobes.glossy();
         if u < glossy {
             let wi = if u < lobes.diffuse {
-                optics::cosine_hemisphere(n, u1, u2)
+                cosine_hemisphere(n, u1, u2)
             } else {
                 sample_phong(mirror_dir, m.specular_exponent, u1, u2)
             };

@@ -12,6 +12,7 @@ use super::optics;
 use super::pixels::{self, Estimate};
 use crate::color::Rgb;
 use crate::enums::Shading;
+use crate::geometry::cosine_hemisphere;
 use crate::mesh::Mesh;
 use crate::prepared::{Camera, Material, PreparedScene};
 use crate::solve::Solution;
@@ -239,7 +240,7 @@ pub(crate) fn gather_irradiance(
         for i in 0..k {
             let u1 = (i as f32 + rng.random::<f32>()) / k as f32;
             let u2 = (j as f32 + rng.random::<f32>()) / k as f32;
-            let d = optics::cosine_hemisphere(n, u1, u2);
+            let d = cosine_hemisphere(n, u1, u2);
             if let Some(h) = mesh.hit(origin, d, f32::INFINITY)
                 && h.front
             {

@@ -10,3 +10,16 @@ pub mod validate;
 
 pub use description::*;
 pub use load::{Loaded, load_file, load_file_with_warnings, parse_json, parse_toml, resolve_meshes};
+
+impl crate::photometry::Units {
+    /// The units of a scene: photometric when it gives any light or emitter in lumens, candela or
+    /// lm/m², radiometric otherwise. (Here rather than in [`crate::photometry`], which sits below
+    /// the scene stage.)
+    pub fn of(desc: &SceneDescription) -> Self {
+        if desc.is_photometric() {
+            Self::Photometric
+        } else {
+            Self::Radiometric
+        }
+    }
+}

@@ -27,7 +27,6 @@ use crate::geometry;
 use crate::mesh::Mesh;
 use crate::prepared::PreparedScene;
 use crate::ray::RayCaster;
-use crate::render::optics;
 
 /// A link: the receiver gathers `transfer · B(source)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -440,7 +439,7 @@ pub fn reach_profile(
         let p = geometry::sample_cell(polygon.as_slice(), rng.random(), rng.random());
         let u1 = ((k % strata) as f32 + rng.random::<f32>()) / strata as f32;
         let u2 = ((k / strata) as f32 + rng.random::<f32>()) / strata as f32;
-        let d = optics::cosine_hemisphere(element.normal, u1, u2);
+        let d = geometry::cosine_hemisphere(element.normal, u1, u2);
         let distance = match scene.caster.closest_hit(p + element.normal * epsilon, d, f32::INFINITY) {
             None => f32::INFINITY,
             Some(hit) => {
