@@ -375,7 +375,7 @@ pub fn illuminance_grid(
     let reflected_values = reflected_radiosity(mesh, solution, ambient);
     let display = DisplayMesh::from_values(mesh, reflected_values.clone());
     let reflected = display.field(reflected_values);
-    let epsilon = crate::render::trace::epsilon(scene);
+    let epsilon = scene.ray_offset();
     let n = plane.normal();
     let strata = strata_for(settings.light_rays);
     let inside: Vec<bool> = points.par_iter().map(|&p| inside_solid(&display, p)).collect();

@@ -205,6 +205,12 @@ impl PreparedScene {
         (self.bounds.1 - self.bounds.0).length().max(1e-6)
     }
 
+    /// How far a ray starts off the surface it leaves, m: 1e-5 of [`scale`](Self::scale), so it
+    /// does not hit that surface again. Every stage that casts rays offsets them by this.
+    pub fn ray_offset(&self) -> f32 {
+        1e-5 * self.scale()
+    }
+
     /// Total emitted power Σ E·A of the surfaces plus the lights' power, W per channel.
     pub fn emitted_power(&self) -> Rgb {
         self.surfaces

@@ -37,7 +37,7 @@ pub struct HemicubeEngine<'a> {
 
 impl<'a> HemicubeEngine<'a> {
     pub fn new(scene: &'a PreparedScene, mesh: &'a Mesh, settings: FormFactorSettings) -> Self {
-        let epsilon = 1e-5 * scene.scale();
+        let epsilon = scene.ray_offset();
         HemicubeEngine {
             mesh,
             hemicube: Hemicube::new(settings.hemicube_resolution).with_near(0.1 * epsilon),

@@ -33,7 +33,7 @@ pub fn element_irradiance(scene: &PreparedScene, mesh: &Mesh) -> Vec<Rgb> {
     if scene.lights.is_empty() {
         return vec![Rgb::ZERO; mesh.elements.len()];
     }
-    let epsilon = 1e-5 * scene.scale();
+    let epsilon = scene.ray_offset();
     mesh.elements
         .par_iter()
         .map(|e| {

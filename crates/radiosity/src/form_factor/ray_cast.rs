@@ -30,7 +30,7 @@ impl<'a> RayCastEngine<'a> {
             mesh,
             strata: strata_for(settings.shadow_rays),
             seed: settings.seed,
-            epsilon: 1e-5 * scene.scale(),
+            epsilon: scene.ray_offset(),
         }
     }
 

@@ -7,7 +7,6 @@
 use glam::Vec3;
 use rand::Rng;
 
-use super::trace;
 use crate::color::Rgb;
 use crate::form_factor::{point_light, ray_cast::Source};
 use crate::geometry;
@@ -63,7 +62,7 @@ impl<'a> Lights<'a> {
             emitters,
             cdf,
             choice,
-            epsilon: trace::epsilon(scene),
+            epsilon: scene.ray_offset(),
         }
     }
 

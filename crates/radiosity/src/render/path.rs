@@ -108,7 +108,7 @@ impl<'a> PathTracer<'a> {
         PathTracer {
             scene,
             lights: Lights::new(scene),
-            epsilon: trace::epsilon(scene),
+            epsilon: scene.ray_offset(),
             strategy: LightStrategy::default(),
         }
     }

@@ -40,7 +40,7 @@ pub fn closest_surface<'a>(scene: &'a PreparedScene, origin: Vec3, direction: Ve
     })
 }
 
-/// Ray offset from surfaces for a scene, m.
+/// Ray offset from surfaces for a scene, m: [`PreparedScene::ray_offset`].
 pub fn epsilon(scene: &PreparedScene) -> f32 {
-    1e-5 * scene.scale()
+    scene.ray_offset()
 }

@@ -95,7 +95,7 @@ impl<'a> TwoPass<'a> {
             mesh: display,
             source,
             settings,
-            epsilon: super::trace::epsilon(scene),
+            epsilon: scene.ray_offset(),
         }
     }
 

@@ -164,7 +164,7 @@ impl<'a> WhittedTracer<'a> {
             lights: Lights::new(scene),
             emitters,
             settings,
-            epsilon: trace::epsilon(scene),
+            epsilon: scene.ray_offset(),
         }
     }
 
@@ -429,7 +429,7 @@ mod tests {
         // by ε·|d_t|/|d_n| (d_t, d_n: tangential and normal parts of its direction); the
         // radiance ∝ cos θ/r² changes by at most ~3/r per metre moved. Here ε ≈ 6e-5 m,
         // |d_t|/|d_n| ≈ 0.57, r ≈ 1.6 m: ≲ 7e-5 relative.
-        let eps = trace::epsilon(&scene);
+        let eps = scene.ray_offset();
         let d = (q - m).normalize();
         let shift = eps * (1.0 - d.x * d.x).sqrt() / d.x.abs();
         let tol = 3.0 * shift / r2.sqrt() + 1e-6;

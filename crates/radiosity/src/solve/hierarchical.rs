@@ -145,12 +145,12 @@ pub(crate) fn solve_with_links(
         mesh,
         visibility: Visibility {
             caster: scene.caster.as_ref(),
-            epsilon: 1e-5 * scene.scale(),
+            epsilon: scene.ray_offset(),
             seed: settings.form_factors.seed,
         },
         independent: Visibility {
             caster: scene.caster.as_ref(),
-            epsilon: 1e-5 * scene.scale(),
+            epsilon: scene.ray_offset(),
             seed: settings.form_factors.seed ^ INDEPENDENT_STREAM,
         },
         threshold: (h.epsilon as f64 * mean_b0) as f32,
@@ -170,7 +170,7 @@ pub(crate) fn solve_with_links(
                 e,
                 REACH_RAYS,
                 settings.form_factors.seed,
-                1e-5 * scene.scale(),
+                scene.ray_offset(),
                 d0,
             )
         })

@@ -173,7 +173,7 @@ impl<'a> Gatherer<'a> {
         settings: &'a VertexGatherSettings,
     ) -> Self {
         let strata = |rays: u32| (rays.max(1) as f32).sqrt().round().max(1.0) as u32;
-        let epsilon = 1e-5 * scene.scale();
+        let epsilon = scene.ray_offset();
         let indirect = Source {
             caster: scene.caster.as_ref(),
             strata: strata(settings.rays),

@@ -74,7 +74,7 @@ impl Receiver<'_> {
         if !source.reaches(self.scene, x) {
             return false;
         }
-        let epsilon = 1e-5 * self.scene.scale();
+        let epsilon = self.scene.ray_offset();
         let origin = x + self.frame.normal * epsilon;
         let d = source.position - origin;
         let dist = d.length();

@@ -395,7 +395,7 @@ fn probe_links(scene: &PreparedScene, mesh: &Mesh, tree: &Tree, links: &[Link], 
         link_sum: vec![0.0; mesh.elements.len()],
         true_flux: vec![0.0; links.len()],
     };
-    let eps = 1e-5 * scene.scale();
+    let eps = scene.ray_offset();
     let strata = (rays as f32).sqrt().ceil() as u32;
     for (i, e) in mesh.elements.iter().enumerate() {
         let leaf_i = tree.element_leaf[i];
@@ -676,7 +676,7 @@ fn reach_counts_back_faces_as_blocked_at_every_distance() {
         },
     );
     let mesh = testing::mesh(&scene, 0.1, 0.1);
-    let eps = 1e-5 * scene.scale();
+    let eps = scene.ray_offset();
     let (mut measured, mut expected, mut floor) = ([0.0f64; REACH_BINS], 0.0f64, 0usize);
     for (i, e) in mesh.elements.iter().enumerate() {
         let reach = link::reach_profile(&scene, &mesh, i, REACH_RAYS, 1, eps, 0.01);
@@ -729,7 +729,7 @@ fn reach_under_a_plate_falls_as_the_square_of_height_over_distance() {
         .find(|&i| scene.surfaces[mesh.elements[i].surface.0 as usize].object == "floor")
         .unwrap();
     let d0 = 0.25;
-    let reach = link::reach_profile(&scene, &mesh, floor, 4096, 1, 1e-5 * scene.scale(), d0);
+    let reach = link::reach_profile(&scene, &mesh, floor, 4096, 1, scene.ray_offset(), d0);
     let whole = point_to_parallel_rectangle(-half as f64, half as f64, -half as f64, half as f64, h);
     for (k, r) in reach.iter().enumerate() {
         let d = d0 as f64 * 2f64.powi(k as i32);
