@@ -26,6 +26,9 @@ pub mod ray;
 pub mod render;
 pub mod scene;
 pub mod solve;
+/// Test scenes with known answers and reference form factors, for the crate's own tests, benches
+/// and examples; not part of the supported API.
+#[doc(hidden)]
 pub mod testing;
 
 pub use color::Rgb;
