@@ -1,11 +1,12 @@
 //! The module layout shows the architecture: stages flow one way, and no module may import from a
 //! stage that comes after its own.
 //!
-//! This test reads `src/` with `std::fs`, finds every `crate::X` path (and `use crate::{X, …}`
-//! group) in non-test code, and fails, listing the offenders, if `X` belongs to a later stage than
-//! the file that names it. It skips comments, string literals, `#[cfg(test)]` items, files named
-//! `tests.rs` and the `testing` module. `super::` paths stay inside a top-level module, so they
-//! cannot cross a stage (the test checks that too).
+//! This test reads `src/` with `std::fs`, finds every module path that non-test code names —
+//! `crate::a::b`, each branch of a `use crate::{a::b, c}` tree, and `super::`/`self::` paths
+//! resolved against the file's own module — and fails, listing the offenders, if a path belongs
+//! to a later stage than the file that names it. It skips comments, string literals,
+//! `#[cfg(test)]` items, files named `tests.rs`, the `testing` module and `lib.rs`. (`super::`
+//! inside an inline non-test `mod` is resolved as if at file level; there is none today.)
 
 use std::collections::{BTreeSet, HashMap};
 use std::fs;
