@@ -548,7 +548,15 @@ fn solve_scene(p: Prepared, quiet: bool) -> Result<Session> {
         }
         _ => {}
     });
-    session.run()?;
+    session.run().map_err(|e| {
+        let too_large = matches!(e, radiosity::SolveError::MatrixTooLarge { .. });
+        let e = anyhow::Error::from(e);
+        if too_large {
+            e.context("use --solver progressive, --solver hierarchical or a larger --element-size")
+        } else {
+            e
+        }
+    })?;
     bar.finish_and_clear();
     say!("meshing:       {meshing}, {:.3} s", session.mesh_time().as_secs_f64());
     let snapshot = session.snapshot();

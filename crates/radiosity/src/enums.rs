@@ -147,4 +147,12 @@ named_enum! {
     }
 }
 
+impl RenderMode {
+    /// Whether the mode reads a radiosity solution (the others trace the scene alone).
+    pub fn needs_solution(self) -> bool {
+        use RenderMode::*;
+        matches!(self, Radiosity | Indirect | Gather)
+    }
+}
+
 pub(crate) use named_enum;

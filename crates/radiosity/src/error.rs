@@ -159,7 +159,7 @@ impl SceneError {
 #[derive(Debug, thiserror::Error)]
 pub enum SolveError {
     #[error(
-        "the full form-factor matrix for {elements} elements needs {needed_bytes} bytes ({needed_gib:.1} GiB), more than the limit of {limit_bytes} bytes; use --solver progressive or a larger --element-size"
+        "the full form-factor matrix for {elements} elements needs {needed_bytes} bytes ({needed_gib:.1} GiB), more than the limit of {limit_bytes} bytes; use the progressive or hierarchical solver, or a larger element size"
     )]
     MatrixTooLarge {
         elements: usize,

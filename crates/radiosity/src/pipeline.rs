@@ -385,14 +385,6 @@ impl ImageSettings {
     }
 }
 
-impl crate::enums::RenderMode {
-    /// Whether the mode reads a radiosity solution (the others trace the scene alone).
-    pub fn needs_solution(self) -> bool {
-        use crate::enums::RenderMode::*;
-        matches!(self, Radiosity | Indirect | Gather)
-    }
-}
-
 /// Renders one camera in the chosen mode. `solved` must hold the mesh and solution for the
 /// modes that need one ([`crate::enums::RenderMode::needs_solution`]).
 pub fn render_image(

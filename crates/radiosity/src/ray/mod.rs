@@ -54,7 +54,7 @@ crate::enums::named_enum! {
 /// Errors building a ray caster.
 #[derive(Debug, thiserror::Error)]
 pub enum RayError {
-    #[error("the {0} backend is not compiled in (rebuild with `--features embree`)")]
+    #[error("the {0} backend is not compiled in (build the radiosity crate with its `embree` feature)")]
     NotCompiled(RayBackend),
     #[error("ray backend failed: {0}")]
     Backend(String),
