@@ -7,7 +7,8 @@
 //! With no arguments it renders the built-in Cornell box to `cornell-box.png`.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
@@ -23,7 +24,7 @@ use radiosity::scene::{
     self, SceneDescription,
     builtin::{BUILTIN_SCENES, GENERATED_SCENES},
 };
-use radiosity::{Event, ImageSettings, PreparedScene, Session, StageSettings, export, pipeline};
+use radiosity::{Event, ImageSettings, PreparedScene, Session, StageSettings, Status, export, pipeline};
 
 #[derive(Parser)]
 #[command(
@@ -275,6 +276,10 @@ struct RenderArgs {
     #[arg(long, value_name = "FILE.radsol", conflicts_with = "scene")]
     solution: Option<PathBuf>,
 
+    /// Finish an unfinished saved solve (see `solve --checkpoint-every`), then render it.
+    #[arg(long, value_name = "FILE.radsol", conflicts_with_all = ["scene", "solution"])]
+    resume: Option<PathBuf>,
+
     /// Output image; `.png` is sRGB with exposure, `.exr`/`.hdr` linear radiance in W/(m²·sr).
     /// Defaults to SCENE.png. With several cameras, `-CAMERA` is added before the extension.
     #[arg(short, long)]
@@ -333,9 +338,19 @@ struct SolveArgs {
     #[command(flatten)]
     scene: SceneArgs,
 
-    /// The saved solution (.radsol); defaults to SCENE.radsol.
+    /// The saved solution (.radsol); defaults to SCENE.radsol (or the --resume file).
     #[arg(short, long)]
     output: Option<PathBuf>,
+
+    /// Save the solve so far to the output every SECONDS (atomically, marked unfinished), so a
+    /// killed solve can go on with --resume. Uniform and discontinuity meshing.
+    #[arg(long, value_name = "SECONDS")]
+    checkpoint_every: Option<f64>,
+
+    /// Go on with an unfinished solve saved by --checkpoint-every or an interrupted `solve`,
+    /// with its own settings, to the same answer an uninterrupted solve gives.
+    #[arg(long, value_name = "FILE.radsol", conflicts_with = "scene")]
+    resume: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -385,6 +400,10 @@ fn main() {
     if let Err(e) = run() {
         eprintln!("error: {e:#}");
         std::process::exit(1);
+    }
+    if INTERRUPTS.load(Ordering::SeqCst) > 0 {
+        // Interrupted: the outputs hold the work so far, and the status says it was cut short.
+        std::process::exit(130);
     }
 }
 
@@ -514,14 +533,34 @@ fn size_mesh(scene: &PreparedScene, settings: &mut StageSettings, target: usize)
     }
 }
 
-/// Meshes and solves in a session, with a progress bar and Ctrl-C handling, and prints the
-/// summary.
-fn solve_scene(p: Prepared, quiet: bool) -> Result<Session> {
-    let meshing = p.settings.mesh.meshing;
-    let mut session = Session::with_prepared(p.desc, p.scene, &p.settings)?;
+/// Ctrl-C presses so far: the first stops the solve (which keeps its work), the second ends the
+/// process at once; either way the exit status is 130.
+static INTERRUPTS: AtomicUsize = AtomicUsize::new(0);
+
+/// Where and how often a long solve saves itself.
+struct Checkpointing {
+    path: PathBuf,
+    every: Duration,
+}
+
+/// Meshes and solves in a session (see [`drive`]).
+fn solve_scene(p: Prepared, quiet: bool, checkpoint: Option<&Checkpointing>) -> Result<Session> {
+    let session = Session::with_prepared(p.desc, p.scene, &p.settings)?;
+    drive(session, &p.stem, quiet, checkpoint)
+}
+
+/// Runs a session to its end with a progress bar and Ctrl-C handling, saving it atomically at
+/// each checkpoint period, and prints the summary.
+fn drive(mut session: Session, stem: &str, quiet: bool, checkpoint: Option<&Checkpointing>) -> Result<Session> {
     let cancel = session.cancel_token();
     // Without a handler (e.g. one already installed) Ctrl-C simply ends the process.
-    let _ = ctrlc::set_handler(move || cancel.cancel());
+    let _ = ctrlc::set_handler(move || {
+        if INTERRUPTS.fetch_add(1, Ordering::SeqCst) == 0 {
+            cancel.cancel();
+        } else {
+            std::process::exit(130);
+        }
+    });
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -531,7 +570,7 @@ fn solve_scene(p: Prepared, quiet: bool) -> Result<Session> {
         ProgressStyle::with_template("{spinner} [{elapsed_precise}] {prefix} {pos} iterations, {msg}")
             .expect("static template"),
     );
-    bar.set_prefix(format!("{} {}", p.settings.solve.solver, p.stem));
+    bar.set_prefix(format!("{} {stem}", session.settings().solve.solver));
     bar.enable_steady_tick(std::time::Duration::from_millis(120));
     let shown = bar.clone();
     session.on_event(move |e| match *e {
@@ -548,7 +587,7 @@ fn solve_scene(p: Prepared, quiet: bool) -> Result<Session> {
         }
         _ => {}
     });
-    session.run().map_err(|e| {
+    let hint = |e: radiosity::SolveError| {
         let too_large = matches!(e, radiosity::SolveError::MatrixTooLarge { .. });
         let e = anyhow::Error::from(e);
         if too_large {
@@ -556,18 +595,81 @@ fn solve_scene(p: Prepared, quiet: bool) -> Result<Session> {
         } else {
             e
         }
-    })?;
+    };
+    loop {
+        let status = match checkpoint {
+            Some(c) => session.run_for(c.every).map_err(hint)?,
+            None => session.run().map_err(hint)?,
+        };
+        match (status, checkpoint) {
+            (Status::Running, Some(c)) => {
+                session.save(&c.path)?;
+                bar.println(format!(
+                    "checkpoint:    {} after {} iterations",
+                    c.path.display(),
+                    session.snapshot().iteration
+                ));
+            }
+            _ => break,
+        }
+    }
     bar.finish_and_clear();
-    say!("meshing:       {meshing}, {:.3} s", session.mesh_time().as_secs_f64());
+    say!(
+        "meshing:       {}, {:.3} s",
+        session.settings().mesh.meshing,
+        session.mesh_time().as_secs_f64()
+    );
     let snapshot = session.snapshot();
     say!(
         "{}",
         pipeline::summary(session.mesh(), &snapshot.solution, &session.settings().solve)
     );
-    if snapshot.solution.stats.cancelled {
+    if snapshot.status == Status::Cancelled {
         say!("interrupted:   using the solution so far (with the ambient term)");
     }
     Ok(session)
+}
+
+/// Reads an unfinished solve saved by a checkpoint (or an interrupted `solve`) and goes on with
+/// it to the end; a finished one is just read.
+fn resume(path: &Path, args: &SceneArgs, checkpoint: Option<&Checkpointing>) -> Result<Session> {
+    let given = args.solve_options_given();
+    if !given.is_empty() {
+        bail!(
+            "{} would change the solve, but --resume goes on with the saved settings",
+            given.join(", ")
+        );
+    }
+    let saved = export::solution::read(path)?;
+    let unfinished = saved.checkpoint.is_some();
+    let session = Session::resume(saved, args.ray_backend).with_context(|| path.display().to_string())?;
+    say!(
+        "resume:        {} ({}, {} iterations so far)",
+        path.display(),
+        if unfinished { "unfinished" } else { "finished" },
+        session.snapshot().iteration
+    );
+    drive(session, &stem_of(path), args.quiet, checkpoint)
+}
+
+/// The checkpointing of `--checkpoint-every SECONDS`, into `path`.
+fn checkpointing(every: Option<f64>, path: &Path, settings: Option<&StageSettings>) -> Result<Option<Checkpointing>> {
+    let Some(seconds) = every else { return Ok(None) };
+    if !(seconds.is_finite() && seconds > 0.0) {
+        bail!("--checkpoint-every must be a positive number of seconds, got {seconds}");
+    }
+    if let Some(s) = settings
+        && !matches!(s.mesh.meshing, Meshing::Uniform | Meshing::Discontinuity)
+    {
+        bail!(
+            "--checkpoint-every works with uniform and discontinuity meshing, not {} (adaptive rounds cannot be resumed)",
+            s.mesh.meshing
+        );
+    }
+    Ok(Some(Checkpointing {
+        path: path.to_path_buf(),
+        every: Duration::from_secs_f64(seconds),
+    }))
 }
 
 /// Reads a saved solution into a finished session, printing what it holds.
@@ -626,9 +728,9 @@ fn render(args: RenderArgs) -> Result<()> {
         ..ImageSettings::default()
     };
     image_settings.validate()?;
-    let stem = match &args.solution {
-        Some(path) => stem_of(path),
-        None => load_stem(args.scene.scene_spec()),
+    let stem = match (&args.solution, &args.resume) {
+        (Some(path), _) | (_, Some(path)) => stem_of(path),
+        _ => load_stem(args.scene.scene_spec()),
     };
     let base = args
         .output
@@ -636,18 +738,20 @@ fn render(args: RenderArgs) -> Result<()> {
         .unwrap_or_else(|| PathBuf::from(format!("{stem}.png")));
     let mut inputs = args.scene.inputs();
     inputs.extend(args.solution.clone());
+    inputs.extend(args.resume.clone());
     output::check(
         &base,
         "an image",
         IMAGE_EXTENSIONS,
         &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
     )?;
-    let source = match &args.solution {
-        Some(path) => Source::Solved(Box::new(load_solution(path, &args.scene)?)),
-        None => {
+    let source = match (&args.solution, &args.resume) {
+        (Some(path), _) => Source::Solved(Box::new(load_solution(path, &args.scene)?)),
+        (_, Some(path)) => Source::Solved(Box::new(resume(path, &args.scene, None)?)),
+        _ => {
             let prepared = prepare_scene(&args.scene, args.shading)?;
             if args.render.needs_solution() || args.show_mesh {
-                Source::Solved(Box::new(solve_scene(prepared, args.scene.quiet)?))
+                Source::Solved(Box::new(solve_scene(prepared, args.scene.quiet, None)?))
             } else {
                 // Whitted and path tracing read the scene alone: nothing to mesh or solve.
                 Source::Scene(prepared.scene, prepared.settings.display)
@@ -714,18 +818,43 @@ fn load_stem(spec: &str) -> String {
 }
 
 fn solve(args: SolveArgs) -> Result<()> {
-    let stem = load_stem(args.scene.scene_spec());
-    let path = args.output.unwrap_or_else(|| PathBuf::from(format!("{stem}.radsol")));
-    let inputs = args.scene.inputs();
+    let path = match (&args.output, &args.resume) {
+        (Some(out), _) => out.clone(),
+        (None, Some(resumed)) => resumed.clone(),
+        (None, None) => PathBuf::from(format!("{}.radsol", load_stem(args.scene.scene_spec()))),
+    };
+    // Resuming may write over its own checkpoint (atomically): the scene is the only input to
+    // keep safe.
+    let inputs = if args.resume.is_some() {
+        Vec::new()
+    } else {
+        args.scene.inputs()
+    };
     output::check(
         &path,
         "a solution",
         &["radsol"],
         &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
     )?;
-    let session = solve_scene(prepare_scene(&args.scene, None)?, args.scene.quiet)?;
+    let session = match &args.resume {
+        Some(resumed) => {
+            let checkpoint = checkpointing(args.checkpoint_every, &path, None)?;
+            resume(resumed, &args.scene, checkpoint.as_ref())?
+        }
+        None => {
+            let prepared = prepare_scene(&args.scene, None)?;
+            let checkpoint = checkpointing(args.checkpoint_every, &path, Some(&prepared.settings))?;
+            solve_scene(prepared, args.scene.quiet, checkpoint.as_ref())?
+        }
+    };
     let t = Instant::now();
     session.save(&path)?;
+    if session.snapshot().status != Status::Finished {
+        say!(
+            "unfinished:    `radiosity solve --resume {}` goes on from here",
+            path.display()
+        );
+    }
     let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
     say!(
         "solution:      {} ({:.2} MiB, written in {:.3} s)",
@@ -779,7 +908,7 @@ fn export(args: ExportArgs) -> Result<()> {
     let session = if is_radsol(spec) {
         load_solution(Path::new(spec), &args.scene)?
     } else {
-        solve_scene(prepare_scene(&args.scene, args.shading)?, args.scene.quiet)?
+        solve_scene(prepare_scene(&args.scene, args.shading)?, args.scene.quiet, None)?
     };
     let mut display = session.settings().display;
     if let Some(shading) = args.shading {
@@ -854,7 +983,7 @@ fn grid(args: GridArgs) -> Result<()> {
         ..GridSettings::new(args.plane, args.spacing)
     };
     settings.validate()?;
-    let session = solve_scene(prepare_scene(&args.scene, None)?, args.scene.quiet)?;
+    let session = solve_scene(prepare_scene(&args.scene, None)?, args.scene.quiet, None)?;
     settings.shading = session.settings().display.shading;
     settings.seed = session.settings().display.seed;
     let t = Instant::now();

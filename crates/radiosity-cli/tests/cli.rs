@@ -660,3 +660,98 @@ fn sizes_the_mesh_of_any_scene_to_an_element_count() {
         assert!(out.stdout.is_empty(), "{args:?} should fail before preparing");
     }
 }
+
+/// Waits until `path` exists (a first checkpoint), at most 60 s.
+fn wait_for(path: &std::path::Path, child: &mut std::process::Child) -> bool {
+    let start = std::time::Instant::now();
+    while start.elapsed() < std::time::Duration::from_secs(60) {
+        if path.exists() {
+            return true;
+        }
+        if child.try_wait().unwrap().is_some() {
+            return path.exists();
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    false
+}
+
+#[test]
+fn a_killed_or_interrupted_solve_resumes_to_the_uninterrupted_answer() {
+    use radiosity::export::solution::read;
+    let dir = temp_dir("resume");
+    let scene = ["solve", "cornell-box", "--element-size", "0.05", "--quiet"];
+    let reference = dir.join("ref.radsol");
+    let status = radiosity().args(scene).arg("-o").arg(&reference).status().unwrap();
+    assert!(status.success());
+    let reference = read(&reference).unwrap();
+    assert!(reference.checkpoint.is_none());
+
+    // SIGKILL after the first checkpoint: the file holds a whole earlier state.
+    let killed = dir.join("killed.radsol");
+    let mut child = radiosity()
+        .args(scene)
+        .args(["--checkpoint-every", "0.05", "-o"])
+        .arg(&killed)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    assert!(wait_for(&killed, &mut child), "no checkpoint was written");
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let checkpoint = read(&killed).unwrap();
+    if checkpoint.checkpoint.is_none() {
+        eprintln!("the solve finished before it was killed: only the finished file is compared");
+    }
+    let done = dir.join("done.radsol");
+    let out = radiosity()
+        .args(["solve", "--quiet", "--resume"])
+        .arg(&killed)
+        .arg("-o")
+        .arg(&done)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let done = read(&done).unwrap();
+    assert!(done.checkpoint.is_none(), "the resumed solve finished");
+    assert_eq!(done.solution.radiosity, reference.solution.radiosity, "bit for bit");
+    assert_eq!(done.solution.stats.iterations, reference.solution.stats.iterations);
+
+    // SIGINT once: the solve stops, keeps its work as an unfinished file and exits 130.
+    let interrupted = dir.join("interrupted.radsol");
+    let progress = dir.join("progress.radsol");
+    let mut child = radiosity()
+        .args(scene)
+        .args(["--checkpoint-every", "0.05", "-o"])
+        .arg(&progress)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    assert!(wait_for(&progress, &mut child));
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    if out.status.code() == Some(0) {
+        eprintln!("the solve finished before the interrupt arrived");
+    } else {
+        assert_eq!(out.status.code(), Some(130), "{stdout}");
+        assert!(stdout.contains("interrupted"), "{stdout}");
+        let saved = read(&progress).unwrap();
+        assert!(saved.checkpoint.is_some(), "an interrupted solve is saved unfinished");
+        std::fs::rename(&progress, &interrupted).unwrap();
+        let out = radiosity()
+            .args(["solve", "--quiet", "--resume"])
+            .arg(&interrupted)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let finished = read(&interrupted).unwrap();
+        assert!(finished.checkpoint.is_none());
+        assert_eq!(finished.solution.radiosity, reference.solution.radiosity, "bit for bit");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

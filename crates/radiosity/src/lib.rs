@@ -60,6 +60,8 @@ pub enum Error {
     #[error(transparent)]
     Render(#[from] RenderError),
     #[error(transparent)]
+    Resume(#[from] session::ResumeError),
+    #[error(transparent)]
     SolutionFile(#[from] export::solution::SolutionFileError),
     #[error(transparent)]
     Export(#[from] export::ExportError),

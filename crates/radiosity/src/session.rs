@@ -26,7 +26,7 @@ use std::time::{Duration, Instant};
 use crate::color::Rgb;
 use crate::enums::{Meshing, Solver, VertexRadiosity};
 use crate::error::SolveError;
-use crate::export::solution::{SavedSolution, SolutionFileError};
+use crate::export::solution::{Checkpoint, SavedSolution, SolutionFileError};
 use crate::form_factor;
 use crate::mesh::adaptive::{AdaptiveMesh, Criterion};
 use crate::mesh::{Mesh, MeshSettings, discontinuity, uniform};
@@ -176,6 +176,28 @@ impl Session {
         })
     }
 
+    /// A session that goes on from a saved solution: a checkpoint of an unfinished solve goes on
+    /// where it stopped (progressive and matrix solvers: bit for bit as if it had not stopped;
+    /// the hierarchical solver, solved as one step, starts over with the same seed), and a
+    /// finished one is as [`Session::from_saved`]. Adaptive meshing cannot be resumed.
+    pub fn resume(saved: SavedSolution, backend: RayBackend) -> Result<Self, crate::Error> {
+        let Some(checkpoint) = saved.checkpoint.clone() else {
+            return Self::from_saved(saved, backend);
+        };
+        let scene = saved.prepare(backend)?;
+        let settings = StageSettings::from_file(&saved.scene.settings);
+        settings.validate()?;
+        let driver = Driver::resumed(&scene, saved.mesh, saved.solution, checkpoint, &settings)?;
+        Ok(Session {
+            description: saved.scene,
+            scene,
+            settings,
+            driver,
+            cancel: CancelToken::new(),
+            observer: None,
+        })
+    }
+
     /// Calls `f` with every [`Event`] from now on (from the thread that steps the session, and
     /// from worker threads inside long steps: `f` must be cheap).
     pub fn on_event(&mut self, f: impl Fn(&Event) + Send + Sync + 'static) {
@@ -249,17 +271,20 @@ impl Session {
         pipeline::render_estimate(&self.scene, Some((self.driver.mesh(), &solution)), camera, settings)
     }
 
-    /// Saves the current solution as a `.radsol` ([`crate::export::solution`]).
+    /// Saves the current solution as a `.radsol` ([`crate::export::solution`]), atomically; an
+    /// unfinished one is marked so and carries what [`Session::resume`] needs to go on.
     pub fn save(&self, path: &Path) -> Result<(), SolutionFileError> {
         let mut description = self.description.clone();
         // The saved scene says how it was meshed and solved.
         pipeline::write_stage_settings(&mut description.settings, &self.settings);
-        crate::export::solution::write(
+        let checkpoint = self.driver.checkpoint();
+        crate::export::solution::write_with(
             path,
             &description,
             &self.scene,
             self.driver.mesh(),
             &self.driver.solution(),
+            checkpoint.as_ref(),
         )
     }
 
@@ -312,6 +337,17 @@ impl Session {
         let solution = self.driver.solution();
         (self.scene, self.driver.into_mesh(), solution)
     }
+}
+
+/// Why a checkpoint cannot be resumed.
+#[derive(Debug, thiserror::Error)]
+pub enum ResumeError {
+    #[error(
+        "a solve with {0} meshing cannot be resumed (its refinement rounds are not saved); use uniform or discontinuity meshing"
+    )]
+    Adaptive(Meshing),
+    #[error("the checkpoint of a {0} solve lacks its {1}")]
+    Incomplete(&'static str, &'static str),
 }
 
 /// Forwards solver progress to the observer and the cancel token to the solver.
@@ -380,6 +416,8 @@ enum SolverState {
     Matrix {
         matrix: Option<(FormFactorMatrix, Duration)>,
         sweeps: Option<Sweeps>,
+        /// The iterate and figures of a resumed solve, swept on once the matrix is assembled.
+        resume_from: Option<(Vec<Rgb>, solve::SolveStats)>,
     },
     /// Solved as one step.
     Hierarchical(Option<Solution>),
@@ -445,6 +483,7 @@ impl Driver {
             Solver::Jacobi | Solver::GaussSeidel => SolverState::Matrix {
                 matrix: None,
                 sweeps: None,
+                resume_from: None,
             },
             Solver::Hierarchical => SolverState::Hierarchical(None),
         };
@@ -487,6 +526,68 @@ impl Driver {
         }
     }
 
+    /// A driver that goes on from a checkpoint; see [`Session::resume`].
+    fn resumed(
+        scene: &PreparedScene,
+        mesh: Mesh,
+        solution: Solution,
+        checkpoint: Checkpoint,
+        settings: &StageSettings,
+    ) -> Result<Self, ResumeError> {
+        if !matches!(settings.mesh.meshing, Meshing::Uniform | Meshing::Discontinuity) {
+            return Err(ResumeError::Adaptive(settings.mesh.meshing));
+        }
+        let solve = &settings.solve;
+        let (sources, fresh, mut start) = Self::start(scene, &mesh, solve);
+        if matches!(fresh, SolverState::Matrix { .. }) {
+            // Until the matrix is assembled again, the saved solution is the current one.
+            start = solution.clone();
+        }
+        let solver = match fresh {
+            SolverState::Progressive(_) => {
+                if checkpoint.unshot_emission.len() != mesh.elements.len() {
+                    return Err(ResumeError::Incomplete("progressive", "unshot emission"));
+                }
+                SolverState::Progressive(Box::new(Shooter::resume(
+                    &mesh,
+                    &sources,
+                    solve,
+                    &solution,
+                    checkpoint.unshot_emission,
+                )))
+            }
+            SolverState::Matrix { .. } => SolverState::Matrix {
+                matrix: None,
+                sweeps: None,
+                resume_from: Some((solution.radiosity, solution.stats)),
+            },
+            other => other,
+        };
+        Ok(Driver {
+            mesh_settings: settings.mesh,
+            mesh: MeshState::Fixed(mesh),
+            sources,
+            solver,
+            round: 0,
+            iterations_before: 0,
+            mesh_time: Duration::ZERO,
+            status: Status::Running,
+            start,
+        })
+    }
+
+    /// What a saved unfinished solve needs to go on; `None` once finished.
+    fn checkpoint(&self) -> Option<Checkpoint> {
+        if self.status == Status::Finished {
+            return None;
+        }
+        let unshot_emission = match &self.solver {
+            SolverState::Progressive(shooter) => shooter.unshot_emission().to_vec(),
+            _ => Vec::new(),
+        };
+        Some(Checkpoint { unshot_emission })
+    }
+
     fn meshed_event(&self) -> Event<'static> {
         let m = self.mesh();
         Event::Meshed {
@@ -520,6 +621,7 @@ impl Driver {
             SolverState::Matrix {
                 matrix: Some((f, ff_time)),
                 sweeps: Some(sweeps),
+                ..
             } => {
                 let mut solution = sweeps.solution(mesh, f, &self.sources);
                 solution.stats.form_factor_time = *ff_time;
@@ -556,7 +658,11 @@ impl Driver {
                 }
                 (shot == Shot::Shot, shooter.stats.cancelled)
             }
-            SolverState::Matrix { matrix, sweeps } => {
+            SolverState::Matrix {
+                matrix,
+                sweeps,
+                resume_from,
+            } => {
                 if matrix.is_none() {
                     let t = Instant::now();
                     let engine = form_factor::engine(scene, mesh, solve.form_factors);
@@ -570,7 +676,10 @@ impl Driver {
                     }
                 }
                 let (f, _) = matrix.as_ref().expect("assembled above");
-                let sweeps = sweeps.get_or_insert_with(|| Sweeps::new(mesh, f, &self.sources));
+                let sweeps = sweeps.get_or_insert_with(|| match resume_from.take() {
+                    Some((b, stats)) => Sweeps::resume(mesh, f, &self.sources, b, stats),
+                    None => Sweeps::new(mesh, f, &self.sources),
+                });
                 let sources = &self.sources;
                 let swept = match solve.solver {
                     Solver::Jacobi => sweeps.step(mesh, f, sources, solve, progress, &mut |b, h| {

@@ -1,4 +1,4 @@
-//! Saved solutions: the `.radsol` format, version 1.
+//! Saved solutions: the `.radsol` format, version 2 (version 1 files are read too).
 //!
 //! A `.radsol` file holds everything needed to show a solve again without solving: the mesh, the
 //! per-element fields of the [`Solution`], its key statistics, and the [`SceneDescription`] it came
@@ -8,13 +8,14 @@
 //! ```text
 //! offset size  field
 //!      0    6  magic  b"RADSOL"
-//!      6    4  u32    format version (1)
+//!      6    4  u32    format version (2; 1 has no checkpoint section)
 //!     10    4  u32    vertex count
 //!     14    4  u32    element count
 //!     18    4  u32    patch count
 //!     22    8  u64    payload length in bytes
 //!     30    4  u32    CRC-32 (IEEE, as in zip/PNG) of the payload
-//!     34    …  payload: a postcard-encoded `Body` (serde, varint integers, f32 as 4 raw LE bytes)
+//!     34    …  payload: a postcard-encoded `Body` (serde, varint integers, f32 as 4 raw LE bytes),
+//!                then (version 2) an `Option` of the checkpoint record of an unfinished solve
 //! ```
 //!
 //! The header's counts are checked against [`MAX_ELEMENTS`], [`MAX_VERTICES`] and
@@ -43,8 +44,8 @@ use crate::solve::{Solution, SolveStats};
 
 /// The six bytes every `.radsol` file starts with.
 pub const MAGIC: [u8; 6] = *b"RADSOL";
-/// The format version this build writes and reads.
-pub const VERSION: u32 = 1;
+/// The format version this build writes; it reads this one and version 1.
+pub const VERSION: u32 = 2;
 /// Length of the fixed header, bytes.
 pub const HEADER_LEN: usize = 34;
 /// Most elements a file may declare (refused before anything is allocated).
@@ -65,6 +66,17 @@ pub struct SavedSolution {
     pub surface_count: u32,
     pub mesh: Mesh,
     pub solution: Solution,
+    /// What an unfinished solve needs to go on (`None`: the solve finished).
+    pub checkpoint: Option<Checkpoint>,
+}
+
+/// The state of an unfinished solve beyond its [`Solution`]: with it, a resumed progressive
+/// solve goes on bit for bit as if it had not stopped.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checkpoint {
+    /// Emission each element has not shot yet, W/m² (progressive refinement's direct-light
+    /// bookkeeping; empty for the other solvers).
+    pub unshot_emission: Vec<Rgb>,
 }
 
 impl SavedSolution {
@@ -93,7 +105,7 @@ pub enum SolutionFileError {
     },
     #[error("not a radiosity solution file (it does not start with `RADSOL`)")]
     NotASolution,
-    #[error("solution file format version {found} is not supported (this build reads version {supported})")]
+    #[error("solution file format version {found} is not supported (this build reads versions 1 to {supported})")]
     UnsupportedVersion { found: u32, supported: u32 },
     #[error("solution file is truncated: {expected} bytes expected, {actual} present")]
     Truncated { expected: u64, actual: u64 },
@@ -188,6 +200,11 @@ struct StatsRecord {
     cancelled: bool,
 }
 
+#[derive(Serialize, Deserialize)]
+struct CheckpointRecord {
+    unshot_emission: Vec<[f32; 3]>,
+}
+
 fn arr(v: Rgb) -> [f32; 3] {
     v.to_array()
 }
@@ -200,14 +217,35 @@ fn nanos(d: Duration) -> u64 {
     d.as_nanos().min(u64::MAX as u128) as u64
 }
 
-/// Encodes a solve as the bytes of a `.radsol` file.
+/// Encodes a finished solve as the bytes of a `.radsol` file.
 pub fn encode(
     scene: &SceneDescription,
     prepared: &PreparedScene,
     mesh: &Mesh,
     solution: &Solution,
 ) -> Result<Vec<u8>, SolutionFileError> {
+    encode_with(scene, prepared, mesh, solution, None)
+}
+
+/// Encodes a solve, unfinished when `checkpoint` is given.
+pub fn encode_with(
+    scene: &SceneDescription,
+    prepared: &PreparedScene,
+    mesh: &Mesh,
+    solution: &Solution,
+    checkpoint: Option<&Checkpoint>,
+) -> Result<Vec<u8>, SolutionFileError> {
     let n = mesh.elements.len();
+    if let Some(c) = checkpoint {
+        let len = c.unshot_emission.len();
+        if len != 0 && len != n {
+            return Err(SolutionFileError::LengthMismatch {
+                what: "unshot_emission",
+                expected: n as u64,
+                actual: len as u64,
+            });
+        }
+    }
     for (what, len) in [
         ("radiosity", solution.radiosity.len()),
         ("irradiance", solution.irradiance.len()),
@@ -283,7 +321,10 @@ pub fn encode(
             cancelled: s.cancelled,
         },
     };
-    let payload = postcard::to_allocvec(&body).map_err(|e| SolutionFileError::Encode(e.to_string()))?;
+    let record = checkpoint.map(|c| CheckpointRecord {
+        unshot_emission: arrs(&c.unshot_emission),
+    });
+    let payload = postcard::to_allocvec(&(body, record)).map_err(|e| SolutionFileError::Encode(e.to_string()))?;
     let mut out = Vec::with_capacity(HEADER_LEN + payload.len());
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&VERSION.to_le_bytes());
@@ -304,7 +345,19 @@ pub fn write(
     mesh: &Mesh,
     solution: &Solution,
 ) -> Result<(), SolutionFileError> {
-    let bytes = encode(scene, prepared, mesh, solution)?;
+    write_with(path, scene, prepared, mesh, solution, None)
+}
+
+/// [`write`] of a solve, unfinished when `checkpoint` is given.
+pub fn write_with(
+    path: &Path,
+    scene: &SceneDescription,
+    prepared: &PreparedScene,
+    mesh: &Mesh,
+    solution: &Solution,
+    checkpoint: Option<&Checkpoint>,
+) -> Result<(), SolutionFileError> {
+    let bytes = encode_with(scene, prepared, mesh, solution, checkpoint)?;
     write_atomically(path, &bytes).map_err(|source| SolutionFileError::Io {
         file: path.to_path_buf(),
         source,
@@ -374,7 +427,7 @@ pub fn decode(bytes: &[u8]) -> Result<SavedSolution, SolutionFileError> {
         });
     }
     let version = u32_at(bytes, 6);
-    if version != VERSION {
+    if version != VERSION && version != 1 {
         return Err(SolutionFileError::UnsupportedVersion {
             found: version,
             supported: VERSION,
@@ -416,12 +469,28 @@ pub fn decode(bytes: &[u8]) -> Result<SavedSolution, SolutionFileError> {
     // size hint), so a hostile length cannot make it allocate before the bytes are there.
     let (body, rest): (Body, &[u8]) =
         postcard::take_from_bytes(payload).map_err(|e| SolutionFileError::Decode(e.to_string()))?;
+    let (record, rest): (Option<CheckpointRecord>, &[u8]) = if version == 1 {
+        (None, rest)
+    } else {
+        postcard::take_from_bytes(rest).map_err(|e| SolutionFileError::Decode(e.to_string()))?
+    };
     if !rest.is_empty() {
         return Err(SolutionFileError::TrailingBytes {
             extra: rest.len() as u64,
         });
     }
-    from_body(body, nv, ne, np)
+    let mut saved = from_body(body, nv, ne, np)?;
+    if let Some(r) = record {
+        let len = r.unshot_emission.len();
+        if len != 0 {
+            expect_len("unshot_emission", len, ne)?;
+        }
+        finite_all("unshot emission of element", &r.unshot_emission)?;
+        saved.checkpoint = Some(Checkpoint {
+            unshot_emission: r.unshot_emission.into_iter().map(Rgb::from).collect(),
+        });
+    }
+    Ok(saved)
 }
 
 fn expect_len(what: &'static str, actual: usize, expected: u32) -> Result<(), SolutionFileError> {
@@ -598,6 +667,7 @@ fn from_body(body: Body, nv: u32, ne: u32, np: u32) -> Result<SavedSolution, Sol
         surface_count: surfaces,
         mesh,
         solution,
+        checkpoint: None,
     })
 }
 
@@ -619,13 +689,42 @@ mod tests {
         let (desc, scene, mesh, solution) = solved();
         let bytes = encode(&desc, &scene, &mesh, &solution).unwrap();
         assert_eq!(&bytes[..6], b"RADSOL");
-        assert_eq!(u32_at(&bytes, 6), 1);
+        assert_eq!(u32_at(&bytes, 6), 2);
         assert_eq!(u32_at(&bytes, 10) as usize, mesh.vertices.len());
         assert_eq!(u32_at(&bytes, 14) as usize, mesh.elements.len());
         assert_eq!(u32_at(&bytes, 18) as usize, mesh.patches.len());
         let len = u64::from_le_bytes(bytes[22..30].try_into().unwrap());
         assert_eq!(len as usize, bytes.len() - 34);
         assert_eq!(u32_at(&bytes, 30), crc32fast::hash(&bytes[34..]));
+    }
+
+    #[test]
+    fn version_1_files_still_read_and_a_checkpoint_round_trips() {
+        let (desc, scene, mesh, solution) = solved();
+        let v2 = encode(&desc, &scene, &mesh, &solution).unwrap();
+        // A version 1 file is the same payload without the trailing checkpoint option, which
+        // postcard writes as one zero byte for `None`.
+        assert_eq!(v2.last(), Some(&0));
+        let payload = &v2[HEADER_LEN..v2.len() - 1];
+        let mut v1 = v2[..HEADER_LEN].to_vec();
+        v1[6..10].copy_from_slice(&1u32.to_le_bytes());
+        v1[22..30].copy_from_slice(&(payload.len() as u64).to_le_bytes());
+        v1[30..34].copy_from_slice(&crc32fast::hash(payload).to_le_bytes());
+        v1.extend_from_slice(payload);
+        let old = decode(&v1).unwrap();
+        let new = decode(&v2).unwrap();
+        assert_eq!(old, new);
+        assert!(old.checkpoint.is_none());
+
+        let checkpoint = Checkpoint {
+            unshot_emission: (0..mesh.elements.len()).map(|i| Rgb::splat(i as f32)).collect(),
+        };
+        let bytes = encode_with(&desc, &scene, &mesh, &solution, Some(&checkpoint)).unwrap();
+        assert_eq!(decode(&bytes).unwrap().checkpoint, Some(checkpoint));
+        // A version 1 header over a version 2 payload leaves bytes over.
+        let mut wrong = bytes.clone();
+        wrong[6..10].copy_from_slice(&1u32.to_le_bytes());
+        assert!(matches!(decode(&wrong), Err(SolutionFileError::TrailingBytes { .. })));
     }
 
     #[test]

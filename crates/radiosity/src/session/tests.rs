@@ -207,3 +207,71 @@ fn bad_settings_are_refused_before_meshing() {
     let err = Session::new(desc, &settings).err().expect("refused");
     assert!(err.to_string().contains("shadow_rays"), "{err}");
 }
+
+#[test]
+fn a_checkpoint_resumes_to_the_uninterrupted_solution_bit_for_bit() {
+    // Progressive and matrix solvers are deterministic for a seed (form-factor columns and rows
+    // come from per-pair random streams), so a resumed solve must end bit for bit where an
+    // uninterrupted one does; the hierarchical one starts over with the same seed.
+    for (solver, steps) in [
+        (Solver::Progressive, 7),
+        (Solver::Jacobi, 2),
+        (Solver::GaussSeidel, 2),
+        (Solver::Hierarchical, 0),
+    ] {
+        let (desc, mut settings) = room();
+        settings.solve.solver = solver;
+        let mut whole = Session::new(desc.clone(), &settings).unwrap();
+        whole.run().unwrap();
+        let whole = whole.snapshot();
+
+        let mut first = Session::new(desc, &settings).unwrap();
+        for _ in 0..steps {
+            assert_eq!(first.step().unwrap(), Status::Running, "{solver}");
+        }
+        let path = std::env::temp_dir().join(format!("radiosity-checkpoint-{solver}-{}.radsol", std::process::id()));
+        first.save(&path).unwrap();
+        let saved = crate::export::solution::read(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        assert!(
+            saved.checkpoint.is_some(),
+            "{solver}: an unfinished solve is saved as one"
+        );
+        let mut resumed = Session::resume(saved, RayBackend::Obvhs).unwrap();
+        assert_eq!(resumed.snapshot().iteration, first.snapshot().iteration, "{solver}");
+        assert_eq!(resumed.run().unwrap(), Status::Finished, "{solver}");
+        let end = resumed.snapshot();
+        assert_eq!(end.solution.radiosity, whole.solution.radiosity, "{solver}");
+        assert_eq!(end.solution.unshot, whole.solution.unshot, "{solver}");
+        assert_eq!(
+            end.solution.direct_irradiance, whole.solution.direct_irradiance,
+            "{solver}"
+        );
+        assert_eq!(end.iteration, whole.iteration, "{solver}");
+
+        // Finished, it saves without a checkpoint and comes back finished.
+        let path = std::env::temp_dir().join(format!("radiosity-finished-{solver}-{}.radsol", std::process::id()));
+        resumed.save(&path).unwrap();
+        let saved = crate::export::solution::read(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        assert!(saved.checkpoint.is_none(), "{solver}");
+        assert_eq!(
+            Session::resume(saved, RayBackend::Obvhs).unwrap().step().unwrap(),
+            Status::Finished
+        );
+    }
+}
+
+#[test]
+fn adaptive_checkpoints_are_refused_with_the_reason() {
+    let (desc, mut settings) = room();
+    settings.mesh.meshing = Meshing::Adaptive;
+    let mut session = Session::new(desc, &settings).unwrap();
+    session.step().unwrap();
+    let path = std::env::temp_dir().join(format!("radiosity-adaptive-{}.radsol", std::process::id()));
+    session.save(&path).unwrap();
+    let saved = crate::export::solution::read(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    let err = Session::resume(saved, RayBackend::Obvhs).err().expect("refused");
+    assert!(err.to_string().contains("adaptive meshing cannot be resumed"), "{err}");
+}

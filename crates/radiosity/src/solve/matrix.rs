@@ -154,6 +154,22 @@ impl Sweeps {
         }
     }
 
+    /// The state after `stats.iterations` sweeps that gave `b`: sweeping on gives exactly what
+    /// the solve would have given had it not stopped.
+    pub fn resume(mesh: &Mesh, f: &FormFactorMatrix, sources: &Sources, b: Vec<Rgb>, stats: SolveStats) -> Self {
+        let (r, irradiance, fraction) = residual(mesh, f, sources, &b);
+        Sweeps {
+            b,
+            r,
+            irradiance,
+            stats: SolveStats {
+                unshot_fraction: fraction,
+                cancelled: false,
+                ..stats
+            },
+        }
+    }
+
     /// One sweep `sweep(B, F·B)`, unless the residual is below the threshold, the sweep limit
     /// is reached or `progress` asks to stop; returns whether it swept.
     pub fn step(

@@ -100,6 +100,50 @@ impl Shooter {
         }
     }
 
+    /// The state of a solve stopped after `solution.stats.iterations` shots, from its solution
+    /// and the emission not yet shot ([`Shooter::unshot_emission`]): shooting on gives exactly
+    /// what the solve would have given had it not stopped. The column cache starts empty.
+    pub fn resume(
+        mesh: &Mesh,
+        sources: &Sources,
+        settings: &SolveSettings,
+        solution: &Solution,
+        unshot_emission: Vec<Rgb>,
+    ) -> Self {
+        let mut shooter = Shooter::new(mesh, sources, settings);
+        let unshot = &solution.unshot;
+        shooter.patch_unshot = mesh
+            .patches
+            .iter()
+            .map(|p| {
+                p.elements
+                    .clone()
+                    .map(|j| unshot[j as usize] * mesh.elements[j as usize].area)
+                    .sum()
+            })
+            .collect();
+        shooter.total_unshot = shooter.patch_unshot.iter().map(|u| power(*u)).sum();
+        shooter.radiosity = solution.radiosity.clone();
+        shooter.unshot = solution.unshot.clone();
+        shooter.irradiance = solution.irradiance.clone();
+        shooter.direct_irradiance = solution.direct_irradiance.clone();
+        shooter.unshot_emission = unshot_emission;
+        shooter.ff_time = solution.stats.form_factor_time;
+        shooter.solve_time = solution.stats.solve_time;
+        shooter.stats = SolveStats {
+            cancelled: false,
+            hierarchy: None,
+            ..solution.stats.clone()
+        };
+        shooter
+    }
+
+    /// Emission each element has not shot yet, W/m² (what a checkpoint keeps besides the
+    /// solution).
+    pub fn unshot_emission(&self) -> &[Rgb] {
+        &self.unshot_emission
+    }
+
     /// Shoots the patch with the most unshot power, unless the unshot fraction is below the
     /// threshold, the shot limit is reached or `progress` asks to stop.
     pub fn shoot(
