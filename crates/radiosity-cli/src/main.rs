@@ -607,7 +607,7 @@ fn drive(mut session: Session, stem: &str, quiet: bool, checkpoint: Option<&Chec
                 bar.println(format!(
                     "checkpoint:    {} after {} iterations",
                     c.path.display(),
-                    session.snapshot().iteration
+                    session.iteration()
                 ));
             }
             _ => break,
@@ -619,12 +619,11 @@ fn drive(mut session: Session, stem: &str, quiet: bool, checkpoint: Option<&Chec
         session.settings().mesh.meshing,
         session.mesh_time().as_secs_f64()
     );
-    let snapshot = session.snapshot();
     say!(
         "{}",
-        pipeline::summary(session.mesh(), &snapshot.solution, &session.settings().solve)
+        pipeline::summary(session.mesh(), &session.solution(), &session.settings().solve)
     );
-    if snapshot.status == Status::Cancelled {
+    if session.status() == Status::Cancelled {
         say!("interrupted:   using the solution so far (with the ambient term)");
     }
     Ok(session)
@@ -647,7 +646,7 @@ fn resume(path: &Path, args: &SceneArgs, checkpoint: Option<&Checkpointing>) -> 
         "resume:        {} ({}, {} iterations so far)",
         path.display(),
         if unfinished { "unfinished" } else { "finished" },
-        session.snapshot().iteration
+        session.iteration()
     );
     drive(session, &stem_of(path), args.quiet, checkpoint)
 }
@@ -693,7 +692,7 @@ fn load_solution(path: &Path, args: &SceneArgs) -> Result<Session> {
     );
     say!(
         "{}",
-        pipeline::summary(session.mesh(), &session.snapshot().solution, &session.settings().solve)
+        pipeline::summary(session.mesh(), &session.solution(), &session.settings().solve)
     );
     Ok(session)
 }
@@ -849,7 +848,7 @@ fn solve(args: SolveArgs) -> Result<()> {
     };
     let t = Instant::now();
     session.save(&path)?;
-    if session.snapshot().status != Status::Finished {
+    if session.status() != Status::Finished {
         say!(
             "unfinished:    `radiosity solve --resume {}` goes on from here",
             path.display()
@@ -921,7 +920,7 @@ fn export(args: ExportArgs) -> Result<()> {
     let t = Instant::now();
     let ambient = !args.no_ambient;
     let (scene, mesh) = (session.scene(), session.mesh());
-    let solution = session.snapshot().solution;
+    let solution = session.solution();
     let gathered = pipeline::gathered_vertex_values(scene, mesh, &solution, &display, ambient);
     let baked = export::BakedMesh::with_vertex_values(
         mesh,
@@ -987,7 +986,7 @@ fn grid(args: GridArgs) -> Result<()> {
     settings.shading = session.settings().display.shading;
     settings.seed = session.settings().display.seed;
     let t = Instant::now();
-    let solution = session.snapshot().solution;
+    let solution = session.solution();
     let grid = illuminance_grid(session.scene(), session.mesh(), &solution, &settings)?;
     grid.save_csv(&csv)?;
     grid.save_png(&png)?;

@@ -755,3 +755,32 @@ fn a_killed_or_interrupted_solve_resumes_to_the_uninterrupted_answer() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn docs_cli_names_every_flag_of_every_command() {
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/cli.md")).unwrap();
+    for command in ["render", "solve", "export", "grid", "gallery"] {
+        let out = radiosity().args([command, "--help"]).output().unwrap();
+        assert!(out.status.success());
+        let help = String::from_utf8_lossy(&out.stdout);
+        for line in help.lines() {
+            let line = line.trim_start();
+            let flag = match line.strip_prefix("-") {
+                Some(rest) if rest.starts_with('-') => line,
+                // `-o, --output <OUTPUT>`
+                Some(_) => line.split_once(", ").map_or("", |(_, long)| long),
+                None => continue,
+            };
+            let name: String = flag
+                .chars()
+                .take_while(|c| *c == '-' || c.is_ascii_alphanumeric())
+                .collect();
+            if name.len() > 2 && name != "--help" {
+                assert!(
+                    doc.contains(&format!("`{name}")),
+                    "docs/cli.md does not document `{command} {name}`"
+                );
+            }
+        }
+    }
+}

@@ -18,6 +18,7 @@
 //! # Ok::<(), radiosity::Error>(())
 //! ```
 
+use std::borrow::Cow;
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -239,14 +240,14 @@ impl Session {
 
     /// The current solution and where the solve stands.
     pub fn snapshot(&self) -> Snapshot {
-        let solution = self.driver.solution();
+        let solution = self.driver.solution().into_owned();
         let mesh = self.driver.mesh();
         let displayed: Vec<Rgb> = (0..mesh.elements.len())
             .map(|e| solution.display_radiosity(mesh, e, true))
             .collect();
         Snapshot {
             vertex_radiosity: mesh.vertex_average(&displayed),
-            iteration: self.driver.iterations_before + solution.stats.iterations,
+            iteration: self.driver.iterations(),
             unshot_fraction: solution.stats.unshot_fraction,
             round: self.driver.round,
             status: self.driver.status,
@@ -334,8 +335,24 @@ impl Session {
 
     /// The mesh and the current solution, giving up the session.
     pub fn into_solved(self) -> (PreparedScene, Mesh, Solution) {
-        let solution = self.driver.solution();
-        (self.scene, self.driver.into_mesh(), solution)
+        let (mesh, solution) = self.driver.into_parts();
+        (self.scene, mesh, solution)
+    }
+
+    /// The current solution, borrowed where the solver holds one (cheaper than a
+    /// [`Session::snapshot`]).
+    pub fn solution(&self) -> Cow<'_, Solution> {
+        self.driver.solution()
+    }
+
+    /// Where the solve stands.
+    pub fn status(&self) -> Status {
+        self.driver.status
+    }
+
+    /// Shots or sweeps so far, over all adaptive rounds.
+    pub fn iteration(&self) -> usize {
+        self.driver.iterations()
     }
 }
 
@@ -416,8 +433,9 @@ enum SolverState {
     Matrix {
         matrix: Option<(FormFactorMatrix, Duration)>,
         sweeps: Option<Sweeps>,
-        /// The iterate and figures of a resumed solve, swept on once the matrix is assembled.
-        resume_from: Option<(Vec<Rgb>, solve::SolveStats)>,
+        /// The saved solution of a resumed solve: the current one until the matrix is
+        /// assembled again, then swept on from its iterate.
+        resume_from: Option<Box<Solution>>,
     },
     /// Solved as one step.
     Hierarchical(Option<Solution>),
@@ -437,8 +455,6 @@ pub(crate) struct Driver {
     iterations_before: usize,
     mesh_time: Duration,
     status: Status,
-    /// An empty solution of the current mesh, for snapshots before the first step.
-    start: Solution,
 }
 
 impl Driver {
@@ -458,7 +474,7 @@ impl Driver {
             Meshing::Adaptive | Meshing::DiscontinuityAdaptive => MeshState::Refining(AdaptiveMesh::new(start_mesh)),
         };
         let mesh_time = t.elapsed();
-        let (sources, solver, start) = Self::start(scene, state.mesh(), solve);
+        let (sources, solver) = Self::start(scene, state.mesh(), solve);
         Ok(Driver {
             mesh_settings: *mesh,
             mesh: state,
@@ -468,12 +484,11 @@ impl Driver {
             iterations_before: 0,
             mesh_time,
             status: Status::Running,
-            start,
         })
     }
 
     /// The point lights' first shot and a fresh solver on `mesh`.
-    fn start(scene: &PreparedScene, mesh: &Mesh, solve: &SolveSettings) -> (Sources, SolverState, Solution) {
+    fn start(scene: &PreparedScene, mesh: &Mesh, solve: &SolveSettings) -> (Sources, SolverState) {
         let sources = Sources {
             light_irradiance: form_factor::point_light::element_irradiance(scene, mesh),
             light_power: scene.lights.iter().map(|l| l.power).sum(),
@@ -487,8 +502,14 @@ impl Driver {
             },
             Solver::Hierarchical => SolverState::Hierarchical(None),
         };
+        (sources, solver)
+    }
+
+    /// The solution before the first step: E + ρH_light, all of it unshot.
+    fn initial_solution(&self) -> Solution {
+        let (mesh, sources) = (self.mesh.mesh(), &self.sources);
         let b = sources.initial_radiosity(mesh);
-        let start = Solution {
+        Solution {
             irradiance: sources.light_irradiance.clone(),
             direct_irradiance: sources.light_irradiance.clone(),
             light_power: sources.light_power,
@@ -499,8 +520,7 @@ impl Driver {
                 unshot_fraction: 1.0,
                 ..Default::default()
             },
-        };
-        (sources, solver, start)
+        }
     }
 
     /// A driver over a mesh solved already.
@@ -509,15 +529,6 @@ impl Driver {
             mesh_settings: MeshSettings::default(),
             sources: Sources::none(mesh.elements.len()),
             mesh: MeshState::Fixed(mesh),
-            start: Solution {
-                radiosity: Vec::new(),
-                irradiance: Vec::new(),
-                direct_irradiance: Vec::new(),
-                light_power: solution.light_power,
-                unshot: Vec::new(),
-                ambient: Rgb::ZERO,
-                stats: Default::default(),
-            },
             solver: SolverState::Loaded(solution),
             round: 0,
             iterations_before: 0,
@@ -538,11 +549,7 @@ impl Driver {
             return Err(ResumeError::Adaptive(settings.mesh.meshing));
         }
         let solve = &settings.solve;
-        let (sources, fresh, mut start) = Self::start(scene, &mesh, solve);
-        if matches!(fresh, SolverState::Matrix { .. }) {
-            // Until the matrix is assembled again, the saved solution is the current one.
-            start = solution.clone();
-        }
+        let (sources, fresh) = Self::start(scene, &mesh, solve);
         let solver = match fresh {
             SolverState::Progressive(_) => {
                 if checkpoint.unshot_emission.len() != mesh.elements.len() {
@@ -559,7 +566,7 @@ impl Driver {
             SolverState::Matrix { .. } => SolverState::Matrix {
                 matrix: None,
                 sweeps: None,
-                resume_from: Some((solution.radiosity, solution.stats)),
+                resume_from: Some(Box::new(solution)),
             },
             other => other,
         };
@@ -572,7 +579,6 @@ impl Driver {
             iterations_before: 0,
             mesh_time: Duration::ZERO,
             status: Status::Running,
-            start,
         })
     }
 
@@ -602,22 +608,28 @@ impl Driver {
         self.mesh.mesh()
     }
 
-    pub(crate) fn into_mesh(self) -> Mesh {
-        match self.mesh {
+    /// The mesh and its solution, moved out where the state holds one.
+    pub(crate) fn into_parts(self) -> (Mesh, Solution) {
+        let solution = match self.solver {
+            SolverState::Hierarchical(Some(solution)) | SolverState::Loaded(solution) => solution,
+            _ => self.solution().into_owned(),
+        };
+        let mesh = match self.mesh {
             MeshState::Fixed(m) => m,
             MeshState::Refining(a) => a.mesh,
-        }
+        };
+        (mesh, solution)
     }
 
     pub(crate) fn mesh_time(&self) -> Duration {
         self.mesh_time
     }
 
-    /// The solution of the current mesh as it stands.
-    pub(crate) fn solution(&self) -> Solution {
+    /// The solution of the current mesh as it stands (borrowed where the state holds one).
+    pub(crate) fn solution(&self) -> Cow<'_, Solution> {
         let mesh = self.mesh.mesh();
         match &self.solver {
-            SolverState::Progressive(s) => s.solution(mesh),
+            SolverState::Progressive(s) => Cow::Owned(s.solution(mesh)),
             SolverState::Matrix {
                 matrix: Some((f, ff_time)),
                 sweeps: Some(sweeps),
@@ -627,11 +639,30 @@ impl Driver {
                 solution.stats.form_factor_time = *ff_time;
                 solution.stats.rays = f.rays;
                 solution.stats.form_factor_bytes = f.bytes();
-                solution
+                Cow::Owned(solution)
             }
-            SolverState::Hierarchical(Some(solution)) | SolverState::Loaded(solution) => solution.clone(),
-            _ => self.start.clone(),
+            SolverState::Matrix {
+                resume_from: Some(saved),
+                ..
+            } => Cow::Borrowed(saved),
+            SolverState::Hierarchical(Some(solution)) | SolverState::Loaded(solution) => Cow::Borrowed(solution),
+            _ => Cow::Owned(self.initial_solution()),
         }
+    }
+
+    /// Shots or sweeps so far, without building the solution.
+    fn iterations(&self) -> usize {
+        self.iterations_before
+            + match &self.solver {
+                SolverState::Progressive(s) => s.stats.iterations,
+                SolverState::Matrix { sweeps: Some(w), .. } => w.stats.iterations,
+                SolverState::Matrix {
+                    resume_from: Some(saved),
+                    ..
+                } => saved.stats.iterations,
+                SolverState::Hierarchical(Some(s)) | SolverState::Loaded(s) => s.stats.iterations,
+                _ => 0,
+            }
     }
 
     /// One step; see [`Session::step`].
@@ -677,7 +708,7 @@ impl Driver {
                 }
                 let (f, _) = matrix.as_ref().expect("assembled above");
                 let sweeps = sweeps.get_or_insert_with(|| match resume_from.take() {
-                    Some((b, stats)) => Sweeps::resume(mesh, f, &self.sources, b, stats),
+                    Some(saved) => Sweeps::resume(mesh, f, &self.sources, saved.radiosity, saved.stats),
                     None => Sweeps::new(mesh, f, &self.sources),
                 });
                 let sources = &self.sources;
@@ -741,7 +772,7 @@ impl Driver {
         if self.round >= adaptive.max_rounds {
             return Ok(Status::Finished);
         }
-        let solution = self.solution();
+        let solution = self.solution().into_owned();
         let t = Instant::now();
         let marked = marks(scene, refining, &solution, &adaptive, solve.form_factors.seed);
         let MeshState::Refining(refining) = &mut self.mesh else {
@@ -759,8 +790,8 @@ impl Driver {
             return Ok(Status::Finished);
         }
         self.iterations_before += solution.stats.iterations;
-        let (sources, solver, start) = Self::start(scene, &refining.mesh, solve);
-        (self.sources, self.solver, self.start) = (sources, solver, start);
+        let (sources, solver) = Self::start(scene, &refining.mesh, solve);
+        (self.sources, self.solver) = (sources, solver);
         Ok(Status::Running)
     }
 }
@@ -819,9 +850,9 @@ pub(crate) fn drive(
     let mut driver = Driver::new(scene, mesh, solve)?;
     let lent = Lent(progress);
     while driver.step(scene, solve, &lent, &|_| {})? == Status::Running {}
-    let solution = driver.solution();
     let mesh_time = driver.mesh_time();
-    Ok((driver.into_mesh(), solution, mesh_time))
+    let (mesh, solution) = driver.into_parts();
+    Ok((mesh, solution, mesh_time))
 }
 
 #[cfg(test)]
