@@ -765,11 +765,14 @@ fn docs_cli_names_every_flag_of_every_command() {
         let help = String::from_utf8_lossy(&out.stdout);
         for line in help.lines() {
             let line = line.trim_start();
-            let flag = match line.strip_prefix("-") {
-                Some(rest) if rest.starts_with('-') => line,
+            let bytes = line.as_bytes();
+            let flag = if line.starts_with("--") {
+                line
+            } else if bytes.len() > 5 && bytes[0] == b'-' && bytes[1].is_ascii_alphabetic() && &line[2..6] == ", --" {
                 // `-o, --output <OUTPUT>`
-                Some(_) => line.split_once(", ").map_or("", |(_, long)| long),
-                None => continue,
+                &line[4..]
+            } else {
+                continue;
             };
             let name: String = flag
                 .chars()

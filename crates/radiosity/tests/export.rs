@@ -122,14 +122,15 @@ fn bad_files_give_their_specific_errors() {
     assert!(matches!(e(b"PNG\x89 not a solution"), SolutionFileError::NotASolution));
     assert!(matches!(e(b""), SolutionFileError::NotASolution));
 
-    let mut v2 = good.clone();
-    v2[6..10].copy_from_slice(&2u32.to_le_bytes());
-    let err = e(&v2);
+    // A version from the future (this build writes 2 and reads 1 and 2).
+    let mut v3 = good.clone();
+    v3[6..10].copy_from_slice(&3u32.to_le_bytes());
+    let err = e(&v3);
     assert!(
-        matches!(err, SolutionFileError::UnsupportedVersion { found: 2, supported: 1 }),
+        matches!(err, SolutionFileError::UnsupportedVersion { found: 3, supported: 2 }),
         "{err}"
     );
-    assert!(err.to_string().contains("version 2"));
+    assert!(err.to_string().contains("version 3"));
 
     // Truncated anywhere: in the header, or in the payload.
     for cut in [8, 20, 33, 34, 100, good.len() / 2, good.len() - 1] {
