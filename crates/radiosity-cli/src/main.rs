@@ -362,7 +362,8 @@ struct ExportArgs {
     no_ambient: bool,
 
     /// Also bake a lightmap atlas (OUTPUT with `.lightmap.exr`: linear radiance B/π, as
-    /// `--shading` displays it) and put its coordinates in the .glb as TEXCOORD_0.
+    /// `--shading` displays it); a .glb gets its coordinates as TEXCOORD_1 and embeds it as an
+    /// 8-bit sRGB PNG (the exposure of COLOR_0) bound as the emissive texture on texCoord 1.
     #[arg(long)]
     lightmap: bool,
 

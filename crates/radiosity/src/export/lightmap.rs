@@ -207,6 +207,14 @@ impl Lightmap {
         [x / self.image.width as f32, y / self.image.height as f32]
     }
 
+    /// Coordinates of a point of surface `s` on the surface itself: metres along its chart's
+    /// axes, from the corner of the surface's bounding rectangle (a material UV, before packing).
+    pub fn surface_coords(&self, s: SurfaceId, p: Vec3) -> [f32; 2] {
+        let c = &self.charts[s.0 as usize];
+        let d = p - c.origin;
+        [d.dot(c.tangent) - c.u0, d.dot(c.bitangent) - c.v0]
+    }
+
     /// Bilinear lookup at atlas coordinates, W/(m²·sr).
     pub fn sample(&self, uv: [f32; 2]) -> Rgb {
         let (w, h) = (self.image.width as i64, self.image.height as i64);

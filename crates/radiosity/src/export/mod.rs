@@ -2,14 +2,18 @@
 //!
 //! - [`solution`]: the `.radsol` saved solution (mesh, per-element fields, stats and the scene),
 //!   which `radiosity render --solution` shows again without solving;
-//! - [`gltf`]: a binary glTF 2.0 (`.glb`) of the mesh with the solution baked into vertex colours;
+//! - [`gltf`]: a binary glTF 2.0 (`.glb`) of the mesh with the solution baked into vertex colours
+//!   (`COLOR_0`, clamped to [0, 1]) and the HDR radiosity (`_RADIOSITY`), optionally with a
+//!   lightmap atlas embedded as an 8-bit sRGB PNG on `TEXCOORD_1`;
 //! - [`ply`]: a binary little-endian PLY with the same vertices, float radiosity and 8-bit sRGB.
 //!
 //! Both baked formats come from one [`BakedMesh`]: what is baked is the *displayed* radiosity
 //! B (W/m², with the ambient term if asked) of each vertex, as the Gouraud display computes it
 //! ([`vertex_average`]: the inverse-square-distance weighted average of the elements around the vertex), and the
-//! displayed colour is the radiance B/π (W/(m²·sr)) times an exposure scale — the same mapping as
-//! a PNG image's before its sRGB curve.
+//! displayed colour is the radiance B/π (W/(m²·sr)) times an exposure scale, clamped to [0, 1] —
+//! the same mapping as a PNG image's (`--tonemap clamp`) before its sRGB curve. Clamping, not a
+//! tone curve, so that the 8-bit colours of the PLY, the `COLOR_0` of the glTF and the lightmap
+//! PNG are one mapping, exact below white; the unclamped values stay in the HDR radiosity.
 
 pub mod gltf;
 pub mod lightmap;
@@ -65,8 +69,9 @@ pub struct BakedMesh {
     pub faces: Vec<Vec<u32>>,
     /// The surface each vertex lies on.
     pub surfaces: Vec<u32>,
-    /// Lightmap atlas coordinates per vertex, when a lightmap was baked ([`BakedMesh::with_lightmap`]).
-    pub texcoords: Option<Vec<[f32; 2]>>,
+    /// The lightmap baked from the same solution, with each vertex's coordinates
+    /// ([`BakedMesh::with_lightmap`]).
+    pub lightmap: Option<BakedLightmap>,
     /// Multiplies radiance B/π into the displayed linear colour.
     pub exposure_scale: f32,
     pub shading: Shading,
@@ -169,28 +174,42 @@ impl BakedMesh {
             radiosity,
             faces,
             surfaces,
-            texcoords: None,
+            lightmap: None,
             exposure_scale,
             shading: settings.shading,
             ambient: settings.ambient,
         }
     }
 
-    /// Adds each vertex's coordinates in a lightmap atlas baked from the same solution.
+    /// Adds a lightmap atlas baked from the same solution: its texels and each vertex's
+    /// coordinates in it (and on its surface).
     pub fn with_lightmap(mut self, map: &lightmap::Lightmap) -> Self {
-        self.texcoords = Some(
+        let at = |f: &dyn Fn(crate::prepared::SurfaceId, glam::Vec3) -> [f32; 2]| -> Vec<[f32; 2]> {
             self.positions
                 .iter()
                 .zip(&self.surfaces)
-                .map(|(p, s)| map.uv(crate::prepared::SurfaceId(*s), glam::Vec3::from(*p)))
-                .collect(),
-        );
+                .map(|(p, s)| f(crate::prepared::SurfaceId(*s), glam::Vec3::from(*p)))
+                .collect()
+        };
+        let atlas_uv = at(&|s, p| map.uv(s, p));
+        let surface_uv = at(&|s, p| map.surface_coords(s, p));
+        self.lightmap = Some(BakedLightmap {
+            image: map.image.clone(),
+            atlas_uv,
+            surface_uv,
+        });
         self
     }
 
-    /// The displayed linear colour of vertex `v`: radiance B/π times the exposure scale.
+    /// The exposed linear colour of vertex `v`, unclamped: radiance B/π times the exposure scale.
     pub fn color(&self, v: usize) -> Rgb {
         self.radiosity[v] / std::f32::consts::PI * self.exposure_scale
+    }
+
+    /// The displayed linear colour of vertex `v`: [`BakedMesh::color`] clamped to [0, 1] (what
+    /// `COLOR_0` holds, and what the PLY's 8-bit sRGB encodes).
+    pub fn display_color(&self, v: usize) -> Rgb {
+        self.color(v).clamp(Rgb::ZERO, Rgb::ONE)
     }
 
     /// Triangle corner indices: each polygon fanned from its first corner (0,1,2), (0,2,3) — the
@@ -205,15 +224,15 @@ impl BakedMesh {
         out
     }
 
-    /// One line stating what the colours are, for the files' metadata.
+    /// One line of plain ASCII stating what the colours are, for the files' metadata.
     pub fn description(&self) -> String {
         format!(
-            "vertex colour = linear radiance B/pi in W/(m^2 sr) x exposure scale {}, where B is the {} displayed \
-             radiosity in W/m^2{}",
+            "vertex colour = linear radiance B/pi in W/(m^2 sr) x exposure scale {}, clamped to [0, 1], where B is \
+             the {} displayed radiosity in W/m^2{}",
             self.exposure_scale,
             match self.shading {
                 Shading::Gouraud =>
-                    "Gouraud vertex (average of the adjacent elements', weighted by 1/distance² to their centres)",
+                    "Gouraud vertex (average of the adjacent elements', weighted by 1/distance^2 to their centres)",
                 Shading::Flat => "flat (per-element)",
                 Shading::Quadratic =>
                     "gathered vertex (the corner nodes of quadratic elements, linear in between here)",
@@ -225,6 +244,20 @@ impl BakedMesh {
             }
         )
     }
+}
+
+/// A lightmap atlas as baked into an export.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BakedLightmap {
+    /// Linear radiance B/π per texel, W/(m²·sr) (the `.lightmap.exr`; the `.glb` embeds it as
+    /// 8-bit sRGB after the mesh's exposure scale).
+    pub image: LinearImage,
+    /// Atlas coordinates in [0, 1]² of each vertex, origin at the image's top-left (glTF's
+    /// convention): `TEXCOORD_1`.
+    pub atlas_uv: Vec<[f32; 2]>,
+    /// Coordinates of each vertex on its own surface, metres along the surface's lightmap axes
+    /// (from the corner of its bounding rectangle): `TEXCOORD_0`, for tiling material textures.
+    pub surface_uv: Vec<[f32; 2]>,
 }
 
 /// Errors writing an export.
@@ -240,6 +273,8 @@ pub enum ExportError {
     UnsupportedFormat { file: PathBuf },
     #[error("the export is too large for its format: {0}")]
     TooLarge(String),
+    #[error("could not encode the lightmap as PNG: {0}")]
+    Image(#[from] image::ImageError),
 }
 
 /// Writes a baked mesh; the format follows the extension (`.glb` or `.ply`). The file is written
