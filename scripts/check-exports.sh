@@ -73,8 +73,14 @@ npm install --silent --no-audit --no-fund --prefix "$tmp/npm" gltf-validator >/d
 python3 -m venv "$tmp/venv"
 "$tmp/venv/bin/pip" install --quiet --disable-pip-version-check plyfile trimesh numpy
 
+# Both checks run, so one run reports every broken file.
+status=0
 echo "check-exports: glTF Validator on ${#glbs[@]} .glb files"
-GLTF_VALIDATOR_PREFIX="$tmp/npm" node scripts/validate-gltf.mjs "${glbs[@]}"
+GLTF_VALIDATOR_PREFIX="$tmp/npm" node scripts/validate-gltf.mjs "${glbs[@]}" || status=1
 echo "check-exports: plyfile and trimesh on ${#plys[@]} .ply files"
-"$tmp/venv/bin/python" scripts/check_ply.py "${plys[@]}"
+"$tmp/venv/bin/python" scripts/check_ply.py "${plys[@]}" || status=1
+if [ "$status" != 0 ]; then
+  echo "check-exports: FAILED" >&2
+  exit 1
+fi
 echo "check-exports: all exports passed"

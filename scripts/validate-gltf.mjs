@@ -2,7 +2,7 @@
 // fails on any error. Usage:
 //   GLTF_VALIDATOR_PREFIX=DIR node scripts/validate-gltf.mjs FILE...
 // where DIR is the `npm install --prefix DIR gltf-validator` folder (default: resolve normally).
-// Prints one line per file (errors, warnings, infos, hints) and every error and warning message.
+// Prints one line per file (errors, warnings, infos, hints) and its first error and warning messages.
 import { readFileSync } from 'node:fs';
 import { createRequire } from 'node:module';
 import path from 'node:path';
@@ -31,12 +31,12 @@ for (const file of files) {
     `${file}: ${i.numErrors} errors, ${i.numWarnings} warnings, ${i.numInfos} infos, ${i.numHints} hints` +
       ` (validator ${report.validatorVersion})`,
   );
-  for (const m of i.messages) {
-    // Severity 0 is an error, 1 a warning.
-    if (m.severity <= 1) {
-      console.log(`  ${m.severity === 0 ? 'error' : 'warning'} ${m.code} at ${m.pointer ?? '-'}: ${m.message}`);
-    }
+  // Severity 0 is an error, 1 a warning: the first 10 of them, then how many more.
+  const shown = i.messages.filter((m) => m.severity <= 1);
+  for (const m of shown.slice(0, 10)) {
+    console.log(`  ${m.severity === 0 ? 'error' : 'warning'} ${m.code} at ${m.pointer ?? '-'}: ${m.message}`);
   }
+  if (shown.length > 10) console.log(`  ... and ${shown.length - 10} more`);
   if (i.numErrors > 0) failed += 1;
 }
 if (failed > 0) {

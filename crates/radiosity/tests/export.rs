@@ -596,9 +596,15 @@ fn color_0_is_clamped_to_unit_range_with_a_bright_emitter() {
                 // The HDR attribute keeps what the colour clips.
                 assert!((radiosity[k] / std::f32::consts::PI * scale).max_element() > 1.0);
             }
-            assert!(close(c, exposed.clamp(Rgb::ZERO, Rgb::ONE)), "vertex {v}: {c} vs {exposed}");
+            assert!(
+                close(c, exposed.clamp(Rgb::ZERO, Rgb::ONE)),
+                "vertex {v}: {c} vs {exposed}"
+            );
         }
-        assert!(clipped > 0, "{exposure:?}: no vertex brighter than white, the test tests nothing");
+        assert!(
+            clipped > 0,
+            "{exposure:?}: no vertex brighter than white, the test tests nothing"
+        );
     }
 }
 
@@ -718,11 +724,17 @@ fn ply_header_is_ascii_with_one_comment_per_line() {
         let (comments, elements) = parse_ply_header(header).unwrap();
         assert_eq!(comments.len(), 4, "{comments:?}");
         assert!(comments[0].starts_with("radiosity "));
-        assert!(comments[1].contains("clamped to [0, 1]") && comments[1].contains("1/distance^2") == (shading == Shading::Gouraud));
+        assert!(
+            comments[1].contains("clamped to [0, 1]")
+                && comments[1].contains("1/distance^2") == (shading == Shading::Gouraud)
+        );
         let scale: f32 = comments[3].strip_prefix("exposure_scale ").unwrap().parse().unwrap();
         assert_eq!(scale, baked.exposure_scale);
         let names: Vec<(&str, usize)> = elements.iter().map(|(n, c, _)| (n.as_str(), *c)).collect();
-        assert_eq!(names, [("vertex", baked.positions.len()), ("face", baked.triangles().len() / 3)]);
+        assert_eq!(
+            names,
+            [("vertex", baked.positions.len()), ("face", baked.triangles().len() / 3)]
+        );
         let props: Vec<(&str, &str)> = elements[0].2.iter().map(|(t, n)| (t.as_str(), n.as_str())).collect();
         assert_eq!(
             props,
@@ -741,7 +753,10 @@ fn ply_header_is_ascii_with_one_comment_per_line() {
                 ("float", "radiosity_b"),
             ]
         );
-        assert_eq!(elements[1].2, [("list uchar uint".to_string(), "vertex_indices".to_string())]);
+        assert_eq!(
+            elements[1].2,
+            [("list uchar uint".to_string(), "vertex_indices".to_string())]
+        );
         // And the body has exactly the size the header declares: 39 bytes a vertex, 1 + 3 * 4 a
         // triangle (the corners of the elements, fanned).
         let triangles: usize = baked.faces.iter().map(|f| f.len() - 2).sum();

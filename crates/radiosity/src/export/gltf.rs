@@ -163,7 +163,8 @@ pub fn to_glb(baked: &BakedMesh) -> Result<Vec<u8>, ExportError> {
         mesh_extras["TEXCOORD_0"] = json!("coordinates on the vertex's own surface, metres");
         mesh_extras["TEXCOORD_1"] = json!("lightmap atlas coordinates (texture 0), origin top-left");
         doc["images"] = json!([{ "bufferView": 7, "mimeType": "image/png", "name": "lightmap" }]);
-        doc["samplers"] = json!([{ "magFilter": LINEAR, "minFilter": LINEAR, "wrapS": CLAMP_TO_EDGE, "wrapT": CLAMP_TO_EDGE }]);
+        doc["samplers"] =
+            json!([{ "magFilter": LINEAR, "minFilter": LINEAR, "wrapS": CLAMP_TO_EDGE, "wrapT": CLAMP_TO_EDGE }]);
         doc["textures"] = json!([{ "source": 0, "sampler": 0, "name": "lightmap" }]);
         let material = &mut doc["materials"][0];
         material["emissiveTexture"] = json!({ "index": 0, "texCoord": 1 });
