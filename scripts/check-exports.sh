@@ -78,7 +78,7 @@ status=0
 echo "check-exports: glTF Validator on ${#glbs[@]} .glb files"
 GLTF_VALIDATOR_PREFIX="$tmp/npm" node scripts/validate-gltf.mjs "${glbs[@]}" || status=1
 echo "check-exports: plyfile and trimesh on ${#plys[@]} .ply files"
-"$tmp/venv/bin/python" scripts/check_ply.py "${plys[@]}" || status=1
+PYTHONDONTWRITEBYTECODE=1 "$tmp/venv/bin/python" scripts/check_ply.py "${plys[@]}" || status=1
 if [ "$status" != 0 ]; then
   echo "check-exports: FAILED" >&2
   exit 1
