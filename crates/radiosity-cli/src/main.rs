@@ -457,7 +457,9 @@ fn prepare_scene(args: &SceneArgs, shading: Option<Shading>) -> Result<Prepared>
             bail!("--size {target} is out of range: 1 to {MAX_MESH_SIZE} elements");
         }
     }
+    let file_patch_size = desc.settings.patch_size;
     args.apply(&mut desc.settings);
+    check_patch_size(args, file_patch_size, &desc.settings)?;
     if let Some(shading) = shading {
         desc.settings.shading = shading;
     }
@@ -481,12 +483,56 @@ fn prepare_scene(args: &SceneArgs, shading: Option<Shading>) -> Result<Prepared>
     if let Some(target) = mesh_target {
         size_mesh(&scene, &mut settings, target);
     }
+    check_resources(&scene, &settings)?;
     Ok(Prepared {
         desc,
         scene,
         settings,
         stem,
     })
+}
+
+/// The patch-size rule: patches are cut into elements, so a patch edge below the element edge
+/// is raised to it. Both given as flags, that is a contradiction and an error; otherwise
+/// (the scene's own `patch_size`, or the default, under `--element-size`) a warning says so.
+fn check_patch_size(args: &SceneArgs, file_patch_size: f32, s: &scene::Settings) -> Result<()> {
+    if let (Some(element), Some(patch)) = (args.element_size, args.patch_size)
+        && patch < element
+    {
+        bail!(
+            "--patch-size {patch} is smaller than --element-size {element}: a patch is cut into elements, so its edge must be at least the element's"
+        );
+    }
+    if args.element_size.is_some() && args.patch_size.is_none() && s.patch_size > file_patch_size {
+        eprintln!(
+            "warning: --element-size {} is larger than the scene's patch_size {file_patch_size}: patch size raised to {}",
+            s.element_size, s.patch_size
+        );
+    } else if s.patch_size < s.element_size {
+        eprintln!(
+            "warning: patch_size {} is smaller than element_size {}: patches are meshed with the element size",
+            s.patch_size, s.element_size
+        );
+    }
+    Ok(())
+}
+
+/// Refuses, before meshing, a mesh or full matrix that exceeds the element limit, the memory
+/// available or `--matrix-memory-gib` ([`pipeline::check_resources`]), with a hint.
+fn check_resources(scene: &PreparedScene, settings: &StageSettings) -> Result<()> {
+    pipeline::check_resources(scene, settings).map_err(|e| {
+        let hint = match e {
+            radiosity::SolveError::MatrixTooLarge { .. } => {
+                "use --solver progressive, --solver hierarchical or a larger --element-size"
+            }
+            radiosity::SolveError::OutOfMemory { what, .. } if what.contains("matrix") => {
+                "use --solver progressive, --solver hierarchical or a larger --element-size"
+            }
+            _ => "use a larger --element-size or a smaller --size",
+        };
+        anyhow::Error::from(e).context(hint)
+    })?;
+    Ok(())
 }
 
 /// Sets the uniform element and patch edges for about `target` elements (the patch edge keeps
@@ -625,7 +671,7 @@ fn render(args: RenderArgs) -> Result<()> {
         show_mesh: args.show_mesh,
         ..ImageSettings::default()
     };
-    image_settings.validate()?;
+    image_settings.check_memory()?;
     let stem = match &args.solution {
         Some(path) => stem_of(path),
         None => load_stem(args.scene.scene_spec()),
@@ -683,6 +729,7 @@ fn render(args: RenderArgs) -> Result<()> {
             base.clone()
         };
         image.save_with(&path, args.exposure, args.tonemap)?;
+        warn_if_black(&image, scene, &camera.name);
         say!(
             "image:         {} ({}×{}, camera `{}`, {} mode, {} shading, {:.3} s)",
             path.display(),
@@ -701,6 +748,17 @@ fn render(args: RenderArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Warns when an image is entirely black although the scene emits: the camera is probably
+/// outside a closed room or facing away from everything lit.
+fn warn_if_black(image: &radiosity::LinearImage, scene: &PreparedScene, camera: &str) {
+    let emitted = scene.emitted_power();
+    if image.is_black() && emitted.max_element() > 0.0 {
+        eprintln!(
+            "warning: the image of camera `{camera}` is entirely black although the scene emits light: the camera may be outside a closed room, behind a wall, or facing away from the lit surfaces"
+        );
+    }
 }
 
 /// The name outputs default to: a file's stem, or the built-in scene's name.
@@ -760,6 +818,12 @@ fn export(args: ExportArgs) -> Result<()> {
             ..Default::default()
         };
         settings.validate()?;
+        output::check(
+            &args.output.with_extension("lightmap.exr"),
+            "a lightmap",
+            &["exr"],
+            &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+        )?;
     }
     if obj {
         // Geometry and materials only: no solve needed.
@@ -854,7 +918,12 @@ fn grid(args: GridArgs) -> Result<()> {
         ..GridSettings::new(args.plane, args.spacing)
     };
     settings.validate()?;
-    let session = solve_scene(prepare_scene(&args.scene, None)?, args.scene.quiet)?;
+    let prepared = prepare_scene(&args.scene, None)?;
+    // The grid's size and region are checked before the solve, without making the points.
+    let bounds = prepared.scene.bounds;
+    radiosity::grid::point_count(&settings, bounds)?;
+    warn_if_plane_outside(args.plane, bounds.0.to_array(), bounds.1.to_array());
+    let session = solve_scene(prepared, args.scene.quiet)?;
     settings.shading = session.settings().display.shading;
     settings.seed = session.settings().display.seed;
     let t = Instant::now();
@@ -890,6 +959,18 @@ fn grid(args: GridArgs) -> Result<()> {
     say!("uniformity:    U0 = min/mean = {:.3}", s.uniformity);
     say!("output:        {} and {}", csv.display(), png.display());
     Ok(())
+}
+
+/// Warns when the work plane lies outside the scene's bounds: every point would get no light
+/// from the scene's surfaces but the direct light, usually all zeros.
+fn warn_if_plane_outside(plane: WorkPlane, lo: [f32; 3], hi: [f32; 3]) {
+    let (a, b) = (lo[plane.axis], hi[plane.axis]);
+    if plane.offset < a || plane.offset > b {
+        eprintln!(
+            "warning: the work plane {plane} is outside the scene, whose {} extent is {a}…{b} m",
+            ["x", "y", "z"][plane.axis]
+        );
+    }
 }
 
 fn gallery(args: GalleryArgs) -> Result<()> {

@@ -106,7 +106,7 @@ pub enum Invalid {
 /// Errors from reading and preparing a scene.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    #[error("{file}: cannot read: {source}", file = .file.display())]
+    #[error("{file}: cannot read", file = .file.display())]
     Io {
         file: PathBuf,
         #[source]
@@ -167,6 +167,19 @@ pub enum SolveError {
         needed_gib: f64,
         limit_bytes: u64,
     },
+    #[error(
+        "{what} for {elements} elements needs {needed_bytes} bytes ({needed_gib:.1} GiB), but only {available_bytes} bytes ({available_gib:.1} GiB) can be allocated; use the progressive or hierarchical solver, or a larger element size",
+        needed_gib = crate::memory::gib(*.needed_bytes),
+        available_gib = crate::memory::gib(*.available_bytes)
+    )]
+    OutOfMemory {
+        what: &'static str,
+        elements: usize,
+        needed_bytes: u64,
+        available_bytes: u64,
+    },
+    #[error("the mesh would have about {elements} elements, more than the limit of {limit}; use a larger element size")]
+    MeshTooLarge { elements: u64, limit: u64 },
     #[error("the mesh has no elements")]
     EmptyMesh,
     #[error(transparent)]
@@ -188,10 +201,25 @@ pub enum DiscontinuityError {
 pub enum OutputError {
     #[error("{file}: unsupported image extension (use .png, .exr or .hdr)", file = .file.display())]
     UnsupportedFormat { file: PathBuf },
-    #[error("{file}: cannot write image: {source}", file = .file.display())]
+    #[error("{file}: cannot encode image", file = .file.display())]
     Image {
         file: PathBuf,
         #[source]
         source: image::ImageError,
+    },
+    #[error("{file}: cannot write", file = .file.display())]
+    Io {
+        file: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}: the image needs {bytes} bytes to encode, more than the memory available", file = .file.display())]
+    OutOfMemory { file: PathBuf, bytes: u64 },
+    #[error("{file}: {pixels} pixels do not make a {width}×{height} image", file = .file.display())]
+    PixelCount {
+        file: PathBuf,
+        pixels: usize,
+        width: u32,
+        height: u32,
     },
 }

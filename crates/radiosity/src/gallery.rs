@@ -84,7 +84,7 @@ pub enum GalleryError {
     Render(#[from] RenderError),
     #[error(transparent)]
     Output(#[from] OutputError),
-    #[error("{path}: {source}", path = .path.display())]
+    #[error("{path}", path = .path.display())]
     Io {
         path: PathBuf,
         #[source]
@@ -358,7 +358,8 @@ pub fn build(dir: &Path, settings: &GallerySettings, log: &mut dyn FnMut(&str)) 
 
     let html = index_html(&g.entries);
     let index = dir.join("index.html");
-    std::fs::write(&index, html).map_err(|source| GalleryError::Io { path: index, source })?;
+    crate::output::write_bytes_atomically(&index, html.as_bytes())
+        .map_err(|source| GalleryError::Io { path: index, source })?;
     Ok(g.entries)
 }
 

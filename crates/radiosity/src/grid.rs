@@ -327,40 +327,40 @@ impl IlluminanceGrid {
         Ok(())
     }
 
-    /// Writes [`Self::write_csv`] to a file.
+    /// Writes [`Self::write_csv`] to a file, atomically ([`crate::output::write_atomically`]).
     pub fn save_csv(&self, path: &Path) -> Result<(), GridError> {
-        let io = |source| GridError::Io {
+        crate::output::write_atomically(path, |mut out| self.write_csv(&mut out)).map_err(|source| GridError::Io {
             file: path.to_path_buf(),
             source,
-        };
-        let mut out = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
-        self.write_csv(&mut out).map_err(io)?;
-        out.flush().map_err(io)
+        })
     }
 
-    /// The false-colour picture ([`heat_map`]) as a PNG.
+    /// The false-colour picture ([`heat_map`]) as PNG bytes.
+    pub fn png_bytes(&self, path: &Path) -> Result<Vec<u8>, GridError> {
+        let mut bytes = std::io::Cursor::new(Vec::new());
+        heat_map(self)
+            .write_to(&mut bytes, image::ImageFormat::Png)
+            .map_err(|source| GridError::Image {
+                file: path.to_path_buf(),
+                source,
+            })?;
+        Ok(bytes.into_inner())
+    }
+
+    /// The false-colour picture ([`heat_map`]) as a PNG, written atomically.
     pub fn save_png(&self, path: &Path) -> Result<(), GridError> {
-        heat_map(self).save(path).map_err(|source| GridError::Image {
+        let bytes = self.png_bytes(path)?;
+        crate::output::write_bytes_atomically(path, &bytes).map_err(|source| GridError::Io {
             file: path.to_path_buf(),
             source,
         })
     }
 }
 
-/// Computes the grid for a solved scene.
-pub fn illuminance_grid(
-    scene: &PreparedScene,
-    mesh: &Mesh,
-    solution: &Solution,
-    settings: &GridSettings,
-) -> Result<IlluminanceGrid, GridError> {
-    if !(settings.spacing.is_finite() && settings.spacing > 0.0) {
-        return Err(GridError::BadSpacing {
-            value: settings.spacing,
-        });
-    }
+/// The region a grid covers: its own, or the scene's `bounds` in the plane's axes.
+pub fn grid_region(settings: &GridSettings, bounds: (Vec3, Vec3)) -> Result<Region, GridError> {
     let plane = settings.plane;
-    let region = match settings.region {
+    Ok(match settings.region {
         Some(r) => {
             r.check().map_err(|reason| GridError::BadRegion {
                 text: format!("{},{},{},{}", r.u0, r.v0, r.u1, r.v1),
@@ -370,7 +370,7 @@ pub fn illuminance_grid(
         }
         None => {
             let (a, b) = plane.in_plane_axes();
-            let (lo, hi) = scene.bounds;
+            let (lo, hi) = bounds;
             Region {
                 u0: lo[a],
                 v0: lo[b],
@@ -378,20 +378,57 @@ pub fn illuminance_grid(
                 v1: hi[b],
             }
         }
-    };
-    let u = axis_points(region.u0, region.u1, settings.spacing);
-    let v = axis_points(region.v0, region.v1, settings.spacing);
-    let count = u.len().saturating_mul(v.len());
-    if count > MAX_POINTS {
+    })
+}
+
+/// The grid's columns and rows over the scene's `bounds` (or the settings' region), without
+/// making them: checked before a solve. Refuses a bad spacing or region, and more than
+/// [`MAX_POINTS`] points (counted in wide integers, so no count overflows).
+pub fn point_count(settings: &GridSettings, bounds: (Vec3, Vec3)) -> Result<(usize, usize), GridError> {
+    settings.validate()?;
+    let region = grid_region(settings, bounds)?;
+    let (a, b) = settings.plane.in_plane_names();
+    let u = axis_count(a, region.u0, region.u1, settings.spacing)?;
+    let v = axis_count(b, region.v0, region.v1, settings.spacing)?;
+    let count = u as u128 * v as u128;
+    if count > MAX_POINTS as u128 {
         return Err(GridError::TooManyPoints {
             count,
             limit: MAX_POINTS,
         });
     }
-    let points: Vec<Vec3> = v
-        .iter()
-        .flat_map(|&b| u.iter().map(move |&a| plane.point(a, b)))
-        .collect();
+    Ok((u as usize, v as usize))
+}
+
+/// [`axis_points`]' count for [a, b] (the same arithmetic), as a 64-bit integer.
+fn axis_count(axis: &'static str, a: f32, b: f32, spacing: f32) -> Result<u64, GridError> {
+    let width = (b - a).max(0.0);
+    if !width.is_finite() {
+        return Err(GridError::InfiniteExtent { axis, from: a, to: b });
+    }
+    // `as` saturates from floats: 2·10³⁰ m at 0.25 m is u64::MAX, which the limit then refuses.
+    Ok(((width / spacing + 1e-4).floor() as u64).max(1))
+}
+
+/// Computes the grid for a solved scene.
+pub fn illuminance_grid(
+    scene: &PreparedScene,
+    mesh: &Mesh,
+    solution: &Solution,
+    settings: &GridSettings,
+) -> Result<IlluminanceGrid, GridError> {
+    let plane = settings.plane;
+    point_count(settings, scene.bounds)?;
+    let region = grid_region(settings, scene.bounds)?;
+    let u = axis_points(region.u0, region.u1, settings.spacing);
+    let v = axis_points(region.v0, region.v1, settings.spacing);
+    let count = u.len() * v.len();
+    let mut points: Vec<Vec3> = Vec::new();
+    points.try_reserve_exact(count).map_err(|_| GridError::OutOfMemory {
+        what: "points",
+        bytes: (count * std::mem::size_of::<Vec3>()) as u64,
+    })?;
+    points.extend(v.iter().flat_map(|&b| u.iter().map(move |&a| plane.point(a, b))));
 
     let lights = Lights::new(scene);
     let ambient = if settings.ambient { solution.ambient } else { Rgb::ZERO };
@@ -481,14 +518,18 @@ pub enum GridError {
     #[error("{what} {value} is out of range: 1 to {max}")]
     BadRays { what: &'static str, value: u32, max: u32 },
     #[error("the grid would have {count} points, more than {limit}; use a larger spacing or a smaller region")]
-    TooManyPoints { count: usize, limit: usize },
-    #[error("{file}: cannot write: {source}", file = .file.display())]
+    TooManyPoints { count: u128, limit: usize },
+    #[error("the grid's extent along {axis} ({from} to {to} m) is not a finite width")]
+    InfiniteExtent { axis: &'static str, from: f32, to: f32 },
+    #[error("the grid's {what} ({bytes} bytes) cannot be allocated")]
+    OutOfMemory { what: &'static str, bytes: u64 },
+    #[error("{file}: cannot write", file = .file.display())]
     Io {
         file: PathBuf,
         #[source]
         source: std::io::Error,
     },
-    #[error("{file}: cannot write image: {source}", file = .file.display())]
+    #[error("{file}: cannot encode image", file = .file.display())]
     Image {
         file: PathBuf,
         #[source]

@@ -18,6 +18,7 @@ pub mod gallery;
 pub mod geometry;
 pub mod grid;
 pub mod import;
+pub mod memory;
 pub mod mesh;
 pub mod options;
 pub mod output;
@@ -53,7 +54,7 @@ pub enum Error {
     Scene(#[from] SceneError),
     #[error(transparent)]
     Prepare(#[from] prepared::PrepareError),
-    #[error("invalid settings: {0}")]
+    #[error("invalid settings")]
     Setting(#[from] options::SettingError),
     #[error(transparent)]
     Solve(#[from] SolveError),

@@ -1,7 +1,167 @@
-//! Checks on an output path made before any long work: a known extension, a folder that
-//! exists, and not one of the inputs (so `solve s.toml -o s.toml` cannot replace the scene).
+//! Everything about output files: checks on an output path made before any long work (a known
+//! extension, a folder that exists, and not one of the inputs, so `solve s.toml -o s.toml`
+//! cannot replace the scene), and [`write_atomically`], the one writer every output goes
+//! through, so that a failed write leaves the previous file exactly as it was.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// The suffix of the temporary files [`write_atomically`] writes beside a target:
+/// `.NAME.PID.N.radiosity-tmp`.
+pub const TEMP_SUFFIX: &str = ".radiosity-tmp";
+
+/// Temporary files being written now, for [`remove_temp_files`].
+static LIVE_TEMPS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+static NEXT_TEMP: AtomicU64 = AtomicU64::new(0);
+
+/// Removes the temporary files of writes still in progress. For a signal handler that is about
+/// to end the process (Ctrl-C, SIGTERM): without it, an interrupted write leaves its temporary
+/// file behind (the next write to the same target removes it, see [`write_atomically`]).
+pub fn remove_temp_files() {
+    // A handler may run while a writer holds the lock: never wait for it.
+    if let Ok(mut live) = LIVE_TEMPS.try_lock() {
+        for tmp in live.drain(..) {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
+fn register(tmp: &Path) {
+    if let Ok(mut live) = LIVE_TEMPS.lock() {
+        live.push(tmp.to_path_buf());
+    }
+}
+
+fn unregister(tmp: &Path) {
+    if let Ok(mut live) = LIVE_TEMPS.lock() {
+        live.retain(|p| p != tmp);
+    }
+}
+
+/// Writes a file the way a database would: `write` fills a buffered temporary file in the
+/// target's own folder; every write, the flush and an fsync are checked; the temporary file is
+/// then renamed over the target (a reader sees the old file or the whole new one, never a
+/// part) and the folder synced. On any error the temporary file is removed and the target is
+/// left exactly as it was.
+///
+/// A symbolic link is followed: the file it points to is replaced and the link kept. A target
+/// that exists but is not a regular file (`/dev/null`, `/dev/stdout`, a FIFO) cannot be
+/// replaced by a rename, so it is written in place, every error still checked.
+///
+/// Temporary files left by a process that was killed during a write (SIGKILL, or a signal
+/// without [`remove_temp_files`]) are removed by the next write to the same target.
+pub fn write_atomically<F>(path: &Path, write: F) -> std::io::Result<()>
+where
+    F: FnOnce(&mut dyn Write) -> std::io::Result<()>,
+{
+    // Follow symbolic links to the file they name (a dangling link: to the file it would make).
+    let target = resolve_links(path);
+    if let Ok(meta) = std::fs::metadata(&target)
+        && !meta.is_file()
+    {
+        if meta.is_dir() {
+            return Err(std::io::Error::new(std::io::ErrorKind::IsADirectory, "is a folder"));
+        }
+        let file = std::fs::OpenOptions::new().write(true).open(&target)?;
+        let mut out = std::io::BufWriter::new(file);
+        write(&mut out)?;
+        out.flush()?;
+        return Ok(());
+    }
+    let dir = match target.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = target
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    sweep_stale_temps(&dir, &name);
+    let tmp = dir.join(format!(
+        ".{name}.{}.{}{TEMP_SUFFIX}",
+        std::process::id(),
+        NEXT_TEMP.fetch_add(1, Ordering::Relaxed)
+    ));
+    register(&tmp);
+    let result = (|| {
+        let file = std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp)?;
+        let mut out = std::io::BufWriter::new(file);
+        write(&mut out)?;
+        out.flush()?;
+        let file = out.into_inner().map_err(|e| e.into_error())?;
+        // Keep the permissions of the file being replaced.
+        if let Ok(meta) = std::fs::metadata(&target) {
+            file.set_permissions(meta.permissions())?;
+        }
+        file.sync_all()?;
+        drop(file);
+        std::fs::rename(&tmp, &target)?;
+        // Make the rename itself durable where the platform allows syncing a folder.
+        if let Ok(d) = std::fs::File::open(&dir) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    unregister(&tmp);
+    result
+}
+
+/// [`write_atomically`] of bytes already in memory.
+pub fn write_bytes_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_atomically(path, |out| out.write_all(bytes))
+}
+
+/// `path` with every symbolic link along it followed (at most 40, like the kernel); where a
+/// link dangles, the path it names.
+fn resolve_links(path: &Path) -> PathBuf {
+    let mut current = path.to_path_buf();
+    for _ in 0..40 {
+        match std::fs::read_link(&current) {
+            Ok(next) => {
+                current = match current.parent() {
+                    Some(dir) if next.is_relative() => dir.join(next),
+                    _ => next,
+                };
+            }
+            Err(_) => break,
+        }
+    }
+    current
+}
+
+/// Removes `.NAME.PID.N.radiosity-tmp` (and older `.NAME.PID.tmp`) files in `dir` whose process is gone (Linux, where
+/// `/proc` tells; elsewhere nothing is removed).
+fn sweep_stale_temps(dir: &Path, name: &str) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let prefix = format!(".{name}.");
+    for entry in entries.flatten() {
+        let file_name = entry.file_name();
+        let Some(rest) = file_name
+            .to_str()
+            .and_then(|f| f.strip_prefix(&prefix))
+            // Also the `.NAME.PID.tmp` of versions before this suffix.
+            .and_then(|f| f.strip_suffix(TEMP_SUFFIX).or_else(|| f.strip_suffix(".tmp")))
+        else {
+            continue;
+        };
+        let Some(pid) = rest.split('.').next().and_then(|p| p.parse::<u32>().ok()) else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
 
 /// Why an output path is refused.
 #[derive(Debug, thiserror::Error)]

@@ -139,6 +139,102 @@ pub fn size_uniform_mesh(scene: &PreparedScene, mesh: &mut MeshSettings, target:
     uniform::element_count(scene, sized)
 }
 
+/// Most elements a mesh may have: element ids are 32-bit.
+pub const MAX_ELEMENTS: u64 = u32::MAX as u64;
+
+/// Bytes an element of the start mesh takes at least, for [`estimate_resources`]: the element,
+/// about one vertex, four colours of the solve and display (radiosity, unshot power, vertex
+/// value, displayed value), and the ray caster's two triangles with their bounds (about 64
+/// bytes each). A lower bound: the solvers' own buffers come on top.
+pub const BYTES_PER_ELEMENT: u64 = (std::mem::size_of::<crate::mesh::Element>()
+    + std::mem::size_of::<glam::Vec3>()
+    + 4 * std::mem::size_of::<Rgb>()
+    + 2 * 64) as u64;
+
+/// What a solve will need, estimated before meshing ([`estimate_resources`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ResourceEstimate {
+    /// Elements of the start mesh (uniform lattice; adaptive refinement adds to it later).
+    /// Saturates at `u64::MAX`.
+    pub elements: u64,
+    /// Bytes of the start mesh and its solve, at least ([`BYTES_PER_ELEMENT`] per element).
+    pub mesh_bytes: u64,
+    /// Bytes of the full form-factor matrix, for the matrix solvers.
+    pub matrix_bytes: Option<u64>,
+}
+
+/// Estimates the start mesh and the full matrix of a solve without meshing or allocating: the
+/// exact uniform element count ([`uniform::element_count`]) for uniform and adaptive start
+/// meshes; for discontinuity meshing the uniform lattice of its element size, which its
+/// element count compares with away from shadows.
+pub fn estimate_resources(scene: &PreparedScene, settings: &StageSettings) -> ResourceEstimate {
+    use crate::enums::{Meshing, Solver};
+    let m = &settings.mesh;
+    let lattice = match m.meshing {
+        Meshing::Uniform | Meshing::Adaptive => m.uniform,
+        _ => UniformSettings {
+            element_size: m.discontinuity.element_size,
+            patch_size: m.discontinuity.patch_size,
+        },
+    };
+    let elements = uniform::element_count(scene, lattice) as u64;
+    let matrix_bytes = matches!(settings.solve.solver, Solver::Jacobi | Solver::GaussSeidel)
+        .then(|| elements.saturating_mul(elements).saturating_mul(4));
+    ResourceEstimate {
+        elements,
+        mesh_bytes: elements.saturating_mul(BYTES_PER_ELEMENT),
+        matrix_bytes,
+    }
+}
+
+/// [`estimate_resources`], refused where it exceeds a limit: more than [`MAX_ELEMENTS`]
+/// elements, a mesh or matrix larger than the memory available now
+/// ([`crate::memory::available_bytes`], where the platform tells), or a matrix larger than
+/// the solve's `matrix_memory_limit`. Made before meshing, so that an impossible request fails
+/// at once with the estimate and the limit.
+pub fn check_resources(scene: &PreparedScene, settings: &StageSettings) -> Result<ResourceEstimate, SolveError> {
+    let e = estimate_resources(scene, settings);
+    if e.elements > MAX_ELEMENTS {
+        return Err(SolveError::MeshTooLarge {
+            elements: e.elements,
+            limit: MAX_ELEMENTS,
+        });
+    }
+    let available = crate::memory::available_bytes();
+    if let Some(available) = available
+        && e.mesh_bytes > available
+    {
+        return Err(SolveError::OutOfMemory {
+            what: "the mesh",
+            elements: e.elements as usize,
+            needed_bytes: e.mesh_bytes,
+            available_bytes: available,
+        });
+    }
+    if let Some(bytes) = e.matrix_bytes {
+        let limit = settings.solve.matrix_memory_limit;
+        if bytes > limit {
+            return Err(SolveError::MatrixTooLarge {
+                elements: e.elements as usize,
+                needed_bytes: bytes,
+                needed_gib: crate::memory::gib(bytes),
+                limit_bytes: limit,
+            });
+        }
+        if let Some(available) = available
+            && bytes.saturating_add(e.mesh_bytes) > available
+        {
+            return Err(SolveError::OutOfMemory {
+                what: "the full form-factor matrix",
+                elements: e.elements as usize,
+                needed_bytes: bytes,
+                available_bytes: available.saturating_sub(e.mesh_bytes),
+            });
+        }
+    }
+    Ok(e)
+}
+
 /// Meshes and solves a prepared scene to the end: a uniform or discontinuity start mesh, then
 /// for the adaptive kinds: solve, split where radiosity changes fast, re-solve, until nothing
 /// needs splitting or the limits are reached. Returns the mesh, its solution and the time spent
@@ -227,20 +323,64 @@ pub fn select_cameras(scene: &PreparedScene, choice: Option<&str>) -> Result<Vec
     }
 }
 
-/// A camera that frames the whole scene from its −z side, for scenes without cameras.
+/// A camera for scenes without cameras: one that frames the whole scene from its −z side, or,
+/// for a closed room (the outside camera's ray toward the centre meets the back of a wall first),
+/// one inside the room ([`room_camera`]).
 pub fn default_camera(scene: &PreparedScene) -> Camera {
     let (lo, hi) = scene.bounds;
     let centre = 0.5 * (lo + hi);
     let radius = 0.5 * (hi - lo).length();
     let fov_deg = 50.0f32;
     let distance = radius / (fov_deg.to_radians() * 0.5).sin();
-    Camera {
+    let outside = Camera {
         name: "default".into(),
         position: centre - glam::Vec3::Z * distance,
         look_at: centre,
         up: glam::Vec3::Y,
         fov_deg,
+    };
+    let toward = (centre - outside.position).normalize_or_zero();
+    match first_hit_faces(scene, outside.position, toward, 2.0 * distance) {
+        Some(false) => room_camera(scene).unwrap_or(outside),
+        _ => outside,
     }
+}
+
+/// Whether the first surface along a ray faces it (`Some(true)`: its front, which a camera
+/// sees; `Some(false)`: its back), or `None` where the ray meets nothing.
+fn first_hit_faces(scene: &PreparedScene, origin: glam::Vec3, direction: glam::Vec3, t_max: f32) -> Option<bool> {
+    let hit = scene.caster.closest_hit(origin, direction, t_max)?;
+    let surface = scene.triangle_surface[hit.triangle as usize];
+    Some(scene.surfaces[surface.0 as usize].normal.dot(direction) < 0.0)
+}
+
+/// A camera inside a closed room: at the centre of the scene's bounds, looking along the
+/// longest horizontal axis (x or z), moved back toward the wall behind it by half the free
+/// distance so that more of the room is in view. `None` where the centre is not enclosed
+/// (a ray along one of ±x, ±y, ±z meets nothing or the back of a surface first, as inside a
+/// solid object).
+pub fn room_camera(scene: &PreparedScene) -> Option<Camera> {
+    use glam::Vec3;
+    let (lo, hi) = scene.bounds;
+    let centre = 0.5 * (lo + hi);
+    let reach = 2.0 * (hi - lo).length().max(f32::MIN_POSITIVE);
+    let enclosed = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z]
+        .iter()
+        .all(|&d| first_hit_faces(scene, centre, d, reach) == Some(true));
+    if !enclosed {
+        return None;
+    }
+    let size = hi - lo;
+    let view = if size.x >= size.z { Vec3::X } else { Vec3::Z };
+    let behind = scene.caster.closest_hit(centre, -view, reach).map_or(0.0, |h| h.t);
+    let position = centre - view * (0.5 * behind);
+    Some(Camera {
+        name: "default".into(),
+        position,
+        look_at: position + view,
+        up: Vec3::Y,
+        fov_deg: 70.0,
+    })
 }
 
 /// A short human summary of a solve.
@@ -365,6 +505,29 @@ impl ImageSettings {
             shading: self.shading,
             vertex_radiosity: self.vertex_radiosity,
             seed: self.seed,
+        }
+    }
+
+    /// Bytes an image of this size takes at least while it is rendered and encoded: linear
+    /// radiance and its standard error (12 bytes each per pixel), the 8-bit or float copy the
+    /// encoder reads (up to 12), and the encoded file (up to 12).
+    pub fn image_bytes(&self) -> u64 {
+        self.width as u64 * self.height as u64 * 48
+    }
+
+    /// [`ImageSettings::validate`], and the image's memory ([`ImageSettings::image_bytes`])
+    /// against the memory available now: checked before a solve.
+    pub fn check_memory(&self) -> Result<(), RenderError> {
+        self.validate()?;
+        let bytes = self.image_bytes();
+        match crate::memory::available_bytes() {
+            Some(available) if bytes > available => Err(RenderError::OutOfMemory {
+                width: self.width,
+                height: self.height,
+                bytes,
+                available,
+            }),
+            _ => Ok(()),
         }
     }
 
@@ -500,4 +663,14 @@ pub enum RenderError {
     NoCamera { name: String, cameras: String },
     #[error("{what} {value} is out of range: 1 to {max}")]
     OutOfRange { what: &'static str, value: u32, max: u32 },
+    #[error(
+        "a {width}×{height} image needs about {bytes} bytes ({gib:.1} GiB) to render and encode, more than the {available} bytes available",
+        gib = crate::memory::gib(*.bytes)
+    )]
+    OutOfMemory {
+        width: u32,
+        height: u32,
+        bytes: u64,
+        available: u64,
+    },
 }

@@ -30,6 +30,7 @@ const STAGES: &[(&str, &[&str])] = &[
             "ray",
             "options",
             "output",
+            "memory",
         ],
     ),
     // The scene stage, in three steps: the editable model; the importers, which build pieces of

@@ -230,7 +230,7 @@ impl BakedMesh {
 /// Errors writing an export.
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
-    #[error("{file}: {source}", file = .file.display())]
+    #[error("{file}", file = .file.display())]
     Io {
         file: PathBuf,
         #[source]
@@ -255,7 +255,7 @@ pub fn write(path: &Path, baked: &BakedMesh) -> Result<(), ExportError> {
             });
         }
     };
-    solution::write_atomically(path, &bytes).map_err(|source| ExportError::Io {
+    crate::output::write_bytes_atomically(path, &bytes).map_err(|source| ExportError::Io {
         file: path.to_path_buf(),
         source,
     })

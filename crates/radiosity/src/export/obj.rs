@@ -47,13 +47,15 @@ pub fn to_obj(scene: &PreparedScene, mtl_name: &str) -> (String, String) {
     (obj, mtl)
 }
 
-/// Writes `path` (.obj) and the MTL beside it (same name, `.mtl`).
+/// Writes `path` (.obj) and the MTL beside it (same name, `.mtl`), each atomically
+/// ([`crate::output::write_atomically`]); the MTL first, so that a new OBJ never names a
+/// library that failed to write.
 pub fn write(path: &Path, scene: &PreparedScene) -> Result<(), ExportError> {
     let mtl_path = path.with_extension("mtl");
     let mtl_name = mtl_path.file_name().and_then(|n| n.to_str()).unwrap_or("materials.mtl");
     let (obj, mtl) = to_obj(scene, mtl_name);
-    for (p, text) in [(path, obj), (mtl_path.as_path(), mtl)] {
-        std::fs::write(p, text).map_err(|source| ExportError::Io {
+    for (p, text) in [(mtl_path.as_path(), mtl), (path, obj)] {
+        crate::output::write_bytes_atomically(p, text.as_bytes()).map_err(|source| ExportError::Io {
             file: p.to_path_buf(),
             source,
         })?;

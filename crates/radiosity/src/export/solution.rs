@@ -29,7 +29,6 @@
 //! Writing is atomic: the bytes go to a temporary file in the destination's folder, are flushed to
 //! disk (`fsync`), and the file is renamed over the destination.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -85,7 +84,7 @@ impl SavedSolution {
 /// Errors reading or writing a `.radsol` file.
 #[derive(Debug, thiserror::Error)]
 pub enum SolutionFileError {
-    #[error("{file}: {source}", file = .file.display())]
+    #[error("{file}", file = .file.display())]
     Io {
         file: PathBuf,
         #[source]
@@ -311,31 +310,9 @@ pub fn write(
     })
 }
 
-/// Writes `bytes` to a temporary file beside `path`, syncs it and renames it over `path`, so a
-/// reader sees either the old file or the whole new one.
+/// Writes `bytes` to `path` atomically: [`crate::output::write_atomically`].
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        drop(f);
-        std::fs::rename(&tmp, path)?;
-        // Make the rename itself durable where the platform allows syncing a folder.
-        if let Ok(d) = std::fs::File::open(&dir) {
-            let _ = d.sync_all();
-        }
-        Ok(())
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    crate::output::write_bytes_atomically(path, bytes)
 }
 
 /// Reads and checks a `.radsol` file.

@@ -202,7 +202,7 @@ pub(crate) fn read_limited(path: &Path, limits: &Limits) -> Result<Vec<u8>, Scen
             path,
             "file",
             format!(
-                "{n} bytes is more than the limit of {} bytes for an imported file",
+                "{n} bytes is more than the limit of {} bytes for a scene or mesh file",
                 limits.max_file_bytes
             ),
         )

@@ -49,14 +49,15 @@ pub fn mesh(scene: &PreparedScene, settings: UniformSettings) -> Mesh {
     mesh
 }
 
-/// The number of elements [`mesh`] makes, without making them.
+/// The number of elements [`mesh`] makes, without making them (nor allocating): saturates at
+/// `usize::MAX` where sizes far too small for any memory would overflow the count.
 pub fn element_count(scene: &PreparedScene, settings: UniformSettings) -> usize {
     let patch_size = settings.patch_size.max(settings.element_size);
     scene
         .surfaces
         .iter()
         .map(|surface| lattice(&surface.vertices, patch_size, settings.element_size).elements(surface.vertices.len()))
-        .sum()
+        .fold(0usize, usize::saturating_add)
 }
 
 /// Settings for about `target` elements: the element edge found by bisection on the exact
@@ -107,13 +108,20 @@ impl Lattice {
     /// Elements of a polygon of `vertices` corners cut this way.
     fn elements(&self, vertices: usize) -> usize {
         match *self {
-            Lattice::Quad { patches, elements } => patches[0] * elements[0] * patches[1] * elements[1],
-            Lattice::Fan { patches, per_patch } => vertices.saturating_sub(2) * (patches * per_patch).pow(2),
+            Lattice::Quad { patches, elements } => patches[0]
+                .saturating_mul(elements[0])
+                .saturating_mul(patches[1])
+                .saturating_mul(elements[1]),
+            Lattice::Fan { patches, per_patch } => {
+                let side = patches.saturating_mul(per_patch);
+                vertices.saturating_sub(2).saturating_mul(side.saturating_mul(side))
+            }
         }
     }
 }
 
-/// Cells of at most `size` along a length, at least one.
+/// Cells of at most `size` along a length, at least one (`as` saturates: an absurd ratio gives
+/// `usize::MAX`, never a wrapped count).
 fn cells(length: f32, size: f32) -> usize {
     (length / size).ceil().max(1.0) as usize
 }

@@ -57,12 +57,28 @@ impl std::str::FromStr for Exposure {
 }
 
 impl LinearImage {
+    /// A black image. Panics where `width × height` pixels do not fit in memory: see
+    /// [`LinearImage::try_new`].
     pub fn new(width: u32, height: u32) -> Self {
         LinearImage {
             width,
             height,
-            pixels: vec![Rgb::ZERO; (width * height) as usize],
+            pixels: vec![Rgb::ZERO; width as usize * height as usize],
         }
+    }
+
+    /// A black image, or an error where its pixels cannot be allocated.
+    pub fn try_new(width: u32, height: u32) -> Result<Self, std::collections::TryReserveError> {
+        let n = width as usize * height as usize;
+        let mut pixels = Vec::new();
+        pixels.try_reserve_exact(n)?;
+        pixels.resize(n, Rgb::ZERO);
+        Ok(LinearImage { width, height, pixels })
+    }
+
+    /// Whether every pixel is black (all channels 0, or not a number).
+    pub fn is_black(&self) -> bool {
+        self.pixels.iter().all(|p| !(p.x > 0.0 || p.y > 0.0 || p.z > 0.0))
     }
 
     /// Mean radiance over all pixels.
@@ -130,16 +146,48 @@ impl LinearImage {
         self.save_with(path, exposure, ToneMap::Clamp)
     }
 
-    /// [`LinearImage::save`] with a tone curve for PNG output.
+    /// [`LinearImage::save`] with a tone curve for PNG output. The file is encoded in memory
+    /// and written atomically ([`crate::output::write_atomically`]): a failed write leaves an
+    /// existing file as it was.
     pub fn save_with(&self, path: &Path, exposure: Exposure, tone_map: ToneMap) -> Result<(), OutputError> {
+        let bytes = self.encode(path, exposure, tone_map)?;
+        crate::output::write_bytes_atomically(path, &bytes).map_err(|source| OutputError::Io {
+            file: path.to_path_buf(),
+            source,
+        })
+    }
+
+    /// The bytes of the file [`LinearImage::save_with`] writes; the format follows the
+    /// extension of `path`.
+    pub fn encode(&self, path: &Path, exposure: Exposure, tone_map: ToneMap) -> Result<Vec<u8>, OutputError> {
         let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-        let result = match ext.as_deref() {
-            Some("png") => self.to_srgb8_with(exposure, tone_map).save(path),
-            Some("exr") | Some("hdr") => {
-                let img = image::Rgb32FImage::from_fn(self.width, self.height, |x, y| {
-                    image::Rgb(self.pixels[(y * self.width + x) as usize].to_array())
-                });
-                image::DynamicImage::ImageRgb32F(img).save(path)
+        let image_error = |source| OutputError::Image {
+            file: path.to_path_buf(),
+            source,
+        };
+        let (image, format) = match ext.as_deref() {
+            Some("png") => (
+                image::DynamicImage::ImageRgb8(self.to_srgb8_with(exposure, tone_map)),
+                image::ImageFormat::Png,
+            ),
+            Some(e @ ("exr" | "hdr")) => {
+                let mut data = Vec::new();
+                try_reserve(&mut data, self.pixels.len().saturating_mul(3), path)?;
+                data.extend(self.pixels.iter().flat_map(|p| p.to_array()));
+                let img = image::Rgb32FImage::from_raw(self.width, self.height, data).ok_or_else(|| {
+                    OutputError::PixelCount {
+                        file: path.to_path_buf(),
+                        pixels: self.pixels.len(),
+                        width: self.width,
+                        height: self.height,
+                    }
+                })?;
+                let format = if e == "exr" {
+                    image::ImageFormat::OpenExr
+                } else {
+                    image::ImageFormat::Hdr
+                };
+                (image::DynamicImage::ImageRgb32F(img), format)
             }
             _ => {
                 return Err(OutputError::UnsupportedFormat {
@@ -147,11 +195,18 @@ impl LinearImage {
                 });
             }
         };
-        result.map_err(|source| OutputError::Image {
-            file: path.to_path_buf(),
-            source,
-        })
+        let mut bytes = std::io::Cursor::new(Vec::new());
+        image.write_to(&mut bytes, format).map_err(image_error)?;
+        Ok(bytes.into_inner())
     }
+}
+
+/// Reserves `n` more elements, or says the image is too large for memory.
+fn try_reserve<T>(v: &mut Vec<T>, n: usize, path: &Path) -> Result<(), OutputError> {
+    v.try_reserve_exact(n).map_err(|_| OutputError::OutOfMemory {
+        file: path.to_path_buf(),
+        bytes: n as u64 * std::mem::size_of::<T>() as u64,
+    })
 }
 
 /// Linear [0, 1] to 8-bit sRGB (IEC 61966-2-1 transfer curve).

@@ -43,9 +43,19 @@ pub fn load_file_with_warnings(path: &Path) -> Result<Loaded, SceneError> {
         validate::check(&description).map_err(|e| invalid(e, Some(path.to_path_buf()), None))?;
         return Ok(Loaded { description, warnings });
     }
-    let source = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
-        file: path.to_path_buf(),
-        source,
+    // The limits of mesh files: a regular file (not `/dev/zero` or a FIFO) of at most 512 MiB.
+    let bytes = import::read_limited(path, &import::Limits::default())?;
+    let source = String::from_utf8(bytes).map_err(|e| {
+        let offset = e.utf8_error().valid_up_to();
+        let text = String::from_utf8_lossy(&e.as_bytes()[..offset]);
+        SceneError::Syntax {
+            location: Location {
+                file: Some(path.to_path_buf()),
+                line_column: Some(line_column(&text, offset)),
+                object: None,
+            },
+            message: "not UTF-8 text (is this a scene file?)".into(),
+        }
     })?;
     let description = match path.extension().and_then(|e| e.to_str()) {
         Some("json") => json(&source, Some(path), &mut warnings),

@@ -23,7 +23,7 @@ pub struct FormFactorMatrix {
 impl FormFactorMatrix {
     /// Bytes the matrix for `n` elements needs.
     pub fn bytes_for(n: usize) -> u64 {
-        (n as u64) * (n as u64) * 4
+        (n as u64).saturating_mul(n as u64).saturating_mul(4)
     }
 
     /// Assembles every row with the engine, in parallel. Stops with [`SolveError::Cancelled`]
@@ -44,7 +44,26 @@ impl FormFactorMatrix {
                 limit_bytes,
             });
         }
-        let mut values = vec![0.0f32; n * n];
+        if let Some(available) = crate::memory::available_bytes()
+            && needed > available
+        {
+            return Err(SolveError::OutOfMemory {
+                what: "the full form-factor matrix",
+                elements: n,
+                needed_bytes: needed,
+                available_bytes: available,
+            });
+        }
+        // Fallible, so that a limit the check above cannot see (`ulimit -v`, a container's
+        // cgroup, memory taken meanwhile) is an error rather than an abort.
+        let mut values = Vec::new();
+        values.try_reserve_exact(n * n).map_err(|_| SolveError::OutOfMemory {
+            what: "the full form-factor matrix",
+            elements: n,
+            needed_bytes: needed,
+            available_bytes: crate::memory::available_bytes().unwrap_or(0),
+        })?;
+        values.resize(n * n, 0.0f32);
         let done = std::sync::atomic::AtomicUsize::new(0);
         let rays = values
             .par_chunks_mut(n)
