@@ -528,7 +528,8 @@ fn check_resources(scene: &PreparedScene, settings: &StageSettings) -> Result<()
             radiosity::SolveError::OutOfMemory { what, .. } if what.contains("matrix") => {
                 "use --solver progressive, --solver hierarchical or a larger --element-size"
             }
-            _ => "use a larger --element-size or a smaller --size",
+            // The mesh's own message says what to change.
+            _ => return anyhow::Error::from(e),
         };
         anyhow::Error::from(e).context(hint)
     })?;

@@ -660,3 +660,327 @@ fn sizes_the_mesh_of_any_scene_to_an_element_count() {
         assert!(out.stdout.is_empty(), "{args:?} should fail before preparing");
     }
 }
+
+// --- Nothing lost, nothing overwritten, no abort (issue 19) ---------------------------------
+
+/// Names in `dir` that look like temporary files of the atomic writer.
+fn temp_files(dir: &std::path::Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".radiosity-tmp") || n.ends_with(".tmp"))
+        .collect()
+}
+
+/// A quick image of the Cornell box: Whitted ray tracing needs no solve.
+const QUICK_RENDER: &[&str] = &[
+    "render",
+    "cornell-box",
+    "--render",
+    "whitted",
+    "--width",
+    "64",
+    "--height",
+    "64",
+    "--quiet",
+];
+
+#[test]
+fn writing_to_dev_full_fails_and_leaves_no_temp_file() {
+    if !std::path::Path::new("/dev/full").exists() {
+        eprintln!("skipped: no /dev/full on this machine");
+        return;
+    }
+    let dir = temp_dir("dev-full");
+    for name in ["x.png", "x.exr", "x.hdr"] {
+        let out = dir.join(name);
+        std::os::unix::fs::symlink("/dev/full", &out).unwrap();
+        let run = radiosity().args(QUICK_RENDER).arg("-o").arg(&out).output().unwrap();
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{name}: exit 0 writing to /dev/full");
+        assert!(err.contains("No space left on device"), "{name}: {err}");
+        // The OS error is printed once, not repeated by the message and its cause.
+        assert_eq!(err.matches("os error").count(), 1, "{err}");
+        assert!(!String::from_utf8_lossy(&run.stdout).contains("image:"));
+        assert!(temp_files(&dir).is_empty(), "{:?}", temp_files(&dir));
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_render_that_cannot_write_keeps_the_old_file_byte_identical() {
+    // A file-size limit makes every write past 8 blocks fail with EFBIG, as a full disk fails
+    // with ENOSPC; SIGXFSZ is ignored (inherited through exec) so that the write returns the
+    // error instead of killing the process. The 64×64 float EXR (49 KiB of pixels) is larger
+    // than the limit in either unit `ulimit -f` may use (512 or 1024 bytes).
+    let dir = temp_dir("keep");
+    let keep = dir.join("keep.exr");
+    let good = b"a good file from an earlier run".to_vec();
+    std::fs::write(&keep, &good).unwrap();
+    let run = Command::new("sh")
+        .arg("-c")
+        .arg("trap '' XFSZ; ulimit -f 8 && exec \"$@\"")
+        .arg("sh")
+        .arg(env!("CARGO_BIN_EXE_radiosity"))
+        .args(QUICK_RENDER)
+        .arg("-o")
+        .arg(&keep)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success(), "exit 0: {err}");
+    assert!(err.contains("keep.exr") && err.contains("too large"), "{err}");
+    assert_eq!(std::fs::read(&keep).unwrap(), good);
+    assert!(temp_files(&dir).is_empty(), "{:?}", temp_files(&dir));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn an_output_that_is_an_input_fails_before_solving() {
+    let dir = temp_dir("overwrite");
+    let scene = dir.join("s.toml");
+    std::fs::write(&scene, OFFICE).unwrap();
+    let obj = dir.join("m.obj");
+    let mtl = dir.join("m.mtl");
+    std::fs::write(&obj, "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1 0 1\nusemtl lamp\nf 1 3 2\n").unwrap();
+    std::fs::write(&mtl, "newmtl lamp\nKd 0.5 0.5 0.5\nKe 1 1 1\n").unwrap();
+    // Links are other names of the same file: `a.radsol`, `a.csv` are the scene, `o.mtl` is
+    // the OBJ's material library.
+    for (link, target) in [("a.radsol", &scene), ("a.csv", &scene), ("o.mtl", &mtl)] {
+        std::os::unix::fs::symlink(target, dir.join(link)).unwrap();
+    }
+    let cases: &[(&str, &std::path::Path, &str, &str)] = &[
+        ("solve", &scene, "s.toml", "unsupported extension"),
+        ("solve", &scene, "a.radsol", "is an input"),
+        ("grid", &scene, "s.toml", "unsupported extension"),
+        ("grid", &scene, "a.csv", "is an input"),
+        ("export", &obj, "m.obj", "is an input"),
+        ("export", &obj, "o.obj", "o.mtl: is an input"),
+    ];
+    for &(command, input, output, says) in cases {
+        let mut cmd = radiosity();
+        cmd.arg(command)
+            .arg(input)
+            .arg("--quiet")
+            .arg("-o")
+            .arg(dir.join(output));
+        if command == "grid" {
+            cmd.args(["--plane", "y=0.8"]);
+        }
+        let run = cmd.output().unwrap();
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{command} -o {output}");
+        assert!(err.contains(says), "{command} -o {output}: {err}");
+        // Refused before the scene is even prepared (that prints the `scene:` line).
+        assert!(run.stdout.is_empty(), "{command} -o {output}");
+    }
+    assert_eq!(std::fs::read_to_string(&scene).unwrap(), OFFICE);
+    assert!(std::fs::read_to_string(&mtl).unwrap().starts_with("newmtl lamp"));
+    assert!(std::fs::read_to_string(&obj).unwrap().starts_with("mtllib m.mtl"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn impossible_meshes_grids_and_matrices_fail_at_once_with_the_estimate_and_the_limit() {
+    let dir = temp_dir("fail-fast");
+    let cases: &[(&[&str], &[&str])] = &[
+        // The Cornell box's walls at 1 nm: about 10¹⁹ elements, past 2³² − 1.
+        (
+            &["render", "cornell-box", "--element-size", "1e-9"],
+            &["elements, more than the limit of 4294967295", "larger element size"],
+        ),
+        (
+            &["grid", "cornell-box", "--plane", "y=0.5", "--spacing", "1e-9"],
+            &["points, more than 4000000"],
+        ),
+        (
+            &[
+                "grid",
+                "cornell-box",
+                "--plane",
+                "y=0.5",
+                "--region",
+                "-1e30,-1e30,1e30,1e30",
+            ],
+            &["points, more than 4000000"],
+        ),
+        // 10⁶ elements: a 4·10¹² byte (3.6 TiB) matrix, allowed by the limit given but more
+        // than any test machine has available.
+        (
+            &[
+                "render",
+                "cornell-box",
+                "--solver",
+                "jacobi",
+                "--size",
+                "1000000",
+                "--matrix-memory-gib",
+                "100000",
+            ],
+            &["full form-factor matrix", "are available", "--solver progressive"],
+        ),
+        // Under the default 8 GiB limit: the limit in the message.
+        (
+            &["render", "cornell-box", "--solver", "jacobi", "--size", "50000"],
+            &["more than the limit of 8589934592 bytes"],
+        ),
+    ];
+    for &(args, says) in cases {
+        let t = std::time::Instant::now();
+        let output = if args[0] == "grid" { "x.csv" } else { "x.png" };
+        let run = radiosity()
+            .args(args)
+            .arg("--quiet")
+            .arg("-o")
+            .arg(dir.join(output))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{args:?}");
+        // An error, not an abort (134) or a panic (101).
+        assert_eq!(run.status.code(), Some(1), "{args:?}: {err}");
+        for s in says {
+            assert!(err.contains(s), "{args:?}: {err}");
+        }
+        assert!(!err.contains("panicked"), "{err}");
+        // Before any meshing: the solves these would start take minutes, the checks
+        // milliseconds; 20 s leaves room for a loaded test machine.
+        assert!(t.elapsed().as_secs() < 20, "{args:?}: {:?}", t.elapsed());
+        assert!(!String::from_utf8_lossy(&run.stdout).contains("meshing:"), "{args:?}");
+    }
+    assert!(!dir.join("x.png").exists() && !dir.join("x.csv").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_matrix_the_system_will_not_allocate_is_an_error_not_an_abort() {
+    // Under `ulimit -v` (3 GiB of address space) the 40 000-element matrix (6.4 GB, under the
+    // 8 GiB limit and, on most machines, under the memory available) cannot be allocated: the
+    // fallible allocation reports it.
+    let run = Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 3145728 && exec \"$@\"")
+        .arg("sh")
+        .arg(env!("CARGO_BIN_EXE_radiosity"))
+        .args([
+            "solve",
+            "cornell-box",
+            "--solver",
+            "jacobi",
+            "--size",
+            "40000",
+            "--quiet",
+            "-o",
+        ])
+        .arg(std::env::temp_dir().join(format!("radiosity-ulimit-{}.radsol", std::process::id())))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    if err.contains("are available") {
+        eprintln!("skipped: this machine has less than 6.4 GB available, refused before meshing");
+        return;
+    }
+    assert_eq!(run.status.code(), Some(1), "{err}");
+    assert!(err.contains("refused to allocate"), "{err}");
+}
+
+#[test]
+fn the_default_camera_of_a_closed_room_sees_the_lit_room() {
+    let dir = temp_dir("room-camera");
+    let scene = dir.join("room.toml");
+    // The office room has no camera: the outside camera would see the back of a wall.
+    std::fs::write(&scene, OFFICE).unwrap();
+    let out = dir.join("room.png");
+    let run = radiosity()
+        .arg("render")
+        .arg(&scene)
+        .args(["--width", "48", "--height", "32", "--quiet", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    assert!(!err.contains("entirely black"), "{err}");
+    let mean = mean_brightness(&out, 48, 32);
+    // Lit walls under auto exposure; a black image would be 0.
+    assert!(mean > 20.0 && mean < 235.0, "mean {mean}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_black_image_of_an_emitting_scene_gets_a_warning() {
+    let dir = temp_dir("black");
+    let scene = dir.join("room.toml");
+    // A camera outside the closed room, facing the back of its −z wall.
+    let text = format!("{OFFICE}\n[[camera]]\nname = \"outside\"\nposition = [2, 1.4, -5]\nlook_at = [2, 1.4, 1.5]\n");
+    std::fs::write(&scene, text).unwrap();
+    let run = radiosity()
+        .arg("render")
+        .arg(&scene)
+        .args([
+            "--render", "whitted", "--width", "16", "--height", "16", "--quiet", "-o",
+        ])
+        .arg(dir.join("black.png"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    assert!(err.contains("entirely black"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn patch_size_below_element_size_is_an_error_when_both_are_given_and_a_warning_otherwise() {
+    let both = radiosity()
+        .args([
+            "solve",
+            "cornell-box",
+            "--element-size",
+            "0.5",
+            "--patch-size",
+            "0.25",
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert!(!both.status.success());
+    assert!(String::from_utf8_lossy(&both.stderr).contains("--patch-size 0.25 is smaller than --element-size 0.5"));
+    let dir = temp_dir("patch");
+    let raised = radiosity()
+        .args(["solve", "cornell-box", "--element-size", "2", "--quiet", "-o"])
+        .arg(dir.join("s.radsol"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&raised.stderr);
+    assert!(raised.status.success(), "{err}");
+    assert!(
+        err.contains("warning: --element-size 2 is larger than the scene's patch_size"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn zero_and_out_of_range_counts_are_refused() {
+    for args in [
+        &["render", "--spp", "0"][..],
+        &["render", "--supersampling", "0"],
+        &["render", "--supersampling", "100000"],
+        &["render", "--gather-rays", "0"],
+        &["render", "--width", "0"],
+        &["grid", "--plane", "y=0.5", "--gather-rays", "0"],
+        &["grid", "--plane", "y=0.5", "--light-rays", "0"],
+        &["render", "--shadow-rays", "0"],
+        &["gallery", "/nonexistent-radiosity-dir", "--spp", "0"],
+    ] {
+        let run = radiosity().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains("out of range") || err.contains("must be"),
+            "{args:?}: {err}"
+        );
+        assert!(run.stdout.is_empty(), "{args:?}: refused before any work");
+    }
+}

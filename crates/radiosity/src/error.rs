@@ -168,7 +168,7 @@ pub enum SolveError {
         limit_bytes: u64,
     },
     #[error(
-        "{what} for {elements} elements needs {needed_bytes} bytes ({needed_gib:.1} GiB), but only {available_bytes} bytes ({available_gib:.1} GiB) can be allocated; use the progressive or hierarchical solver, or a larger element size",
+        "{what} for {elements} elements needs {needed_bytes} bytes ({needed_gib:.1} GiB), but only {available_bytes} bytes ({available_gib:.1} GiB) are available; use the progressive or hierarchical solver, or a larger element size",
         needed_gib = crate::memory::gib(*.needed_bytes),
         available_gib = crate::memory::gib(*.available_bytes)
     )]
@@ -177,6 +177,15 @@ pub enum SolveError {
         elements: usize,
         needed_bytes: u64,
         available_bytes: u64,
+    },
+    #[error(
+        "{what} for {elements} elements needs {needed_bytes} bytes ({needed_gib:.1} GiB), and the system refused to allocate them (a memory limit such as `ulimit -v`, or too little free memory); use the progressive or hierarchical solver, or a larger element size",
+        needed_gib = crate::memory::gib(*.needed_bytes)
+    )]
+    AllocationFailed {
+        what: &'static str,
+        elements: usize,
+        needed_bytes: u64,
     },
     #[error("the mesh would have about {elements} elements, more than the limit of {limit}; use a larger element size")]
     MeshTooLarge { elements: u64, limit: u64 },

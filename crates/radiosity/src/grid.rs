@@ -390,14 +390,29 @@ pub fn point_count(settings: &GridSettings, bounds: (Vec3, Vec3)) -> Result<(usi
     let (a, b) = settings.plane.in_plane_names();
     let u = axis_count(a, region.u0, region.u1, settings.spacing)?;
     let v = axis_count(b, region.v0, region.v1, settings.spacing)?;
-    let count = u as u128 * v as u128;
-    if count > MAX_POINTS as u128 {
+    if u.saturating_mul(v) > MAX_POINTS as u64 {
+        // The exact product where it fits, else the real one in floating point (the integer
+        // counts saturate at 2⁶⁴ − 1).
+        let width = |a: f32, b: f32| ((b as f64 - a as f64).max(0.0) / settings.spacing as f64).max(1.0);
+        let count = match u.checked_mul(v) {
+            Some(n) => n as f64,
+            None => width(region.u0, region.u1) * width(region.v0, region.v1),
+        };
         return Err(GridError::TooManyPoints {
             count,
             limit: MAX_POINTS,
         });
     }
     Ok((u as usize, v as usize))
+}
+
+/// A count for messages: exact below 10¹⁵, else in scientific notation.
+fn approx(count: f64) -> String {
+    if count < 1e15 {
+        format!("{count:.0}")
+    } else {
+        format!("about {count:.2e}")
+    }
 }
 
 /// [`axis_points`]' count for [a, b] (the same arithmetic), as a 64-bit integer.
@@ -517,8 +532,8 @@ pub enum GridError {
     BadSpacing { value: f32 },
     #[error("{what} {value} is out of range: 1 to {max}")]
     BadRays { what: &'static str, value: u32, max: u32 },
-    #[error("the grid would have {count} points, more than {limit}; use a larger spacing or a smaller region")]
-    TooManyPoints { count: u128, limit: usize },
+    #[error("the grid would have {} points, more than {limit}; use a larger spacing or a smaller region", approx(*.count))]
+    TooManyPoints { count: f64, limit: usize },
     #[error("the grid's extent along {axis} ({from} to {to} m) is not a finite width")]
     InfiniteExtent { axis: &'static str, from: f32, to: f32 },
     #[error("the grid's {what} ({bytes} bytes) cannot be allocated")]
@@ -722,6 +737,47 @@ pub fn short(x: f32) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn point_counts_are_known_before_the_points_and_huge_ones_are_refused() {
+        let bounds = (Vec3::ZERO, Vec3::new(4.0, 2.8, 3.0));
+        let at = |spacing: f32, region: Option<Region>| {
+            point_count(
+                &GridSettings {
+                    region,
+                    ..GridSettings::new(WorkPlane::horizontal(0.8), spacing)
+                },
+                bounds,
+            )
+        };
+        // A y-plane spans x (4 m) and z (3 m): 4 / 0.5 = 8 columns, 3 / 0.5 = 6 rows.
+        assert_eq!(at(0.5, None).unwrap(), (8, 6));
+        assert_eq!(axis_points(0.0, 4.0, 0.5).len(), 8);
+        // 1 nm over 4 m × 3 m is 1.2·10¹⁹ points: refused, not allocated.
+        assert!(matches!(at(1e-9, None), Err(GridError::TooManyPoints { .. })));
+        // A 2·10³⁰ m square at 0.25 m is finite but about 6·10⁶¹ points.
+        let huge = Region {
+            u0: -1e30,
+            v0: -1e30,
+            u1: 1e30,
+            v1: 1e30,
+        };
+        let e = at(0.25, Some(huge)).unwrap_err();
+        assert!(matches!(e, GridError::TooManyPoints { .. }), "{e}");
+        assert!(e.to_string().contains("4000000"), "{e}");
+        // ±3·10³⁸ m: the width overflows f32 to infinity.
+        let infinite = Region {
+            u0: -3e38,
+            v0: 0.0,
+            u1: 3e38,
+            v1: 1.0,
+        };
+        assert!(matches!(
+            at(0.25, Some(infinite)),
+            Err(GridError::InfiniteExtent { .. })
+        ));
+        assert!(matches!(at(0.0, None), Err(GridError::BadSpacing { .. })));
+    }
 
     #[test]
     fn planes_parse_and_bad_ones_are_refused() {

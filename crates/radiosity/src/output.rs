@@ -20,11 +20,21 @@ static NEXT_TEMP: AtomicU64 = AtomicU64::new(0);
 /// to end the process (Ctrl-C, SIGTERM): without it, an interrupted write leaves its temporary
 /// file behind (the next write to the same target removes it, see [`write_atomically`]).
 pub fn remove_temp_files() {
+    remove_temp_files_under(Path::new(""));
+}
+
+/// [`remove_temp_files`] for the temporary files under `dir` (all of them for an empty path).
+fn remove_temp_files_under(dir: &Path) {
     // A handler may run while a writer holds the lock: never wait for it.
     if let Ok(mut live) = LIVE_TEMPS.try_lock() {
-        for tmp in live.drain(..) {
-            let _ = std::fs::remove_file(tmp);
-        }
+        live.retain(|tmp| {
+            if tmp.starts_with(dir) {
+                let _ = std::fs::remove_file(tmp);
+                false
+            } else {
+                true
+            }
+        });
     }
 }
 
@@ -223,6 +233,105 @@ pub fn check(path: &Path, what: &'static str, extensions: &[&str], inputs: &[&Pa
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn temp_dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("radiosity-output-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    /// The names in `dir` that look like temporary files of [`write_atomically`].
+    fn temps(dir: &Path) -> Vec<String> {
+        std::fs::read_dir(dir)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(TEMP_SUFFIX) || n.ends_with(".tmp"))
+            .collect()
+    }
+
+    #[test]
+    fn a_write_that_fails_midway_keeps_the_old_file_and_no_temp() {
+        let dir = temp_dir("fail");
+        let path = dir.join("keep.png");
+        std::fs::write(&path, b"the good old file").unwrap();
+        let result = write_atomically(&path, |out| {
+            out.write_all(&[0u8; 100_000])?;
+            Err(std::io::Error::other("injected failure"))
+        });
+        assert_eq!(result.unwrap_err().to_string(), "injected failure");
+        assert_eq!(std::fs::read(&path).unwrap(), b"the good old file");
+        assert!(temps(&dir).is_empty(), "{:?}", temps(&dir));
+        // A write that succeeds replaces it whole.
+        write_bytes_atomically(&path, b"new").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"new");
+        assert!(temps(&dir).is_empty());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_symlink_is_followed_and_kept_and_a_device_is_written_in_place() {
+        let dir = temp_dir("link");
+        let real = dir.join("real.csv");
+        let link = dir.join("link.csv");
+        std::fs::write(&real, b"old").unwrap();
+        std::os::unix::fs::symlink(&real, &link).unwrap();
+        write_bytes_atomically(&link, b"new").unwrap();
+        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert_eq!(std::fs::read(&real).unwrap(), b"new");
+        // `/dev/full` accepts the open and fails the write (ENOSPC): an error, nothing left.
+        if Path::new("/dev/full").exists() {
+            let full = dir.join("full.png");
+            std::os::unix::fs::symlink("/dev/full", &full).unwrap();
+            let err = write_bytes_atomically(&full, &[1u8; 10_000]).unwrap_err();
+            assert_eq!(err.raw_os_error(), Some(28), "{err}"); // ENOSPC on Linux
+        }
+        write_bytes_atomically(Path::new("/dev/null"), b"discarded").unwrap();
+        assert!(temps(&dir).is_empty());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn temps_of_dead_processes_are_swept_by_the_next_write() {
+        if !Path::new("/proc/self").exists() {
+            eprintln!("skipped: no /proc to tell live processes");
+            return;
+        }
+        let dir = temp_dir("sweep");
+        let path = dir.join("x.radsol");
+        // Process ids stay below 2²², the kernel's largest pid_max: 4294967294 is never alive.
+        let stale = dir.join(format!(".x.radsol.4294967294.0{TEMP_SUFFIX}"));
+        let legacy = dir.join(".x.radsol.4294967294.tmp");
+        let other = dir.join(format!(".y.radsol.4294967294.0{TEMP_SUFFIX}"));
+        for p in [&stale, &legacy, &other] {
+            std::fs::write(p, b"partial").unwrap();
+        }
+        write_bytes_atomically(&path, b"done").unwrap();
+        assert!(!stale.exists() && !legacy.exists());
+        // Another target's temporary file is that target's business.
+        assert!(other.exists());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn remove_temp_files_removes_the_live_ones() {
+        let dir = temp_dir("live");
+        let path = dir.join("a.hdr");
+        let mut seen = Vec::new();
+        let _ = write_atomically(&path, |out| {
+            out.write_all(b"partial")?;
+            out.flush()?;
+            seen = temps(&dir);
+            // What a signal handler does before the process ends (here only this test's, as
+            // other tests write at the same time).
+            remove_temp_files_under(&dir);
+            Err(std::io::Error::other("interrupted"))
+        });
+        assert_eq!(seen.len(), 1, "{seen:?}");
+        assert!(temps(&dir).is_empty());
+        assert!(!path.exists());
+        std::fs::remove_dir_all(&dir).ok();
+    }
 
     #[test]
     fn refuses_bad_extension_missing_folder_and_the_input() {

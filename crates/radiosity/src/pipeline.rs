@@ -664,7 +664,7 @@ pub enum RenderError {
     #[error("{what} {value} is out of range: 1 to {max}")]
     OutOfRange { what: &'static str, value: u32, max: u32 },
     #[error(
-        "a {width}×{height} image needs about {bytes} bytes ({gib:.1} GiB) to render and encode, more than the {available} bytes available",
+        "a {width}×{height} image needs about {bytes} bytes ({gib:.1} GiB) to render and encode, more than the {available} bytes available now",
         gib = crate::memory::gib(*.bytes)
     )]
     OutOfMemory {
@@ -673,4 +673,77 @@ pub enum RenderError {
         bytes: u64,
         available: u64,
     },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::enums::Solver;
+
+    fn prepare(toml: &str) -> PreparedScene {
+        PreparedScene::new(&crate::scene::parse_toml(toml, None).unwrap()).unwrap()
+    }
+
+    /// A closed 4 m × 2.8 m × 3 m room (faces inward) with a point light and no camera.
+    const ROOM: &str = r#"
+[[material]]
+name = "wall"
+reflectance = [0.6, 0.6, 0.6]
+
+[[object]]
+name = "room"
+material = "wall"
+shape = { type = "box", min = [0, 0, 0], max = [4, 2.8, 3], inside = true }
+
+[[light]]
+type = "point"
+name = "bulb"
+position = [2, 2.5, 1.5]
+power = [100, 100, 100]
+"#;
+
+    #[test]
+    fn the_default_camera_of_a_closed_room_is_inside_and_an_open_scene_is_framed_from_outside() {
+        let room = prepare(ROOM);
+        let c = default_camera(&room);
+        let (lo, hi) = room.bounds;
+        assert!(
+            c.position.cmpgt(lo).all() && c.position.cmplt(hi).all(),
+            "{:?}",
+            c.position
+        );
+        // x (4 m) is the longest horizontal side: the camera looks along +x.
+        assert!((c.look_at - c.position).normalize().dot(glam::Vec3::X) > 0.999);
+        // The same box facing outward is a solid block: framed from outside, on its −z side.
+        let block = prepare(&ROOM.replace("inside = true", "inside = false"));
+        let c = default_camera(&block);
+        assert!(c.position.z < block.bounds.0.z, "{:?}", c.position);
+        assert!(room_camera(&block).is_none());
+    }
+
+    #[test]
+    fn meshes_and_matrices_beyond_the_limits_are_refused_before_meshing() {
+        let room = prepare(ROOM);
+        let mut settings = StageSettings::default();
+        settings.mesh.set_sizes(0.5, 1.0);
+        // 4 × 3 m floor and ceiling: 8 × 6 elements each; 4 × 2.8 walls: 8 × 6 (2.8 / 0.5 rounds
+        // up); 3 × 2.8 walls: 6 × 6. 2·48 + 2·48 + 2·36 = 264.
+        let e = check_resources(&room, &settings).unwrap();
+        assert_eq!(e.elements, 264);
+        assert_eq!(e.mesh_bytes, 264 * BYTES_PER_ELEMENT);
+        assert_eq!(e.matrix_bytes, None);
+        // 1 nm elements: about 4·10¹⁹ elements, far past 2³² − 1 (the count saturates, no panic).
+        settings.mesh.set_sizes(1e-9, 1e-9);
+        let err = check_resources(&room, &settings).unwrap_err();
+        assert!(matches!(err, SolveError::MeshTooLarge { .. }), "{err}");
+        assert!(err.to_string().contains(&MAX_ELEMENTS.to_string()), "{err}");
+        // The full matrix is n² × 4 bytes, over the matrix limit given.
+        settings.mesh.set_sizes(0.5, 1.0);
+        settings.solve.solver = Solver::Jacobi;
+        settings.solve.matrix_memory_limit = 1000;
+        match check_resources(&room, &settings).unwrap_err() {
+            SolveError::MatrixTooLarge { needed_bytes, .. } => assert_eq!(needed_bytes, 264 * 264 * 4),
+            other => panic!("{other}"),
+        }
+    }
 }

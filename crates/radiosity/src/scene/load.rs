@@ -32,11 +32,13 @@ pub fn load_file_with_warnings(path: &Path) -> Result<Loaded, SceneError> {
     if import::is_mesh_file(path) {
         let imported = import::import_file(path, &import::file_label(path), &ImportOptions::default())?;
         if !imported.has_emitter() {
-            return Err(import::error(
-                path,
-                "scene",
-                "no emitter; add lights in a scene file that references this mesh",
-            ));
+            // The import's warnings often say why (a missing MTL file has the emission): they
+            // go with the error rather than being lost with the scene.
+            let mut message = String::from("no emitter; add lights in a scene file that references this mesh");
+            for w in &imported.warnings {
+                message.push_str(&format!(" (after the warning: {w})"));
+            }
+            return Err(import::error(path, "scene", message));
         }
         warnings.extend(imported.warnings.iter().cloned());
         let description = imported.into_description();

@@ -57,12 +57,13 @@ impl FormFactorMatrix {
         // Fallible, so that a limit the check above cannot see (`ulimit -v`, a container's
         // cgroup, memory taken meanwhile) is an error rather than an abort.
         let mut values = Vec::new();
-        values.try_reserve_exact(n * n).map_err(|_| SolveError::OutOfMemory {
-            what: "the full form-factor matrix",
-            elements: n,
-            needed_bytes: needed,
-            available_bytes: crate::memory::available_bytes().unwrap_or(0),
-        })?;
+        values
+            .try_reserve_exact(n * n)
+            .map_err(|_| SolveError::AllocationFailed {
+                what: "the full form-factor matrix",
+                elements: n,
+                needed_bytes: needed,
+            })?;
         values.resize(n * n, 0.0f32);
         let done = std::sync::atomic::AtomicUsize::new(0);
         let rays = values
