@@ -984,3 +984,12 @@ fn zero_and_out_of_range_counts_are_refused() {
         assert!(run.stdout.is_empty(), "{args:?}: refused before any work");
     }
 }
+
+#[test]
+fn a_scene_that_is_not_a_regular_file_is_refused_like_a_mesh_file() {
+    // Read whole, /dev/zero would exhaust memory; scene files have the mesh files' limits.
+    let run = radiosity().args(["render", "/dev/zero", "--quiet"]).output().unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{err}");
+    assert!(err.contains("/dev/zero") && err.contains("not a regular file"), "{err}");
+}

@@ -54,8 +54,10 @@ pub enum Error {
     Scene(#[from] SceneError),
     #[error(transparent)]
     Prepare(#[from] prepared::PrepareError),
-    #[error("invalid settings")]
-    Setting(#[from] options::SettingError),
+    /// The setting's error is in the message, not a `source()`, so that a printed chain does
+    /// not repeat it.
+    #[error("invalid settings: {0}")]
+    Setting(options::SettingError),
     #[error(transparent)]
     Solve(#[from] SolveError),
     #[error(transparent)]
@@ -68,4 +70,10 @@ pub enum Error {
     Output(#[from] error::OutputError),
     #[error(transparent)]
     OutputPath(#[from] output::OutputPathError),
+}
+
+impl From<options::SettingError> for Error {
+    fn from(e: options::SettingError) -> Self {
+        Error::Setting(e)
+    }
 }
