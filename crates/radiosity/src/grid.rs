@@ -327,40 +327,40 @@ impl IlluminanceGrid {
         Ok(())
     }
 
-    /// Writes [`Self::write_csv`] to a file.
+    /// Writes [`Self::write_csv`] to a file, atomically ([`crate::output::write_atomically`]).
     pub fn save_csv(&self, path: &Path) -> Result<(), GridError> {
-        let io = |source| GridError::Io {
+        crate::output::write_atomically(path, |mut out| self.write_csv(&mut out)).map_err(|source| GridError::Io {
             file: path.to_path_buf(),
             source,
-        };
-        let mut out = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
-        self.write_csv(&mut out).map_err(io)?;
-        out.flush().map_err(io)
+        })
     }
 
-    /// The false-colour picture ([`heat_map`]) as a PNG.
+    /// The false-colour picture ([`heat_map`]) as PNG bytes.
+    pub fn png_bytes(&self, path: &Path) -> Result<Vec<u8>, GridError> {
+        let mut bytes = std::io::Cursor::new(Vec::new());
+        heat_map(self)
+            .write_to(&mut bytes, image::ImageFormat::Png)
+            .map_err(|source| GridError::Image {
+                file: path.to_path_buf(),
+                source,
+            })?;
+        Ok(bytes.into_inner())
+    }
+
+    /// The false-colour picture ([`heat_map`]) as a PNG, written atomically.
     pub fn save_png(&self, path: &Path) -> Result<(), GridError> {
-        heat_map(self).save(path).map_err(|source| GridError::Image {
+        let bytes = self.png_bytes(path)?;
+        crate::output::write_bytes_atomically(path, &bytes).map_err(|source| GridError::Io {
             file: path.to_path_buf(),
             source,
         })
     }
 }
 
-/// Computes the grid for a solved scene.
-pub fn illuminance_grid(
-    scene: &PreparedScene,
-    mesh: &Mesh,
-    solution: &Solution,
-    settings: &GridSettings,
-) -> Result<IlluminanceGrid, GridError> {
-    if !(settings.spacing.is_finite() && settings.spacing > 0.0) {
-        return Err(GridError::BadSpacing {
-            value: settings.spacing,
-        });
-    }
+/// The region a grid covers: its own, or the scene's `bounds` in the plane's axes.
+pub fn grid_region(settings: &GridSettings, bounds: (Vec3, Vec3)) -> Result<Region, GridError> {
     let plane = settings.plane;
-    let region = match settings.region {
+    Ok(match settings.region {
         Some(r) => {
             r.check().map_err(|reason| GridError::BadRegion {
                 text: format!("{},{},{},{}", r.u0, r.v0, r.u1, r.v1),
@@ -370,7 +370,7 @@ pub fn illuminance_grid(
         }
         None => {
             let (a, b) = plane.in_plane_axes();
-            let (lo, hi) = scene.bounds;
+            let (lo, hi) = bounds;
             Region {
                 u0: lo[a],
                 v0: lo[b],
@@ -378,20 +378,72 @@ pub fn illuminance_grid(
                 v1: hi[b],
             }
         }
-    };
-    let u = axis_points(region.u0, region.u1, settings.spacing);
-    let v = axis_points(region.v0, region.v1, settings.spacing);
-    let count = u.len().saturating_mul(v.len());
-    if count > MAX_POINTS {
+    })
+}
+
+/// The grid's columns and rows over the scene's `bounds` (or the settings' region), without
+/// making them: checked before a solve. Refuses a bad spacing or region, and more than
+/// [`MAX_POINTS`] points (counted in wide integers, so no count overflows).
+pub fn point_count(settings: &GridSettings, bounds: (Vec3, Vec3)) -> Result<(usize, usize), GridError> {
+    settings.validate()?;
+    let region = grid_region(settings, bounds)?;
+    let (a, b) = settings.plane.in_plane_names();
+    let u = axis_count(a, region.u0, region.u1, settings.spacing)?;
+    let v = axis_count(b, region.v0, region.v1, settings.spacing)?;
+    if u.saturating_mul(v) > MAX_POINTS as u64 {
+        // The exact product where it fits, else the real one in floating point (the integer
+        // counts saturate at 2⁶⁴ − 1).
+        let width = |a: f32, b: f32| ((b as f64 - a as f64).max(0.0) / settings.spacing as f64).max(1.0);
+        let count = match u.checked_mul(v) {
+            Some(n) => n as f64,
+            None => width(region.u0, region.u1) * width(region.v0, region.v1),
+        };
         return Err(GridError::TooManyPoints {
             count,
             limit: MAX_POINTS,
         });
     }
-    let points: Vec<Vec3> = v
-        .iter()
-        .flat_map(|&b| u.iter().map(move |&a| plane.point(a, b)))
-        .collect();
+    Ok((u as usize, v as usize))
+}
+
+/// A count for messages: exact below 10¹⁵, else in scientific notation.
+fn approx(count: f64) -> String {
+    if count < 1e15 {
+        format!("{count:.0}")
+    } else {
+        format!("about {count:.2e}")
+    }
+}
+
+/// [`axis_points`]' count for [a, b] (the same arithmetic), as a 64-bit integer.
+fn axis_count(axis: &'static str, a: f32, b: f32, spacing: f32) -> Result<u64, GridError> {
+    let width = (b - a).max(0.0);
+    if !width.is_finite() {
+        return Err(GridError::InfiniteExtent { axis, from: a, to: b });
+    }
+    // `as` saturates from floats: 2·10³⁰ m at 0.25 m is u64::MAX, which the limit then refuses.
+    Ok(((width / spacing + 1e-4).floor() as u64).max(1))
+}
+
+/// Computes the grid for a solved scene.
+pub fn illuminance_grid(
+    scene: &PreparedScene,
+    mesh: &Mesh,
+    solution: &Solution,
+    settings: &GridSettings,
+) -> Result<IlluminanceGrid, GridError> {
+    let plane = settings.plane;
+    point_count(settings, scene.bounds)?;
+    let region = grid_region(settings, scene.bounds)?;
+    let u = axis_points(region.u0, region.u1, settings.spacing);
+    let v = axis_points(region.v0, region.v1, settings.spacing);
+    let count = u.len() * v.len();
+    let mut points: Vec<Vec3> = Vec::new();
+    points.try_reserve_exact(count).map_err(|_| GridError::OutOfMemory {
+        what: "points",
+        bytes: (count * std::mem::size_of::<Vec3>()) as u64,
+    })?;
+    points.extend(v.iter().flat_map(|&b| u.iter().map(move |&a| plane.point(a, b))));
 
     let lights = Lights::new(scene);
     let ambient = if settings.ambient { solution.ambient } else { Rgb::ZERO };
@@ -480,15 +532,19 @@ pub enum GridError {
     BadSpacing { value: f32 },
     #[error("{what} {value} is out of range: 1 to {max}")]
     BadRays { what: &'static str, value: u32, max: u32 },
-    #[error("the grid would have {count} points, more than {limit}; use a larger spacing or a smaller region")]
-    TooManyPoints { count: usize, limit: usize },
-    #[error("{file}: cannot write: {source}", file = .file.display())]
+    #[error("the grid would have {} points, more than {limit}; use a larger spacing or a smaller region", approx(*.count))]
+    TooManyPoints { count: f64, limit: usize },
+    #[error("the grid's extent along {axis} ({from} to {to} m) is not a finite width")]
+    InfiniteExtent { axis: &'static str, from: f32, to: f32 },
+    #[error("the grid's {what} ({bytes} bytes) cannot be allocated")]
+    OutOfMemory { what: &'static str, bytes: u64 },
+    #[error("{file}: cannot write", file = .file.display())]
     Io {
         file: PathBuf,
         #[source]
         source: std::io::Error,
     },
-    #[error("{file}: cannot write image: {source}", file = .file.display())]
+    #[error("{file}: cannot encode image", file = .file.display())]
     Image {
         file: PathBuf,
         #[source]
@@ -681,6 +737,47 @@ pub fn short(x: f32) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn point_counts_are_known_before_the_points_and_huge_ones_are_refused() {
+        let bounds = (Vec3::ZERO, Vec3::new(4.0, 2.8, 3.0));
+        let at = |spacing: f32, region: Option<Region>| {
+            point_count(
+                &GridSettings {
+                    region,
+                    ..GridSettings::new(WorkPlane::horizontal(0.8), spacing)
+                },
+                bounds,
+            )
+        };
+        // A y-plane spans x (4 m) and z (3 m): 4 / 0.5 = 8 columns, 3 / 0.5 = 6 rows.
+        assert_eq!(at(0.5, None).unwrap(), (8, 6));
+        assert_eq!(axis_points(0.0, 4.0, 0.5).len(), 8);
+        // 1 nm over 4 m × 3 m is 1.2·10¹⁹ points: refused, not allocated.
+        assert!(matches!(at(1e-9, None), Err(GridError::TooManyPoints { .. })));
+        // A 2·10³⁰ m square at 0.25 m is finite but about 6·10⁶¹ points.
+        let huge = Region {
+            u0: -1e30,
+            v0: -1e30,
+            u1: 1e30,
+            v1: 1e30,
+        };
+        let e = at(0.25, Some(huge)).unwrap_err();
+        assert!(matches!(e, GridError::TooManyPoints { .. }), "{e}");
+        assert!(e.to_string().contains("4000000"), "{e}");
+        // ±3·10³⁸ m: the width overflows f32 to infinity.
+        let infinite = Region {
+            u0: -3e38,
+            v0: 0.0,
+            u1: 3e38,
+            v1: 1.0,
+        };
+        assert!(matches!(
+            at(0.25, Some(infinite)),
+            Err(GridError::InfiniteExtent { .. })
+        ));
+        assert!(matches!(at(0.0, None), Err(GridError::BadSpacing { .. })));
+    }
 
     #[test]
     fn planes_parse_and_bad_ones_are_refused() {

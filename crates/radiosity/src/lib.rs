@@ -18,6 +18,7 @@ pub mod gallery;
 pub mod geometry;
 pub mod grid;
 pub mod import;
+pub mod memory;
 pub mod mesh;
 pub mod options;
 pub mod output;
@@ -53,8 +54,10 @@ pub enum Error {
     Scene(#[from] SceneError),
     #[error(transparent)]
     Prepare(#[from] prepared::PrepareError),
+    /// The setting's error is in the message, not a `source()`, so that a printed chain does
+    /// not repeat it.
     #[error("invalid settings: {0}")]
-    Setting(#[from] options::SettingError),
+    Setting(options::SettingError),
     #[error(transparent)]
     Solve(#[from] SolveError),
     #[error(transparent)]
@@ -69,4 +72,10 @@ pub enum Error {
     Output(#[from] error::OutputError),
     #[error(transparent)]
     OutputPath(#[from] output::OutputPathError),
+}
+
+impl From<options::SettingError> for Error {
+    fn from(e: options::SettingError) -> Self {
+        Error::Setting(e)
+    }
 }
