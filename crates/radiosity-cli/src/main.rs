@@ -606,6 +606,8 @@ fn drive(mut session: Session, stem: &str, quiet: bool, checkpoint: Option<&Chec
         if INTERRUPTS.fetch_add(1, Ordering::SeqCst) == 0 {
             cancel.cancel();
         } else {
+            // A write in progress would leave its temporary file: remove it, keep the old file.
+            output::remove_temp_files();
             std::process::exit(130);
         }
     });
