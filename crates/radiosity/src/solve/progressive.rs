@@ -67,16 +67,7 @@ impl Shooter {
         let radiosity = sources.initial_radiosity(mesh);
         let unshot = radiosity.clone();
         let irradiance = sources.light_irradiance.clone();
-        let patch_unshot: Vec<Rgb> = mesh
-            .patches
-            .iter()
-            .map(|p| {
-                p.elements
-                    .clone()
-                    .map(|j| unshot[j as usize] * mesh.elements[j as usize].area)
-                    .sum()
-            })
-            .collect();
+        let patch_unshot: Vec<Rgb> = mesh.patches.iter().map(|p| unshot_power(mesh, &unshot, p)).collect();
         let total_unshot = patch_unshot.iter().map(|u| power(*u)).sum();
         let emitted = sources.initial_power(mesh);
         let stats = SolveStats {
@@ -112,16 +103,7 @@ impl Shooter {
     ) -> Self {
         let mut shooter = Shooter::new(mesh, sources, settings);
         let unshot = &solution.unshot;
-        shooter.patch_unshot = mesh
-            .patches
-            .iter()
-            .map(|p| {
-                p.elements
-                    .clone()
-                    .map(|j| unshot[j as usize] * mesh.elements[j as usize].area)
-                    .sum()
-            })
-            .collect();
+        shooter.patch_unshot = mesh.patches.iter().map(|p| unshot_power(mesh, unshot, p)).collect();
         shooter.total_unshot = shooter.patch_unshot.iter().map(|u| power(*u)).sum();
         shooter.radiosity = solution.radiosity.clone();
         shooter.unshot = solution.unshot.clone();
@@ -207,13 +189,7 @@ impl Shooter {
         self.patch_unshot
             .par_iter_mut()
             .zip(mesh.patches.par_iter())
-            .for_each(|(pu, q)| {
-                *pu = q
-                    .elements
-                    .clone()
-                    .map(|j| unshot[j as usize] * mesh.elements[j as usize].area)
-                    .sum();
-            });
+            .for_each(|(pu, q)| *pu = unshot_power(mesh, unshot, q));
         self.total_unshot = self.patch_unshot.iter().map(|u| power(*u)).sum();
         stats.iterations += 1;
         let fraction = if self.emitted > 0.0 {
@@ -243,6 +219,16 @@ impl Shooter {
             stats,
         }
     }
+}
+
+/// A patch's unshot power Σ ΔB_j·A_j over its elements, W per channel (summed in element order,
+/// so every caller gets the same bits).
+fn unshot_power(mesh: &Mesh, unshot: &[Rgb], patch: &crate::mesh::Patch) -> Rgb {
+    patch
+        .elements
+        .clone()
+        .map(|j| unshot[j as usize] * mesh.elements[j as usize].area)
+        .sum()
 }
 
 /// The patch with the most unshot power, if any has some.
