@@ -347,7 +347,7 @@ pub fn write(
     write_with(path, scene, prepared, mesh, solution, None)
 }
 
-/// [`write`] of a solve, unfinished when `checkpoint` is given.
+/// [`write()`] of a solve, unfinished when `checkpoint` is given.
 pub fn write_with(
     path: &Path,
     scene: &SceneDescription,
