@@ -432,11 +432,27 @@ pub fn illuminance_grid(
     solution: &Solution,
     settings: &GridSettings,
 ) -> Result<IlluminanceGrid, GridError> {
+    illuminance_grid_rows(scene, mesh, solution, settings, 0..usize::MAX)
+}
+
+/// The rows `rows` (clamped to the grid's) of [`illuminance_grid`], with the same values: each
+/// point's random numbers are seeded by its index in the whole grid, so bands computed apart
+/// (on other machines) and stacked equal the whole grid. The summary covers these rows only.
+pub fn illuminance_grid_rows(
+    scene: &PreparedScene,
+    mesh: &Mesh,
+    solution: &Solution,
+    settings: &GridSettings,
+    rows: std::ops::Range<usize>,
+) -> Result<IlluminanceGrid, GridError> {
     let plane = settings.plane;
     point_count(settings, scene.bounds)?;
     let region = grid_region(settings, scene.bounds)?;
     let u = axis_points(region.u0, region.u1, settings.spacing);
-    let v = axis_points(region.v0, region.v1, settings.spacing);
+    let all_v = axis_points(region.v0, region.v1, settings.spacing);
+    let rows = rows.start.min(all_v.len())..rows.end.min(all_v.len());
+    let first_point = rows.start * u.len();
+    let v = all_v[rows].to_vec();
     let count = u.len() * v.len();
     let mut points: Vec<Vec3> = Vec::new();
     points.try_reserve_exact(count).map_err(|_| GridError::OutOfMemory {
@@ -458,7 +474,7 @@ pub fn illuminance_grid(
         .par_iter()
         .enumerate()
         .map(|(i, &p)| {
-            let mut rng = pair_rng(settings.seed, 11, i as u64, 0);
+            let mut rng = pair_rng(settings.seed, 11, (first_point + i) as u64, 0);
             let direct = lights.irradiance(p, n, strata, &mut rng);
             let indirect = gather_irradiance(
                 &display,
@@ -1056,5 +1072,30 @@ mod tests {
             .collect();
         assert_eq!(grid.summary, GridSummary::of(&outside, Units::Radiometric));
         assert!(grid.summary.min > 0.0);
+    }
+
+    #[test]
+    fn bands_of_rows_stacked_equal_the_whole_grid() {
+        // Bands are what a cluster computes apart; each point's random numbers follow its index
+        // in the whole grid, so the stacked bands must equal the grid exactly, bit for bit.
+        let (scene, mesh, solution) = solved(&testing::closed_room(0.5));
+        let settings = GridSettings {
+            gather_rays: 16,
+            ..GridSettings::new(WorkPlane::horizontal(0.2), 0.1)
+        };
+        let whole = illuminance_grid(&scene, &mesh, &solution, &settings).unwrap();
+        assert!(whole.rows() >= 4);
+        let mut values = Vec::new();
+        let mut v = Vec::new();
+        for rows in [0..1, 1..3, 3..usize::MAX] {
+            let band = illuminance_grid_rows(&scene, &mesh, &solution, &settings, rows).unwrap();
+            assert_eq!(band.u, whole.u);
+            values.extend(band.values);
+            v.extend(band.v);
+        }
+        assert_eq!(v, whole.v);
+        assert_eq!(values, whole.values);
+        let empty = illuminance_grid_rows(&scene, &mesh, &solution, &settings, 99..120).unwrap();
+        assert_eq!(empty.rows(), 0);
     }
 }

@@ -275,12 +275,21 @@ impl Session {
     /// Saves the current solution as a `.radsol` ([`crate::export::solution`]), atomically; an
     /// unfinished one is marked so and carries what [`Session::resume`] needs to go on.
     pub fn save(&self, path: &Path) -> Result<(), SolutionFileError> {
+        let bytes = self.encode()?;
+        crate::export::solution::write_atomically(path, &bytes).map_err(|source| SolutionFileError::Io {
+            file: path.to_path_buf(),
+            source,
+        })
+    }
+
+    /// The bytes [`Session::save`] writes: a `.radsol` in memory, to send to another process
+    /// ([`crate::export::solution::decode`] and [`Session::resume`] read it back).
+    pub fn encode(&self) -> Result<Vec<u8>, SolutionFileError> {
         let mut description = self.description.clone();
         // The saved scene says how it was meshed and solved.
         pipeline::write_stage_settings(&mut description.settings, &self.settings);
         let checkpoint = self.driver.checkpoint();
-        crate::export::solution::write_with(
-            path,
+        crate::export::solution::encode_with(
             &description,
             &self.scene,
             self.driver.mesh(),
