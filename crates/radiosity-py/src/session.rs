@@ -627,6 +627,26 @@ impl Session {
         Ok(d)
     }
 
+    /// `(columns, rows)` of the grid `grid` makes for these arguments, without computing it.
+    #[pyo3(signature = (plane, spacing=0.25, region=None))]
+    fn grid_shape(
+        &self,
+        py: Python<'_>,
+        plane: &str,
+        spacing: f32,
+        region: Option<(f32, f32, f32, f32)>,
+    ) -> PyResult<(usize, usize)> {
+        let grid_error = |e: radiosity::grid::GridError| RenderError::new_err(crate::errors::message(&e));
+        let plane: WorkPlane = plane.parse().map_err(grid_error)?;
+        let settings = GridSettings {
+            region: region.map(|(u0, v0, u1, v1)| Region { u0, v0, u1, v1 }),
+            ..GridSettings::new(plane, spacing)
+        };
+        self.with(py, |s| {
+            radiosity::grid::point_count(&settings, s.scene().bounds).map_err(grid_error)
+        })
+    }
+
     /// Where the emitted power went, W per channel: `emitted`, `absorbed`, `unshot`,
     /// `escaped` (left through openings, or lost to form-factor error in a closed scene) and
     /// `radiated` (Σ B·A), with each as a fraction of the emitted power (`*_fraction`, summed

@@ -422,6 +422,12 @@ class Session:
         """
         return self._native.grid(plane, spacing, region, light_rays, gather_rays, ambient, rows)
 
+    def grid_shape(
+        self, plane: str, spacing: float = 0.25, region: tuple[float, float, float, float] | None = None
+    ) -> tuple[int, int]:
+        """``(columns, rows)`` of the grid :meth:`grid` makes, without computing it."""
+        return self._native.grid_shape(plane, spacing, region)
+
     def summary(self) -> str:
         """The CLI's summary of the solve."""
         return self._native.summary()
