@@ -20,7 +20,7 @@ use crate::session::{self, ImageArgs};
 
 /// A scene description with its settings: what a scene file holds. Immutable: the `with_*`
 /// methods return a new scene.
-#[pyclass(module = "radiosity", frozen)]
+#[pyclass(module = "radiosity._radiosity", frozen)]
 #[derive(Clone)]
 pub struct Scene {
     pub description: SceneDescription,

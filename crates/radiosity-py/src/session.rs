@@ -36,7 +36,7 @@ struct Progress {
 }
 
 /// A scene being solved, or a solved one: its mesh, solution, images, grids and files.
-#[pyclass(module = "radiosity", frozen)]
+#[pyclass(module = "radiosity._radiosity", frozen)]
 pub struct Session {
     inner: Mutex<Option<radiosity::Session>>,
     /// The session's own token, outside the lock: `cancel()` works while a solve holds it.

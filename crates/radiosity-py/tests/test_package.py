@@ -193,7 +193,8 @@ def test_settings_are_keyword_arguments_with_the_scene_files_names_and_defaults(
     vertices, faces = inward_box()
     scene = radiosity.Scene.from_arrays(vertices, faces, 0.5, 1.0)
     assert scene.settings == defaults
-    s = scene.with_settings(solver="jacobi", element_size=0.5)
+    with pytest.warns(UserWarning, match="patch size raised"):
+        s = scene.with_settings(solver="jacobi", element_size=0.5)
     assert s.settings["solver"] == "jacobi" and s.settings["patch_size"] == 0.5
     assert "element_size" in radiosity.Scene.solve.__doc__
     session = s.session()
@@ -274,7 +275,7 @@ def test_array_errors_name_the_array_and_index():
         radiosity.Scene.from_arrays(vertices, bad, 0.5, 1.0)
     v = vertices.copy()
     v[5, 2] = np.nan
-    with pytest.raises(radiosity.SceneError, match=r"vertices\[5, 2\] is nan"):
+    with pytest.raises(radiosity.SceneError, match=r"vertices\[5, 2\] is NaN"):
         radiosity.Scene.from_arrays(v, faces, 0.5, 1.0)
     flat = vertices.copy()
     flat[faces[0]] = flat[faces[0][0]]
@@ -291,7 +292,7 @@ def test_setting_errors_name_the_setting():
     with pytest.raises(radiosity.SceneError, match="element_size"):
         scene.session(element_size=-1.0)
     solved = scene.solve(max_iterations=1)
-    with pytest.raises(radiosity.SceneError, match="width"):
+    with pytest.raises(radiosity.RadiosityError, match="width"):
         solved.render(width=0)
     with pytest.raises(radiosity.SceneError, match="mode"):
         solved.render(mode="cartoon")
