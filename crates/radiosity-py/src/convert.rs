@@ -39,7 +39,7 @@ pub fn json_to_py(py: Python<'_>, value: &Value) -> PyResult<Py<PyAny>> {
         Value::Number(n) => match (n.as_i64(), n.as_u64(), n.as_f64()) {
             (Some(i), _, _) => i.into_pyobject(py)?.into_any().unbind(),
             (_, Some(u), _) => u.into_pyobject(py)?.into_any().unbind(),
-            (_, _, Some(f)) => PyFloat::new(py, f).into_any().unbind(),
+            (_, _, Some(f)) => PyFloat::new(py, shortest_f32(f)).into_any().unbind(),
             _ => py.None(),
         },
         Value::String(s) => PyString::new(py, s).into_any().unbind(),
@@ -58,6 +58,17 @@ pub fn json_to_py(py: Python<'_>, value: &Value) -> PyResult<Py<PyAny>> {
             dict.into_any().unbind()
         }
     })
+}
+
+/// The library keeps settings in f32, which serde widens to f64 (0.05 → 0.05000000074505806):
+/// a value that is exactly an f32 is given as the shortest decimal of that f32 instead.
+fn shortest_f32(f: f64) -> f64 {
+    let narrow = f as f32;
+    if narrow as f64 == f {
+        narrow.to_string().parse().unwrap_or(f)
+    } else {
+        f
+    }
 }
 
 /// A setting's value from Python: a bool, an int, a finite float or a string.

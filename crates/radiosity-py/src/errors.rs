@@ -23,7 +23,12 @@ create_exception!(
     RadiosityError,
     "Meshing or solving failed (an empty mesh, a matrix too large for memory, …)."
 );
-create_exception!(radiosity, RenderError, RadiosityError, "An image or grid that cannot be made.");
+create_exception!(
+    radiosity,
+    RenderError,
+    RadiosityError,
+    "An image or grid that cannot be made."
+);
 create_exception!(
     radiosity,
     SolutionFileError,

@@ -6,6 +6,10 @@
 //! The Pythonic surface (keyword defaults, `Camera`, progress bars, Ray) lives in
 //! `python/radiosity/`; this crate holds only what must touch the library.
 
+// Closures handed to `Python::detach` return the library's umbrella error, which is turned
+// into a Python exception once per call: boxing it would buy nothing.
+#![allow(clippy::result_large_err)]
+
 use pyo3::prelude::*;
 
 mod convert;
@@ -36,6 +40,20 @@ fn default_settings(py: Python<'_>) -> PyResult<Py<PyAny>> {
     convert::settings_to_py(py, &radiosity::scene::description::Settings::default())
 }
 
+/// The names each closed setting takes, by key (`solver`, `meshing`, …, and `mode` of images).
+#[pyfunction]
+fn choices() -> Vec<(&'static str, Vec<&'static str>)> {
+    use radiosity::enums::*;
+    vec![
+        ("meshing", Meshing::names()),
+        ("solver", Solver::names()),
+        ("form_factors", FormFactorMethod::names()),
+        ("shading", Shading::names()),
+        ("vertex_radiosity", VertexRadiosity::names()),
+        ("mode", RenderMode::names()),
+    ]
+}
+
 /// The built-in scenes: `(name, about, generated)` each.
 #[pyfunction]
 fn builtin_scenes() -> Vec<(&'static str, &'static str, bool)> {
@@ -54,6 +72,7 @@ fn _radiosity(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(options, m)?)?;
     m.add_function(wrap_pyfunction!(default_settings, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_scenes, m)?)?;
+    m.add_function(wrap_pyfunction!(choices, m)?)?;
     m.add_class::<scene::Scene>()?;
     m.add_class::<session::Session>()?;
     errors::register(m)?;

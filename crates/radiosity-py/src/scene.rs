@@ -33,9 +33,10 @@ pub struct Scene {
 /// `name` attributes (the package's `Camera`).
 pub fn camera_from_py(camera: &Bound<'_, PyAny>) -> PyResult<radiosity::Camera> {
     let vec = |attr: &str| -> PyResult<glam::Vec3> {
-        let v: [f32; 3] = camera.getattr(attr)?.extract().map_err(|_| {
-            scene_error(format!("camera.{attr} must be three numbers (x, y, z in metres)"))
-        })?;
+        let v: [f32; 3] = camera
+            .getattr(attr)?
+            .extract()
+            .map_err(|_| scene_error(format!("camera.{attr} must be three numbers (x, y, z in metres)")))?;
         if v.iter().any(|x| !x.is_finite()) {
             return Err(scene_error(format!("camera.{attr} {v:?} is not finite")));
         }
@@ -108,7 +109,10 @@ pub fn apply_settings(settings: &mut Settings, overrides: &HashMap<String, Value
             .map_err(|e| scene_error(format!("setting `{key}` = {value}: {e}")))?;
     }
     let mut new: Settings = serde_json::from_value(table).map_err(|e| scene_error(e.to_string()))?;
-    match (overrides.contains_key("element_size"), overrides.contains_key("patch_size")) {
+    match (
+        overrides.contains_key("element_size"),
+        overrides.contains_key("patch_size"),
+    ) {
         (true, true) if new.patch_size < new.element_size => {
             return Err(scene_error(format!(
                 "patch_size {} is smaller than element_size {}: a patch is cut into elements, so its edge must be at least the element's",
@@ -165,7 +169,9 @@ fn rows3(name: &str, a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<[f32; 3]>> {
     for (i, row) in view.rows().into_iter().enumerate() {
         for (k, x) in row.iter().enumerate() {
             if !x.is_finite() {
-                return Err(scene_error(format!("{name}[{i}, {k}] is {x}: every value must be finite")));
+                return Err(scene_error(format!(
+                    "{name}[{i}, {k}] is {x}: every value must be finite"
+                )));
             }
         }
         out.push([row[0] as f32, row[1] as f32, row[2] as f32]);
@@ -184,9 +190,7 @@ impl Scene {
         use radiosity::scene::builtin::GENERATED_SCENES;
         let path = Path::new(spec);
         if path.extension().is_some() || path.exists() {
-            let loaded = py
-                .detach(|| scene::load_file_with_warnings(path))
-                .map_err(py_err)?;
+            let loaded = py.detach(|| scene::load_file_with_warnings(path)).map_err(py_err)?;
             warn_all(py, &loaded.warnings)?;
             let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
             return Ok(Scene {
@@ -491,9 +495,12 @@ impl Scene {
         )
     }
 
-    fn __reduce__(&self, py: Python<'_>) -> PyResult<(Py<PyAny>, (String, String, Option<usize>))> {
+    fn __reduce__(&self, py: Python<'_>) -> PyResult<(Py<PyAny>, PickledScene)> {
         let rebuild = py.get_type::<Scene>().getattr("_rebuild")?;
-        Ok((rebuild.unbind(), (self._to_json()?, self.name.clone(), self.mesh_target)))
+        Ok((
+            rebuild.unbind(),
+            (self._to_json()?, self.name.clone(), self.mesh_target),
+        ))
     }
 
     /// Rebuilds a pickled scene.
@@ -508,6 +515,9 @@ impl Scene {
         })
     }
 }
+
+/// What a pickled scene holds: its description as JSON, its name and its target size.
+type PickledScene = (String, String, Option<usize>);
 
 /// Takes `size` (a target element count) out of the overrides.
 fn take_size(overrides: &mut HashMap<String, Value>) -> PyResult<Option<usize>> {

@@ -146,7 +146,11 @@ impl Session {
             });
             loop {
                 let finished = py.detach(|| match done.0.lock() {
-                    Ok(d) => done.1.wait_timeout_while(d, interval, |d| !*d).map(|(d, _)| *d).unwrap_or(true),
+                    Ok(d) => done
+                        .1
+                        .wait_timeout_while(d, interval, |d| !*d)
+                        .map(|(d, _)| *d)
+                        .unwrap_or(true),
                     Err(_) => true,
                 });
                 if let Err(e) = py.check_signals() {
@@ -175,9 +179,7 @@ impl Session {
                     break;
                 }
             }
-            worker
-                .join()
-                .map_err(|_| PyRuntimeError::new_err("the solve panicked"))
+            worker.join().map_err(|_| PyRuntimeError::new_err("the solve panicked"))
         })?;
         let status = result.map_err(py_err)?;
         if let Some(e) = raised {
@@ -196,7 +198,12 @@ impl Session {
     }
 }
 
-fn progress_dict<'py>(py: Python<'py>, p: &Progress, elapsed: Duration, finished: bool) -> PyResult<Bound<'py, PyDict>> {
+fn progress_dict<'py>(
+    py: Python<'py>,
+    p: &Progress,
+    elapsed: Duration,
+    finished: bool,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("iteration", p.iteration)?;
     d.set_item("unshot_fraction", p.unshot_fraction)?;
@@ -315,6 +322,9 @@ pub fn image_result(py: Python<'_>, image: LinearImage, error: Option<f32>, with
         Ok(array)
     }
 }
+
+/// What a pickled session holds: its `.radsol` bytes and its name.
+type Pickled<'py> = (Bound<'py, PyBytes>, String);
 
 fn rgb_tuple(c: radiosity::Rgb) -> (f32, f32, f32) {
     (c.x, c.y, c.z)
@@ -590,10 +600,8 @@ impl Session {
             };
             settings.validate().map_err(grid_error)?;
             let range = rows.map_or(0..usize::MAX, |(a, b)| a..b);
-            py.detach(|| {
-                radiosity::grid::illuminance_grid_rows(s.scene(), s.mesh(), &s.solution(), &settings, range)
-            })
-            .map_err(grid_error)
+            py.detach(|| radiosity::grid::illuminance_grid_rows(s.scene(), s.mesh(), &s.solution(), &settings, range))
+                .map_err(grid_error)
         })?;
         let (r, c) = (grid.rows(), grid.columns());
         let grid3 = |values: Vec<[f32; 3]>| -> PyResult<Bound<'py, PyAny>> {
@@ -608,7 +616,10 @@ impl Session {
         d.set_item("u", grid.u.clone().into_pyarray(py))?;
         d.set_item("v", grid.v.clone().into_pyarray(py))?;
         d.set_item("points", grid3(grid.points.iter().map(|p| p.to_array()).collect())?)?;
-        d.set_item("illuminance", grid3(grid.values.iter().map(|p| p.to_array()).collect())?)?;
+        d.set_item(
+            "illuminance",
+            grid3(grid.values.iter().map(|p| p.to_array()).collect())?,
+        )?;
         d.set_item("direct", grid3(grid.direct.iter().map(|p| p.to_array()).collect())?)?;
         let luminance: Vec<f32> = (0..grid.points.len()).map(|i| grid.scalar(i)).collect();
         d.set_item(
@@ -788,7 +799,7 @@ impl Session {
         }
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>, String))> {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Pickled<'py>)> {
         let py = slf.py();
         let this = slf.get();
         let rebuild = py.get_type::<Session>().getattr("from_bytes")?;

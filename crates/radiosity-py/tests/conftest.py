@@ -15,6 +15,14 @@ import radiosity
 ROOT = Path(__file__).resolve().parents[3]
 
 
+def need(module: str):
+    """Imports an optional test dependency: skipped where missing, but with RADIOSITY_TEST_ALL=1
+    (as CI sets) a missing one fails, so no check is skipped unseen."""
+    if os.environ.get("RADIOSITY_TEST_ALL") == "1":
+        return __import__(module)
+    return pytest.importorskip(module)
+
+
 def _cli() -> Path:
     """The `radiosity` binary: $RADIOSITY_CLI, else the workspace's test-profile or release build
     (`cargo test --workspace` makes target/debug/radiosity first in the README's test command)."""

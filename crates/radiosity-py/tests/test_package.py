@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import radiosity
-from conftest import inward_box
+from conftest import inward_box, need
 
 
 @pytest.mark.parametrize("solver", ["progressive", "jacobi", "gauss-seidel"])
@@ -40,7 +40,7 @@ def test_furnace_from_numpy_arrays_gives_e_over_one_minus_rho(solver):
 
 
 def test_image_equals_the_cli_exr_bit_for_bit(cornell, cli, tmp_path):
-    import OpenEXR
+    OpenEXR = need("OpenEXR")
 
     image = cornell.render()
     assert image.shape == (512, 512, 3) and image.dtype == np.float32

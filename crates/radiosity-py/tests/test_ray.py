@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import ray
+from conftest import need
 
-import radiosity
-import radiosity.ray as rray
+ray = need("ray")
+
+import radiosity  # noqa: E402
+import radiosity.ray as rray  # noqa: E402
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -30,6 +30,11 @@ from ._radiosity import (
     SolutionFileError,
     SolveError,
 )
+
+if TYPE_CHECKING:  # the typed settings, for type checkers only (no runtime dependency)
+    from typing_extensions import Unpack
+
+    from .settings import Settings
 
 __version__ = _radiosity.__version__
 
@@ -184,13 +189,13 @@ class Scene:
         """The scene as a scene-file dict (meshes it referenced are imported into it)."""
         return json.loads(self._native._to_json())
 
-    def with_settings(self, **settings: Any) -> "Scene":
+    def with_settings(self, **settings: Unpack[Settings]) -> "Scene":
         """The scene with other ``[settings]``, checked as a scene file's are."""
         return Scene(self._native.with_settings(**settings))
 
     # Solving ------------------------------------------------------------------------------
 
-    def session(self, **settings: Any) -> "Session":
+    def session(self, **settings: Unpack[Settings]) -> "Session":
         """Prepares and meshes the scene for a solve that the caller steps or runs."""
         return Session(self._native.session(**settings), self.name)
 
@@ -198,7 +203,7 @@ class Scene:
         self,
         progress: Callable[[dict], Any] | bool | None = None,
         timeout: float | None = None,
-        **settings: Any,
+        **settings: Unpack[Settings],
     ) -> "Session":
         """Meshes and solves the scene; returns the solved :class:`Session`.
 
