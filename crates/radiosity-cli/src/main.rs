@@ -382,9 +382,24 @@ struct ExportArgs {
     #[arg(long)]
     lightmap: bool,
 
-    /// Lightmap resolution, texels per metre.
+    /// Lightmap texel density, texels per metre on every chart (lowered when the atlas would
+    /// exceed 8192 texels a side).
     #[arg(long, default_value_t = 128.0)]
     texels_per_metre: f32,
+
+    /// Lightmap gutter around each chart, texels (filled from the chart's edge texels).
+    #[arg(long, default_value_t = 2)]
+    lightmap_padding: u32,
+}
+
+impl ExportArgs {
+    fn lightmap_settings(&self) -> export::lightmap::LightmapSettings {
+        export::lightmap::LightmapSettings {
+            texels_per_metre: self.texels_per_metre,
+            padding: self.lightmap_padding,
+            ..Default::default()
+        }
+    }
 }
 
 /// `println!` that ends the process quietly when stdout is closed (`radiosity … | head`).
@@ -945,11 +960,7 @@ fn export(args: ExportArgs) -> Result<()> {
         )?;
     }
     if args.lightmap {
-        let settings = export::lightmap::LightmapSettings {
-            texels_per_metre: args.texels_per_metre,
-            ..Default::default()
-        };
-        settings.validate()?;
+        args.lightmap_settings().validate()?;
         output::check(
             &args.output.with_extension("lightmap.exr"),
             "a lightmap",
@@ -1001,20 +1012,29 @@ fn export(args: ExportArgs) -> Result<()> {
         gathered.as_deref(),
     );
     let baked = if args.lightmap {
-        let settings = export::lightmap::LightmapSettings {
-            texels_per_metre: args.texels_per_metre,
-            ..Default::default()
-        };
+        let settings = args.lightmap_settings();
         // Texels show what the display shows: flat, Gouraud (averaged or gathered) or quadratic.
         let shown = pipeline::display_mesh(scene, mesh, &solution, &display, ambient);
         let map = export::lightmap::Lightmap::bake_display(scene, mesh, &shown, display.shading, &settings);
         let path = args.output.with_extension("lightmap.exr");
         map.image.save(&path, Exposure::Auto)?;
+        let st = &map.stats;
+        let percent = |x: f32| if st.peak > 0.0 { 100.0 * x / st.peak } else { 0.0 };
         say!(
-            "lightmap:      {} ({}×{} texels)",
+            "lightmap:      {} ({}×{} texels, {} charts, {} texels/m, fill rate {:.1} %)",
             path.display(),
             map.image.width,
-            map.image.height
+            map.image.height,
+            st.charts,
+            st.texels_per_metre,
+            100.0 * st.fill_rate
+        );
+        say!(
+            "seams:         {} samples stitched, largest mismatch {:.3e} W/(m²·sr) = {:.3} % of the peak texel ({:.3} % before stitching)",
+            st.seam_samples,
+            st.seam_mismatch,
+            percent(st.seam_mismatch),
+            percent(st.seam_mismatch_unstitched)
         );
         baked.with_lightmap(&map)
     } else {
