@@ -3,7 +3,9 @@
 #   - every .glb through the Khronos glTF Validator (npm `gltf-validator`, scripts/validate-gltf.mjs),
 #     failing on any error;
 #   - every .ply through Python's `plyfile` and `trimesh` (scripts/check_ply.py): vertex counts,
-#     and colours equal to the exposed radiosity and to the .glb's COLOR_0, within 1/255.
+#     and colours equal to the exposed radiosity and to the .glb's COLOR_0, within 1/255;
+#   - the lightmapped Cornell box .glb through three.js's GLTFLoader in headless Chromium
+#     (scripts/threejs-check), its picture compared with the project's own image of that view.
 # The built-in scenes are solved once each (.radsol) and that solution exported to .glb and .ply,
 # with and without --lightmap, so the .glb and the .ply of one bake match vertex for vertex.
 #
@@ -79,6 +81,34 @@ echo "check-exports: glTF Validator on ${#glbs[@]} .glb files"
 GLTF_VALIDATOR_PREFIX="$tmp/npm" node scripts/validate-gltf.mjs "${glbs[@]}" || status=1
 echo "check-exports: plyfile and trimesh on ${#plys[@]} .ply files"
 PYTHONDONTWRITEBYTECODE=1 "$tmp/venv/bin/python" scripts/check_ply.py "${plys[@]}" || status=1
+
+# three.js: the lightmap on uv1 of an unlit material, through the scene's front camera, against
+# `radiosity render --render radiosity` of the same solution at the same exposure (EV 1.7 for
+# both, so neither picks its own auto exposure). Chromium comes from apt-get when missing.
+chromium=${CHROMIUM:-/usr/bin/chromium}
+if [ ! -x "$chromium" ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+  echo "check-exports: installing chromium with apt-get"
+  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; } ||
+    echo "check-exports: apt-get could not install chromium" >&2
+fi
+if [ -x "$chromium" ]; then
+  echo "check-exports: three.js GLTFLoader in headless Chromium on the lightmapped Cornell box"
+  cli export "$tmp/cornell-box.radsol" -o "$tmp/threejs.glb" --lightmap --texels-per-metre 128 --exposure 1.7 --quiet
+  cli render --solution "$tmp/cornell-box.radsol" -o "$tmp/threejs-reference.png" --render radiosity \
+    --exposure 1.7 --width 256 --height 256 --quiet
+  python3 - "$tmp/threejs-camera.json" <<'PY'
+import json, sys, tomllib
+camera = tomllib.load(open("crates/radiosity/scenes/cornell-box.toml", "rb"))["camera"][0]
+camera.setdefault("up", [0.0, 1.0, 0.0])
+camera.update(width=256, height=256)
+json.dump(camera, open(sys.argv[1], "w"))
+PY
+  npm ci --silent --no-audit --no-fund --prefix scripts/threejs-check >/dev/null
+  CHROMIUM="$chromium" node scripts/threejs-check/check.mjs "$tmp/threejs.glb" "$tmp/threejs-reference.png" \
+    "$tmp/threejs-camera.json" "$tmp/threejs.png" || status=1
+else
+  echo "check-exports: three.js check SKIPPED: no chromium at $chromium, and apt-get could not install it" >&2
+fi
 if [ "$status" != 0 ]; then
   echo "check-exports: FAILED" >&2
   exit 1
