@@ -162,9 +162,12 @@ pub fn segment(surfaces: &[Surface], cos_angle: f32) -> Vec<Vec<u32>> {
     charts
 }
 
+/// A surface across an edge, and the edge's endpoints.
+pub type Neighbour = (u32, [Vec3; 2]);
+
 /// For each surface, the surfaces sharing one of its edges (both endpoints within 1e-5 of the
 /// scene's extent), with the edge's endpoints: `(other surface, [a, b])`.
-pub fn edge_neighbours(surfaces: &[Surface]) -> Vec<Vec<(u32, [Vec3; 2])>> {
+pub fn edge_neighbours(surfaces: &[Surface]) -> Vec<Vec<Neighbour>> {
     let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
     for p in surfaces.iter().flat_map(|s| &s.vertices) {
         lo = lo.min(*p);
@@ -172,7 +175,7 @@ pub fn edge_neighbours(surfaces: &[Surface]) -> Vec<Vec<(u32, [Vec3; 2])>> {
     }
     let cell = ((hi - lo).max_element() * 1e-5).max(f32::MIN_POSITIVE);
     let key = |p: Vec3| ((p - lo) / cell).round().as_ivec3().to_array();
-    let mut edges: HashMap<([i32; 3], [i32; 3]), Vec<(u32, [Vec3; 2])>> = HashMap::new();
+    let mut edges: HashMap<([i32; 3], [i32; 3]), Vec<Neighbour>> = HashMap::new();
     for (i, s) in surfaces.iter().enumerate() {
         let k = s.vertices.len();
         for e in 0..k {
