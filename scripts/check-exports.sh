@@ -68,6 +68,9 @@ done
 cli export cornell-box -o "$tmp/direct.glb" --element-size 0.1 --lightmap --quiet
 cli export cornell-box -o "$tmp/direct.ply" --element-size 0.1 --quiet
 glbs+=("$tmp/direct.glb")
+# The lightmapped Cornell box of the three.js check below (a fixed exposure, EV 1.7).
+cli export "$tmp/cornell-box.radsol" -o "$tmp/threejs.glb" --lightmap --texels-per-metre 128 --exposure 1.7 --quiet
+glbs+=("$tmp/threejs.glb")
 plys+=("$tmp/direct.ply")
 
 echo "check-exports: installing gltf-validator (npm) and plyfile, trimesh, numpy (pip)"
@@ -93,7 +96,6 @@ if [ ! -x "$chromium" ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2
 fi
 if [ -x "$chromium" ]; then
   echo "check-exports: three.js GLTFLoader in headless Chromium on the lightmapped Cornell box"
-  cli export "$tmp/cornell-box.radsol" -o "$tmp/threejs.glb" --lightmap --texels-per-metre 128 --exposure 1.7 --quiet
   cli render --solution "$tmp/cornell-box.radsol" -o "$tmp/threejs-reference.png" --render radiosity \
     --exposure 1.7 --width 256 --height 256 --quiet
   python3 - "$tmp/threejs-camera.json" <<'PY'
