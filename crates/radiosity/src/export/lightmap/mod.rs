@@ -609,4 +609,61 @@ mod tests {
             map.stats.fill_rate
         );
     }
+
+    #[test]
+    fn no_texel_takes_light_from_under_a_resting_box() {
+        // A 0.4 m box resting on a lit floor, uniform 5 cm elements, 32 texels/m (3 cm texels):
+        // the box's edges cut through texels of the floor.
+        let desc = crate::testing::floor_scene(
+            MaterialDesc::diffuse("floor", [0.6; 3], [0.0; 3]),
+            1.0,
+            vec![MaterialDesc::diffuse("box", [0.6; 3], [0.0; 3])],
+            vec![crate::testing::object(
+                "box",
+                "box",
+                Shape::Box {
+                    min: [-0.2, 0.0, -0.2],
+                    max: [0.2, 0.4, 0.2],
+                    inside: false,
+                    faces: Default::default(),
+                },
+            )],
+            vec![crate::testing::point_light([0.6, 1.2, 0.5], [60.0; 3])],
+        );
+        let scene = crate::testing::prepare(&desc);
+        let mesh = crate::testing::mesh(&scene, 0.05, 0.1);
+        let s = crate::testing::solve_settings(
+            crate::enums::Solver::Progressive,
+            crate::enums::FormFactorMethod::RayCast,
+            1e-2,
+        );
+        let solution = crate::solve::solve(&scene, &mesh, &s, &crate::solve::Silent).unwrap();
+        let settings = LightmapSettings {
+            texels_per_metre: 32.0,
+            ..Default::default()
+        };
+        let map = Lightmap::bake(&scene, &mesh, &solution, &settings, false);
+        let floor = scene.surfaces.iter().position(|s| s.object == "floor").unwrap();
+        let chart = &map.atlas.charts[map.atlas.surface_chart[floor] as usize];
+        let tpm = map.stats.texels_per_metre;
+        let half = 0.5 / tpm;
+        // Every floor texel whose whole square lies under the box (|x|, |z| < 0.2 − half a texel
+        // diagonal) is no chart texel: none of its sub-samples was kept.
+        let (mut under, mut straddling) = (0, 0);
+        for j in 0..chart.height {
+            for i in 0..chart.width {
+                let p = chart.lift(Vec2::new(i as f32 + 0.5, j as f32 + 0.5), &scene.surfaces[floor], tpm);
+                let (x, y) = chart.atlas_texel(i, j);
+                let k = (y * map.image.width + x) as usize;
+                let reach = p.x.abs().max(p.z.abs());
+                if reach < 0.2 - std::f32::consts::SQRT_2 * half {
+                    under += 1;
+                    assert!(!map.chart_texels[k], "texel ({i}, {j}) at {p} under the box was baked");
+                } else if reach < 0.2 + half && map.chart_texels[k] {
+                    straddling += 1;
+                }
+            }
+        }
+        assert!(under > 100 && straddling > 20, "{under} under, {straddling} straddling");
+    }
 }
