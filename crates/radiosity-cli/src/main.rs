@@ -998,24 +998,13 @@ fn export(args: ExportArgs) -> Result<()> {
     }
     let t = Instant::now();
     let ambient = !args.no_ambient;
-    let (scene, mesh) = (session.scene(), session.mesh());
-    let solution = session.solution();
-    let gathered = pipeline::gathered_vertex_values(scene, mesh, &solution, &display, ambient);
-    let baked = export::BakedMesh::with_vertex_values(
-        mesh,
-        &solution,
-        &export::BakeSettings {
-            shading: display.shading,
-            ambient,
-            exposure: args.exposure,
-        },
-        gathered.as_deref(),
-    );
-    let baked = if args.lightmap {
-        let settings = args.lightmap_settings();
-        // Texels show what the display shows: flat, Gouraud (averaged or gathered) or quadratic.
-        let shown = pipeline::display_mesh(scene, mesh, &solution, &display, ambient);
-        let map = export::lightmap::Lightmap::bake_display(scene, mesh, &shown, display.shading, &settings);
+    let (baked, lightmap) = session.bake(&radiosity::session::Bake {
+        display,
+        ambient,
+        exposure: args.exposure,
+        lightmap: args.lightmap.then(|| args.lightmap_settings()),
+    });
+    if let Some(map) = lightmap {
         let path = args.output.with_extension("lightmap.exr");
         map.image.save(&path, Exposure::Auto)?;
         let st = &map.stats;
@@ -1036,10 +1025,7 @@ fn export(args: ExportArgs) -> Result<()> {
             percent(st.seam_mismatch),
             percent(st.seam_mismatch_unstitched)
         );
-        baked.with_lightmap(&map)
-    } else {
-        baked
-    };
+    }
     export::write(&args.output, &baked)?;
     say!(
         "export:        {} ({} vertices, {} faces, {} shading, exposure scale {:.4}, {:.3} s)",

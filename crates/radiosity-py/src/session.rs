@@ -746,14 +746,81 @@ impl Session {
         Ok(Session::wrap(inner, name))
     }
 
-    /// Bakes the solution into vertex colours and writes a `.glb` or `.ply`; `exposure` is
-    /// `"auto"` or EV stops.
-    #[pyo3(signature = (path, exposure="auto"))]
-    fn export(&self, py: Python<'_>, path: PathBuf, exposure: &str) -> PyResult<()> {
+    /// Bakes the solution into vertex colours and writes a `.glb` or `.ply` (as `radiosity
+    /// export`); with `lightmap`, also an atlas beside it (`.lightmap.exr`, and in a `.glb` as
+    /// TEXCOORD_1 with an embedded sRGB PNG). Returns what was written, with the atlas's fill
+    /// rate and seam mismatch.
+    #[pyo3(signature = (path, exposure="auto", shading=None, ambient=true, lightmap=false, texels_per_metre=128.0, lightmap_padding=2))]
+    #[allow(clippy::too_many_arguments)]
+    fn export<'py>(
+        &self,
+        py: Python<'py>,
+        path: PathBuf,
+        exposure: &str,
+        shading: Option<&str>,
+        ambient: bool,
+        lightmap: bool,
+        texels_per_metre: f32,
+        lightmap_padding: u32,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        use radiosity::export::lightmap::LightmapSettings;
+        use radiosity::output::{self, EXPORT_EXTENSIONS};
         let exposure: Exposure = exposure
             .parse()
             .map_err(|e: String| scene_error(format!("exposure: {e}")))?;
-        self.with(py, |s| py.detach(|| s.export(&path, exposure)).map_err(py_err))
+        let shading = shading
+            .map(|s| s.parse::<Shading>().map_err(|e| scene_error(format!("shading: {e}"))))
+            .transpose()?;
+        output::check(&path, "an export", &["glb", "ply"], &[]).map_err(py_err)?;
+        debug_assert!(EXPORT_EXTENSIONS.contains(&"glb"));
+        let map_path = path.with_extension("lightmap.exr");
+        let lightmap = if lightmap {
+            let settings = LightmapSettings {
+                texels_per_metre,
+                padding: lightmap_padding,
+                ..Default::default()
+            };
+            settings
+                .validate()
+                .map_err(|e| scene_error(crate::errors::message(&e)))?;
+            output::check(&map_path, "a lightmap", &["exr"], &[]).map_err(py_err)?;
+            Some(settings)
+        } else {
+            None
+        };
+        let d = PyDict::new(py);
+        self.with(py, |s| {
+            let mut display = s.settings().display;
+            if let Some(v) = shading {
+                display.shading = v;
+            }
+            let bake = radiosity::session::Bake {
+                display,
+                ambient,
+                exposure,
+                lightmap,
+            };
+            let (baked, map) = py.detach(|| s.bake(&bake));
+            if let Some(map) = &map {
+                py.detach(|| map.image.save(&map_path, Exposure::Auto))
+                    .map_err(py_err)?;
+                let st = &map.stats;
+                d.set_item("lightmap", map_path.clone())?;
+                d.set_item("lightmap_size", (map.image.width, map.image.height))?;
+                d.set_item("charts", st.charts)?;
+                d.set_item("texels_per_metre", st.texels_per_metre)?;
+                d.set_item("fill_rate", st.fill_rate)?;
+                d.set_item("seam_mismatch", st.seam_mismatch)?;
+                d.set_item("seam_mismatch_unstitched", st.seam_mismatch_unstitched)?;
+            }
+            py.detach(|| radiosity::export::write(&path, &baked)).map_err(py_err)?;
+            d.set_item("path", path.clone())?;
+            d.set_item("vertices", baked.positions.len())?;
+            d.set_item("faces", baked.faces.len())?;
+            d.set_item("exposure_scale", baked.exposure_scale)?;
+            Ok(())
+        })?;
+        Ok(d)
     }
 
     /// Drops the mesh and solution now (also on leaving a `with` block).

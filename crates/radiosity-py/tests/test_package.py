@@ -243,6 +243,23 @@ def test_export_writes_a_gltf_with_the_display_mesh(cornell, tmp_path):
     assert mesh["triangles"].dtype == np.uint32
 
 
+def test_a_lightmapped_export_equals_the_cli_one(cornell, cli, tmp_path):
+    OpenEXR = need("OpenEXR")
+    mine = tmp_path / "mine.glb"
+    report = cornell.export(mine, lightmap=True, texels_per_metre=32)
+    assert report["vertices"] > 0 and 0 < report["fill_rate"] <= 1
+    theirs = tmp_path / "theirs.glb"
+    cli("export", "cornell-box", "-o", str(theirs), "--lightmap", "--texels-per-metre", "32", "--quiet")
+    # One library bake of the same solve: the same bytes, and the same atlas pixels.
+    assert mine.read_bytes() == theirs.read_bytes()
+    with OpenEXR.File(str(report["lightmap"])) as a, OpenEXR.File(str(theirs.with_suffix(".lightmap.exr"))) as b:
+        pa, pb = a.channels(), b.channels()
+        for key in pa:
+            np.testing.assert_array_equal(pa[key].pixels, pb[key].pixels)
+    with pytest.raises(radiosity.RadiosityError, match=r"\.glb"):
+        cornell.export(tmp_path / "x.fbx")
+
+
 def test_display_mesh_holds_the_element_values_when_flat(cornell):
     mesh = cornell.display_mesh(shading="flat", ambient=False)
     # Flat: each element its own vertices, so every displayed value is some element's B.

@@ -301,15 +301,43 @@ impl Session {
     /// Bakes the current solution into vertex colours as the display settings show it (with
     /// the ambient term) and writes a `.glb` or `.ply` ([`crate::export`]).
     pub fn export(&self, path: &Path, exposure: crate::render::Exposure) -> Result<(), crate::Error> {
-        let (mesh, solution, display) = (self.driver.mesh(), self.driver.solution(), &self.settings.display);
-        let gathered = pipeline::gathered_vertex_values(&self.scene, mesh, &solution, display, true);
-        let settings = crate::export::BakeSettings {
-            shading: display.shading,
+        let (baked, _) = self.bake(&Bake {
+            display: self.settings.display,
             ambient: true,
             exposure,
+            lightmap: None,
+        });
+        Ok(crate::export::write(path, &baked)?)
+    }
+
+    /// The current solution baked as `bake.display` shows it: vertex values (gathered ones
+    /// where the display gathers) and, with `bake.lightmap`, a lightmap atlas whose
+    /// coordinates the baked mesh carries. Write them with [`crate::export::write`] and
+    /// [`LinearImage::save`].
+    pub fn bake(&self, bake: &Bake) -> (crate::export::BakedMesh, Option<crate::export::lightmap::Lightmap>) {
+        let (scene, mesh, solution) = (&self.scene, self.driver.mesh(), self.driver.solution());
+        let gathered = pipeline::gathered_vertex_values(scene, mesh, &solution, &bake.display, bake.ambient);
+        let settings = crate::export::BakeSettings {
+            shading: bake.display.shading,
+            ambient: bake.ambient,
+            exposure: bake.exposure,
         };
         let baked = crate::export::BakedMesh::with_vertex_values(mesh, &solution, &settings, gathered.as_deref());
-        Ok(crate::export::write(path, &baked)?)
+        match &bake.lightmap {
+            None => (baked, None),
+            Some(lightmap) => {
+                // Texels show what the display shows: flat, Gouraud (averaged or gathered) or quadratic.
+                let shown = pipeline::display_mesh(scene, mesh, &solution, &bake.display, bake.ambient);
+                let map = crate::export::lightmap::Lightmap::bake_display(
+                    scene,
+                    mesh,
+                    &shown,
+                    bake.display.shading,
+                    lightmap,
+                );
+                (baked.with_lightmap(&map), Some(map))
+            }
+        }
     }
 
     /// The scene as described (editable, serde).
@@ -363,6 +391,19 @@ impl Session {
     pub fn iteration(&self) -> usize {
         self.driver.iterations()
     }
+}
+
+/// What [`Session::bake`] makes.
+#[derive(Clone, Copy, Debug)]
+pub struct Bake {
+    /// How element radiosities become displayed values (flat, Gouraud, quadratic).
+    pub display: crate::render::ShadingSettings,
+    /// Add the ambient term of an unconverged progressive solution.
+    pub ambient: bool,
+    /// Exposure of the 8-bit colours (vertex colours, the lightmap's PNG).
+    pub exposure: crate::render::Exposure,
+    /// Also bake a lightmap atlas with these settings (checked by their `validate()`).
+    pub lightmap: Option<crate::export::lightmap::LightmapSettings>,
 }
 
 /// Why a checkpoint cannot be resumed.

@@ -452,9 +452,24 @@ class Session:
         """A session from ``.radsol`` bytes (finished, or going on where it stopped)."""
         return Session(_radiosity.Session.from_bytes(data, name))
 
-    def export(self, path: str | os.PathLike, exposure: str | float = "auto") -> None:
-        """Bakes the solution into a ``.glb`` or ``.ply`` with vertex colours."""
-        self._native.export(os.fspath(path), str(exposure))
+    def export(
+        self,
+        path: str | os.PathLike,
+        exposure: str | float = "auto",
+        *,
+        shading: str | None = None,
+        ambient: bool = True,
+        lightmap: bool = False,
+        texels_per_metre: float = 128.0,
+        lightmap_padding: int = 2,
+    ) -> dict[str, Any]:
+        """Bakes the solution into a ``.glb`` or ``.ply`` with vertex colours, as ``radiosity
+        export`` does; ``lightmap=True`` also bakes an atlas (``PATH.lightmap.exr``, and in a
+        ``.glb`` the lightmap on TEXCOORD_1 as an embedded sRGB PNG). Returns what was written:
+        counts, the exposure scale, and the atlas's size, charts, fill rate and seam mismatch."""
+        return self._native.export(
+            os.fspath(path), str(exposure), shading, ambient, lightmap, texels_per_metre, lightmap_padding
+        )
 
     def close(self) -> None:
         """Frees the mesh and solution."""
