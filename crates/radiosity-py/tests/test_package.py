@@ -336,3 +336,30 @@ def test_scene_render_traces_without_a_solve():
     assert image.shape == (16, 16, 3) and image.max() > 0
     with pytest.raises(radiosity.SceneError, match="needs a solution"):
         radiosity.load("cornell-box").render(mode="radiosity")
+
+
+def test_progress_true_draws_a_tqdm_bar(capsys):
+    need("tqdm")
+    session = radiosity.load("cornell-box").solve(progress=True, max_iterations=40)
+    assert session.iteration == 40
+    # tqdm writes its bar to stderr: the description and the percentage sign show it ran.
+    err = capsys.readouterr().err
+    assert "solve cornell-box" in err and "%" in err
+
+
+def test_rendering_releases_the_gil(cornell):
+    ticks = 0
+    stop = threading.Event()
+
+    def count():
+        nonlocal ticks
+        while not stop.is_set():
+            ticks += 1
+            time.sleep(0.001)
+
+    counter = threading.Thread(target=count)
+    counter.start()
+    cornell.render("front", mode="gather", width=96, height=96, gather_rays=32)
+    stop.set()
+    counter.join()
+    assert ticks > 20
