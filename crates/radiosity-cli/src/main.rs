@@ -7,6 +7,7 @@
 //! With no arguments it renders the built-in Cornell box to `cornell-box.png`.
 
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
@@ -24,7 +25,8 @@ use radiosity::scene::{
     self, SceneDescription,
     builtin::{BUILTIN_SCENES, GENERATED_SCENES},
 };
-use radiosity::{Event, ImageSettings, PreparedScene, Session, StageSettings, Status, export, pipeline};
+use radiosity::solve::EnergyBalance;
+use radiosity::{CancelToken, Event, ImageSettings, PreparedScene, Session, StageSettings, Status, export, pipeline};
 
 #[derive(Parser)]
 #[command(
@@ -398,6 +400,7 @@ macro_rules! say {
 }
 
 fn main() {
+    install_signal_handlers();
     if let Err(e) = run() {
         eprintln!("error: {e:#}");
         std::process::exit(1);
@@ -581,9 +584,64 @@ fn size_mesh(scene: &PreparedScene, settings: &mut StageSettings, target: usize)
     }
 }
 
-/// Ctrl-C presses so far: the first stops the solve (which keeps its work), the second ends the
-/// process at once; either way the exit status is 130.
+/// Ctrl-C presses so far: the first stops a running solve (which keeps its work), the second,
+/// or a first with no solve running, ends the process at once; either way the exit status is 130.
 static INTERRUPTS: AtomicUsize = AtomicUsize::new(0);
+
+/// The cancel token of the solve running now, if any.
+static SOLVING: Mutex<Option<CancelToken>> = Mutex::new(None);
+
+/// Exit status after SIGTERM: 128 + 15, as a shell reports a process the signal ended.
+const EXIT_TERMINATED: i32 = 143;
+
+/// Marks a solve as running (for Ctrl-C) until dropped.
+struct Solving;
+
+impl Solving {
+    fn new(token: CancelToken) -> Self {
+        *SOLVING.lock().unwrap_or_else(|e| e.into_inner()) = Some(token);
+        Solving
+    }
+}
+
+impl Drop for Solving {
+    fn drop(&mut self) {
+        *SOLVING.lock().unwrap_or_else(|e| e.into_inner()) = None;
+    }
+}
+
+/// Ends the process at once with `status`, first removing the temporary files of writes in
+/// progress (the files they would replace stay as they were).
+fn abandon_writes_and_exit(status: i32) -> ! {
+    output::remove_temp_files();
+    std::process::exit(status)
+}
+
+/// Ctrl-C (SIGINT) and SIGTERM for the whole run. SIGTERM is blocked in every thread (they
+/// inherit the mask, so this runs before any starts) and taken by one waiting thread, which
+/// abandons the writes in progress and exits 143. Ctrl-C is `ctrlc`'s thread: see
+/// [`INTERRUPTS`].
+fn install_signal_handlers() {
+    use nix::sys::signal::{SigSet, Signal};
+    let mut term = SigSet::empty();
+    term.add(Signal::SIGTERM);
+    if term.thread_block().is_ok() {
+        std::thread::spawn(move || {
+            if term.wait().is_ok() {
+                abandon_writes_and_exit(EXIT_TERMINATED);
+            }
+        });
+    }
+    // Without a handler (one could not be installed) Ctrl-C simply ends the process.
+    let _ = ctrlc::set_handler(|| {
+        let first = INTERRUPTS.fetch_add(1, Ordering::SeqCst) == 0;
+        let solving = SOLVING.lock().ok().and_then(|s| s.clone());
+        match solving {
+            Some(token) if first => token.cancel(),
+            _ => abandon_writes_and_exit(130),
+        }
+    });
+}
 
 /// Where and how often a long solve saves itself.
 struct Checkpointing {
@@ -600,17 +658,7 @@ fn solve_scene(p: Prepared, quiet: bool, checkpoint: Option<&Checkpointing>) -> 
 /// Runs a session to its end with a progress bar and Ctrl-C handling, saving it atomically at
 /// each checkpoint period, and prints the summary.
 fn drive(mut session: Session, stem: &str, quiet: bool, checkpoint: Option<&Checkpointing>) -> Result<Session> {
-    let cancel = session.cancel_token();
-    // Without a handler (e.g. one already installed) Ctrl-C simply ends the process.
-    let _ = ctrlc::set_handler(move || {
-        if INTERRUPTS.fetch_add(1, Ordering::SeqCst) == 0 {
-            cancel.cancel();
-        } else {
-            // A write in progress would leave its temporary file: remove it, keep the old file.
-            output::remove_temp_files();
-            std::process::exit(130);
-        }
-    });
+    let _solving = Solving::new(session.cancel_token());
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -669,10 +717,7 @@ fn drive(mut session: Session, stem: &str, quiet: bool, checkpoint: Option<&Chec
         session.settings().mesh.meshing,
         session.mesh_time().as_secs_f64()
     );
-    say!(
-        "{}",
-        pipeline::summary(session.mesh(), &session.solution(), &session.settings().solve)
-    );
+    print_summary(&session);
     if session.status() == Status::Cancelled {
         say!("interrupted:   using the solution so far (with the ambient term)");
     }
@@ -740,11 +785,21 @@ fn load_solution(path: &Path, args: &SceneArgs) -> Result<Session> {
         session.scene().lights.len(),
         t.elapsed().as_secs_f64()
     );
+    print_summary(&session);
+    Ok(session)
+}
+
+/// Prints the solve's summary and energy balance, and warns of a form-factor deficit.
+fn print_summary(session: &Session) {
+    let solution = session.solution();
+    let balance = EnergyBalance::of(session.scene(), session.mesh(), &solution);
     say!(
         "{}",
-        pipeline::summary(session.mesh(), &session.solution(), &session.settings().solve)
+        pipeline::summary(session.mesh(), &solution, &session.settings().solve, &balance)
     );
-    Ok(session)
+    if let Some(w) = balance.deficit_warning() {
+        eprintln!("warning: {w}");
+    }
 }
 
 /// What an image is made from: a solved session, or the scene alone (Whitted, path tracing).

@@ -1120,3 +1120,158 @@ fn a_scene_that_is_not_a_regular_file_is_refused_like_a_mesh_file() {
     assert_eq!(run.status.code(), Some(1), "{err}");
     assert!(err.contains("/dev/zero") && err.contains("not a regular file"), "{err}");
 }
+
+/// The percentages of the `energy:` line of a summary, by label.
+fn energy_percent(stdout: &str, label: &str) -> f64 {
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("energy:"))
+        .unwrap_or_else(|| panic!("no energy line: {stdout}"));
+    let at = line.find(label).unwrap_or_else(|| panic!("no `{label}` in {line}")) + label.len();
+    line[at..]
+        .split_whitespace()
+        .next()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no number after `{label}` in {line}"))
+}
+
+#[test]
+fn energy_report_separates_openings_from_the_form_factor_deficit() {
+    let dir = temp_dir("energy");
+    let room = dir.join("room.toml");
+    std::fs::write(&room, OFFICE).unwrap();
+    // The closed room: no light leaves it, whatever the mesh; a coarse mesh (1.4 m elements,
+    // centre-point form factors between neighbours at the corners) creates power, a fine one
+    // conserves it within 1 %.
+    for (size, warned) in [("1.4", true), ("0.25", false)] {
+        let run = radiosity()
+            .arg("solve")
+            .arg(&room)
+            .args(["--element-size", size, "--patch-size", "1.4", "--quiet", "-o"])
+            .arg(dir.join("room.radsol"))
+            .output()
+            .unwrap();
+        let (out, err) = (
+            String::from_utf8_lossy(&run.stdout),
+            String::from_utf8_lossy(&run.stderr),
+        );
+        assert!(run.status.success(), "{err}");
+        assert_eq!(energy_percent(&out, "escaped through openings"), 0.0, "{out}");
+        let deficit = energy_percent(&out, "form-factor deficit");
+        assert_eq!(deficit.abs() > 1.0, warned, "element size {size}: {out}");
+        assert_eq!(err.contains("refine the mesh"), warned, "element size {size}: {err}");
+        assert_eq!(err.contains("--meshing discontinuity"), warned, "{err}");
+    }
+    // An open scene: a 4 m square floor (ρ = 0.5) 1 m under a point light. The light sends
+    // Ω/4π of its power to the floor, Ω = 4·atan(a²/(h·√(h² + 2a²))) with a = 2, h = 1; the
+    // floor sees nothing, so everything it reflects escapes too: 1 − (1 − ρ)·Ω/4π.
+    let open = dir.join("open.toml");
+    std::fs::write(
+        &open,
+        r#"
+[[material]]
+name = "floor"
+reflectance = [0.5, 0.5, 0.5]
+
+[[object]]
+name = "floor"
+material = "floor"
+shape = { type = "quad", corner = [-2, 0, 2], edge_u = [4, 0, 0], edge_v = [0, 0, -4] }
+
+[[light]]
+type = "point"
+name = "bulb"
+position = [0, 1, 0]
+power = [10, 10, 10]
+"#,
+    )
+    .unwrap();
+    let run = radiosity()
+        .arg("solve")
+        .arg(&open)
+        .args(["--element-size", "0.1", "--quiet", "-o"])
+        .arg(dir.join("open.radsol"))
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&run.stdout);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let omega = 4.0 * (4.0f64 / 3.0).atan();
+    let expected = 100.0 * (1.0 - 0.5 * omega / (4.0 * std::f64::consts::PI));
+    let escaped = energy_percent(&out, "escaped through openings");
+    // Printed to 0.1 %; up to the 1 % threshold's unshot 0.1 % is not sent yet; 4096 light
+    // rays and 0.1 m elements add ~0.1 %: 0.3 points covers them.
+    assert!(
+        (escaped - expected).abs() < 0.3,
+        "escaped {escaped} % vs {expected} %: {out}"
+    );
+    assert!(energy_percent(&out, "form-factor deficit").abs() < 1.0, "{out}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Sends `signal` (a `kill` name) to a child.
+fn send(child: &std::process::Child, signal: &str) {
+    let sent = Command::new("kill")
+        .args([&format!("-{signal}"), &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+}
+
+#[test]
+fn sigterm_keeps_the_old_output_removes_temp_files_and_exits_143() {
+    use radiosity::export::solution::read;
+    let dir = temp_dir("sigterm");
+    let out = dir.join("x.radsol");
+    let old = b"an old output the user wants kept".to_vec();
+    // During the solve: the old file is untouched.
+    std::fs::write(&out, &old).unwrap();
+    let child = radiosity()
+        .args(["solve", "cornell-box", "--element-size", "0.01", "--quiet", "-o"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    send(&child, "TERM");
+    let run = child.wait_with_output().unwrap();
+    assert_eq!(run.status.code(), Some(143), "{}", String::from_utf8_lossy(&run.stderr));
+    assert_eq!(std::fs::read(&out).unwrap(), old);
+    assert!(temp_files(&dir).is_empty(), "{:?}", temp_files(&dir));
+
+    // During a write: checkpoints of a large mesh are written all the time; SIGTERM as soon
+    // as a temporary file appears. The target is then the old file or a whole checkpoint.
+    let mut caught = 0;
+    for _ in 0..3 {
+        std::fs::write(&out, &old).unwrap();
+        let mut child = radiosity()
+            .args(["solve", "cornell-box", "--element-size", "0.01", "--quiet"])
+            .args(["--checkpoint-every", "0.001", "-o"])
+            .arg(&out)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let start = std::time::Instant::now();
+        while temp_files(&dir).is_empty() && start.elapsed() < std::time::Duration::from_secs(60) {
+            if child.try_wait().unwrap().is_some() {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_micros(200));
+        }
+        let writing = !temp_files(&dir).is_empty();
+        send(&child, "TERM");
+        let status = child.wait().unwrap();
+        if status.code() == Some(143) && writing {
+            caught += 1;
+        }
+        assert!(temp_files(&dir).is_empty(), "{:?}", temp_files(&dir));
+        let now = std::fs::read(&out).unwrap();
+        assert!(
+            now == old || read(&out).is_ok(),
+            "x.radsol is neither the old file nor a whole solution"
+        );
+    }
+    assert!(caught > 0, "no SIGTERM arrived during a write");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -6,7 +6,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// The suffix of the temporary files [`write_atomically`] writes beside a target:
 /// `.NAME.PID.N.radiosity-tmp`.
@@ -15,39 +15,51 @@ pub const TEMP_SUFFIX: &str = ".radiosity-tmp";
 /// Temporary files being written now, for [`remove_temp_files`].
 static LIVE_TEMPS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 static NEXT_TEMP: AtomicU64 = AtomicU64::new(0);
+/// Set by [`remove_temp_files`]: the process is ending, no new temporary file may be made.
+static CLOSING: AtomicBool = AtomicBool::new(false);
 
-/// Removes the temporary files of writes still in progress. For a signal handler that is about
-/// to end the process (Ctrl-C, SIGTERM): without it, an interrupted write leaves its temporary
-/// file behind (the next write to the same target removes it, see [`write_atomically`]).
+/// Removes the temporary files of writes still in progress, and makes later writes fail
+/// before they create one. For a handler that is about to end the process (Ctrl-C, SIGTERM)
+/// and runs on a thread of its own (as `ctrlc`'s and the CLI's do), not in a signal handler:
+/// it waits for a writer's brief hold of the list. Without it, an interrupted write leaves its
+/// temporary file behind (the next write to the same target removes it, see
+/// [`write_atomically`]).
 pub fn remove_temp_files() {
+    CLOSING.store(true, Ordering::SeqCst);
     remove_temp_files_under(Path::new(""));
 }
 
 /// [`remove_temp_files`] for the temporary files under `dir` (all of them for an empty path).
 fn remove_temp_files_under(dir: &Path) {
-    // A handler may run while a writer holds the lock: never wait for it.
-    if let Ok(mut live) = LIVE_TEMPS.try_lock() {
-        live.retain(|tmp| {
-            if tmp.starts_with(dir) {
-                let _ = std::fs::remove_file(tmp);
-                false
-            } else {
-                true
-            }
-        });
-    }
+    let mut live = LIVE_TEMPS.lock().unwrap_or_else(|e| e.into_inner());
+    live.retain(|tmp| {
+        if tmp.starts_with(dir) {
+            let _ = std::fs::remove_file(tmp);
+            false
+        } else {
+            true
+        }
+    });
 }
 
-fn register(tmp: &Path) {
-    if let Ok(mut live) = LIVE_TEMPS.lock() {
-        live.push(tmp.to_path_buf());
+/// Creates the temporary file and lists it, under the list's lock, so that
+/// [`remove_temp_files`] either removes it or runs first and refuses it.
+fn create_registered(tmp: &Path) -> std::io::Result<std::fs::File> {
+    let mut live = LIVE_TEMPS.lock().unwrap_or_else(|e| e.into_inner());
+    if CLOSING.load(Ordering::SeqCst) {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::Interrupted,
+            "the process is ending",
+        ));
     }
+    let file = std::fs::OpenOptions::new().write(true).create_new(true).open(tmp)?;
+    live.push(tmp.to_path_buf());
+    Ok(file)
 }
 
 fn unregister(tmp: &Path) {
-    if let Ok(mut live) = LIVE_TEMPS.lock() {
-        live.retain(|p| p != tmp);
-    }
+    let mut live = LIVE_TEMPS.lock().unwrap_or_else(|e| e.into_inner());
+    live.retain(|p| p != tmp);
 }
 
 /// Writes a file the way a database would: `write` fills a buffered temporary file in the
@@ -94,9 +106,8 @@ where
         std::process::id(),
         NEXT_TEMP.fetch_add(1, Ordering::Relaxed)
     ));
-    register(&tmp);
+    let file = create_registered(&tmp)?;
     let result = (|| {
-        let file = std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp)?;
         let mut out = std::io::BufWriter::new(file);
         write(&mut out)?;
         out.flush()?;

@@ -383,11 +383,10 @@ pub fn room_camera(scene: &PreparedScene) -> Option<Camera> {
     })
 }
 
-/// A short human summary of a solve.
-pub fn summary(mesh: &Mesh, solution: &Solution, settings: &SolveSettings) -> String {
+/// A short human summary of a solve, with its energy balance (from [`EnergyBalance::of`]).
+pub fn summary(mesh: &Mesh, solution: &Solution, settings: &SolveSettings, b: &EnergyBalance) -> String {
     let s = &solution.stats;
-    let b = EnergyBalance::of(mesh, solution);
-    let pct = |x: glam::Vec3| 100.0 * solve::power_of(x) / solve::power_of(b.emitted).max(f32::MIN_POSITIVE);
+    let pct = |x: glam::Vec3| b.percent(x);
     let ff = s.form_factor_time.as_secs_f64();
     let rays_per_s = if ff > 0.0 { s.rays as f64 / ff } else { 0.0 };
     let mut levels = Vec::new();
@@ -422,7 +421,7 @@ pub fn summary(mesh: &Mesh, solution: &Solution, settings: &SolveSettings) -> St
          form factors:  {} ({} shadow rays, {:.2} M rays/s), {:.3} s, {:.1} MiB held\n\
          solve:         {} with {} iterations, {:.3} s{}\n\
          unshot:        {:.3} % of emitted power (threshold {:.3} %)\n\
-         energy:        emitted {:.3} W = absorbed {:.1} % + unshot {:.1} % + escaped {:.1} %{hierarchy}",
+         energy:        emitted {:.3} W = absorbed {:.1} % + unshot {:.1} % + escaped through openings {:.1} % + form-factor deficit {:.1} %{hierarchy}",
         mesh.elements.len(),
         mesh.patches.len(),
         mesh.vertices.len(),
@@ -441,6 +440,7 @@ pub fn summary(mesh: &Mesh, solution: &Solution, settings: &SolveSettings) -> St
         pct(b.absorbed),
         pct(b.unshot),
         pct(b.escaped),
+        pct(b.deficit),
     )
 }
 

@@ -11,6 +11,7 @@ pub mod gauss_seidel;
 pub mod hierarchical;
 pub mod jacobi;
 pub mod matrix;
+pub mod openings;
 pub mod progressive;
 pub mod vertex_gather;
 

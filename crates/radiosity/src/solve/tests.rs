@@ -134,7 +134,7 @@ fn closed_room_radiates_emitted_power_over_one_minus_rho() {
     let mesh = testing::mesh(&scene, 0.05, 0.2);
     let s = testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-4);
     let sol = solve(&scene, &mesh, &s, &Silent).unwrap();
-    let balance = EnergyBalance::of(&mesh, &sol);
+    let balance = EnergyBalance::of(&scene, &mesh, &sol);
     let expected = balance.emitted / (1.0 - rho);
     let total = balance.radiated + balance.unshot / (1.0 - rho);
     let err = ((total - expected) / expected).abs().max_element();
@@ -142,11 +142,66 @@ fn closed_room_radiates_emitted_power_over_one_minus_rho() {
     // room's edges, and 16 shadow rays per pair leave visibility noise of a few percent per
     // pair that largely averages out over thousands of pairs. 1 % bounds both at this mesh.
     assert!(err < 0.01, "radiated {total} vs Φ/(1 − ρ) = {expected} (err {err})");
-    // And the budget closes: nothing escapes a closed room beyond the same error.
+    // And the budget closes: no ray leaves a closed room, so nothing escapes (a ray slipping
+    // through a seam between two walls would count: 1e-4 allows a few of the ~10⁵ rays), and
+    // the form-factor deficit is bounded by the same 1 % as the radiated power.
+    assert!((balance.escaped / balance.emitted).max_element() < 1e-4, "{balance:?}");
     assert!(
-        (balance.escaped / balance.emitted).abs().max_element() < 0.01,
+        (balance.deficit / balance.emitted).abs().max_element() < 0.01,
         "{balance:?}"
     );
+}
+
+/// A 1 m square emitter (E = 1 W/m², ρ = 0) facing down `height` m above a 1 m square floor of
+/// reflectance `rho`: nothing else, so all that leaves toward no surface escapes.
+fn square_lamp_over_floor(height: f32, rho: f32) -> crate::scene::SceneDescription {
+    use crate::scene::{MaterialDesc, Shape};
+    let lamp = testing::object(
+        "lamp",
+        "lamp",
+        Shape::Quad {
+            corner: [-0.5, height, -0.5],
+            edge_u: [1.0, 0.0, 0.0],
+            edge_v: [0.0, 0.0, 1.0],
+        },
+    );
+    testing::floor_scene(
+        MaterialDesc::diffuse("floor", [rho; 3], [0.0; 3]),
+        0.5,
+        vec![MaterialDesc::diffuse("lamp", [0.0; 3], [1.0; 3])],
+        vec![lamp],
+        vec![],
+    )
+}
+
+#[test]
+fn open_scene_escapes_one_minus_the_analytic_form_factor() {
+    // Two opposed unit squares a distance c apart, F from Howell's catalogue (C-11), the same
+    // both ways. The lamp sends A·E; F of it reaches the floor, which sends ρ·F·A·E, all of
+    // which either returns to the black lamp (F) or escapes (1 − F). Escaped: A·E·(1 − F)(1 + ρF).
+    let (c, rho) = (0.5f32, 0.5f32);
+    let f = testing::catalogue::parallel_rectangles(1.0, 1.0, c as f64) as f32;
+    let expected = (1.0 - f) * (1.0 + rho * f);
+    let scene = testing::prepare(&square_lamp_over_floor(c, rho));
+    let mesh = testing::mesh(&scene, 0.05, 0.25);
+    for method in [FormFactorMethod::RayCast, FormFactorMethod::Hemicube] {
+        let s = testing::solve_settings(Solver::Progressive, method, 1e-6);
+        let sol = solve(&scene, &mesh, &s, &Silent).unwrap();
+        let b = EnergyBalance::of(&scene, &mesh, &sol);
+        let escaped = b.escaped.x / b.emitted.x;
+        let deficit = b.deficit.x / b.emitted.x;
+        eprintln!("{method}: F {f}, escaped {escaped} vs (1 − F)(1 + ρF) = {expected}, deficit {deficit}");
+        // The open fraction is estimated with 64 stratified rays on each of 800 elements
+        // (statistical error ~0.1 % of the total), and the floor's radiosity comes from
+        // centre-point form factors (midpoint-rule error ~0.1 % at 5 cm elements 0.5 m away):
+        // 1 % of the emitted power is well above both and far below the escaped 70 %.
+        assert!(
+            (escaped - expected).abs() < 0.01,
+            "{method}: escaped {escaped} vs {expected}"
+        );
+        // What is not absorbed, unshot or escaped is the form factors' own error, small here.
+        assert!(deficit.abs() < 0.01, "{method}: deficit {deficit}");
+    }
 }
 
 #[test]
@@ -214,10 +269,26 @@ fn point_light_first_shot_gives_i_cos_over_r_squared_with_every_solver() {
             assert!((sol.direct_irradiance[i] - expected).abs().max_element() < 1e-5 * expected.max_element());
             assert!((sol.radiosity[i] - 0.5 * expected).abs().max_element() < 1e-5 * expected.max_element());
         }
-        // Light escaping the open floor is accounted for as escaped, not lost.
-        let b = EnergyBalance::of(&mesh, &sol);
+        // Light escaping the open floor is accounted for as escaped, not lost: the light sends
+        // Ω/4π of its power to the floor (Ω the floor's solid angle from it), the floor sees
+        // nothing and sends all it reflects away: escaped = P·(1 − (1 − ρ)·Ω/4π).
+        let b = EnergyBalance::of(&scene, &mesh, &sol);
         assert_eq!(b.emitted, light.power);
-        assert!(b.escaped.min_element() > 0.0);
+        let h = light.position.y as f64;
+        let corner = |x: f64, z: f64| (x * z / (h * (h * h + x * x + z * z).sqrt())).atan();
+        let (x0, x1) = (-2.0 - light.position.x as f64, 2.0 - light.position.x as f64);
+        let (z0, z1) = (-2.0 - light.position.z as f64, 2.0 - light.position.z as f64);
+        let omega = corner(x1, z1) - corner(x0, z1) - corner(x1, z0) + corner(x0, z0);
+        let share = omega / (4.0 * std::f64::consts::PI);
+        let expected = 1.0 - 0.5 * share;
+        let escaped = (b.escaped.x / b.emitted.x) as f64;
+        // 4096 stratified directions from the light put ~0.1 % noise on its open share, and the
+        // floor's Σ H·A is a midpoint rule over 0.25 m elements 1.5 m from the light (~0.5 %
+        // of the floor's share): 0.5 % of the power covers both.
+        assert!(
+            (escaped - expected).abs() < 5e-3,
+            "{solver}: escaped {escaped} vs {expected}"
+        );
     }
 }
 

@@ -134,7 +134,7 @@ fn closed_room_radiates_emitted_power_over_one_minus_rho() {
     for (epsilon, gather) in [(0.03f32, false), (0.01, false), (0.03, true), (0.01, true)] {
         let s = if gather { gathered(epsilon) } else { settings(epsilon) };
         let sol = solve_any(&scene, &mesh, &s, &Silent).unwrap();
-        let balance = EnergyBalance::of(&mesh, &sol);
+        let balance = EnergyBalance::of(&scene, &mesh, &sol);
         let expected = balance.emitted / (1.0 - rho);
         let err = ((balance.radiated - expected) / expected).abs().max_element();
         // Power goes astray where coarse light meets occlusion inside a receiver (the floor under
@@ -151,9 +151,11 @@ fn closed_room_radiates_emitted_power_over_one_minus_rho() {
             "ε {epsilon}: radiated {} vs Φ/(1 − ρ) = {expected} (err {err})",
             balance.radiated
         );
-        // What is not radiated was absorbed: nothing escapes a closed room but that loss.
+        // What is not radiated was absorbed: nothing escapes a closed room (no ray leaves it;
+        // 1e-4 allows a few rays through seams), and the links' error shows as deficit.
+        assert!((balance.escaped / balance.emitted).max_element() < 1e-4, "{balance:?}");
         assert!(
-            (balance.escaped / balance.emitted).abs().max_element() < 2.0 * epsilon,
+            (balance.deficit / balance.emitted).abs().max_element() < 2.0 * epsilon,
             "{balance:?}"
         );
     }
@@ -301,7 +303,7 @@ fn clusters_keep_links_linear_in_the_number_of_small_surfaces() {
         if cubes == 512 {
             // Thousands of one-element surfaces still conserve energy: the closed room's
             // identity within the same ε/3 as `closed_room_radiates_emitted_power_over_one_minus_rho`.
-            let balance = EnergyBalance::of(&mesh, &sol);
+            let balance = EnergyBalance::of(&scene, &mesh, &sol);
             let expected = balance.emitted / (1.0 - rho);
             let err = ((balance.radiated - expected) / expected).abs().max_element();
             assert!(
@@ -1093,7 +1095,7 @@ fn a_lamp_just_under_the_ceiling_of_a_small_box_lights_it() {
     let mesh = crate::mesh::uniform::mesh(&scene, crate::pipeline::mesh_settings(&desc.settings).uniform);
     for s in [settings(0.1), gathered(0.1)] {
         let sol = solve_any(&scene, &mesh, &s, &Silent).unwrap();
-        let balance = EnergyBalance::of(&mesh, &sol);
+        let balance = EnergyBalance::of(&scene, &mesh, &sol);
         let absorbed = (balance.absorbed / balance.emitted).max_element();
         // A closed box absorbs what its lamp emits; the closed-room test above bounds the
         // hierarchy's power error by ε/3 there.
