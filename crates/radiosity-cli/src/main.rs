@@ -402,6 +402,14 @@ macro_rules! say {
 fn main() {
     install_signal_handlers();
     if let Err(e) = run() {
+        // Warnings that came before the error may explain it (a missing MTL file).
+        let before = e
+            .chain()
+            .filter_map(|c| c.downcast_ref::<radiosity::SceneError>())
+            .find(|s| !s.warnings().is_empty());
+        for w in before.map(|s| s.warnings()).unwrap_or_default() {
+            eprintln!("warning: {w}");
+        }
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
@@ -1144,6 +1152,11 @@ fn grid(args: GridArgs) -> Result<()> {
         radiosity::grid::short(s.mean)
     );
     say!("uniformity:    U0 = min/mean = {:.3}", s.uniformity);
+    if s.max <= 0.0 {
+        eprintln!(
+            "warning: every value of the grid is zero: no lit surface or light is visible from the work plane {plane} (is it outside the scene, or facing away from the light?)"
+        );
+    }
     say!("output:        {} and {}", csv.display(), png.display());
     Ok(())
 }

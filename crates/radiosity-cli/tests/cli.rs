@@ -1275,3 +1275,41 @@ fn sigterm_keeps_the_old_output_removes_temp_files_and_exits_143() {
     assert!(caught > 0, "no SIGTERM arrived during a write");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn warnings_before_a_failing_error_are_printed_first() {
+    let dir = temp_dir("warn-then-fail");
+    let obj = dir.join("dark.obj");
+    std::fs::write(
+        &obj,
+        "mtllib gone.mtl\nusemtl lamp\nv 0 0 0\nv 1 0 0\nv 1 0 1\nf 1 2 3\n",
+    )
+    .unwrap();
+    let run = radiosity().arg("render").arg(&obj).arg("--quiet").output().unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success());
+    let warning = err.find("warning:").unwrap_or_else(|| panic!("no warning: {err}"));
+    let error = err.find("error:").unwrap_or_else(|| panic!("no error: {err}"));
+    assert!(warning < error, "{err}");
+    assert!(err[warning..error].contains("gone.mtl"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_grid_outside_the_scene_warns_that_it_sees_nothing() {
+    let dir = temp_dir("grid-outside");
+    let scene = dir.join("office.toml");
+    std::fs::write(&scene, OFFICE).unwrap();
+    let run = radiosity()
+        .arg("grid")
+        .arg(&scene)
+        .args(["--plane", "y=100", "--spacing", "1", "--quiet", "-o"])
+        .arg(dir.join("g.csv"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    assert!(err.contains("outside the scene"), "{err}");
+    assert!(err.contains("every value of the grid is zero"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

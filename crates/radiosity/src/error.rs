@@ -65,6 +65,17 @@ pub enum Invalid {
     NonPlanarPolygon { vertex: usize, distance_m: f32 },
     #[error("polygon is not convex at vertex {vertex}")]
     NonConvexPolygon { vertex: usize },
+    #[error("polygon is self-intersecting: its edge {first}–{first_end} crosses its edge {second}–{second_end}")]
+    SelfIntersectingPolygon {
+        first: usize,
+        first_end: usize,
+        second: usize,
+        second_end: usize,
+    },
+    #[error(
+        "vertex {vertex} has a coordinate {value:e} m, outside the supported range ±{limit:e} m (positions are single precision: far out, neighbouring vertices merge)"
+    )]
+    CoordinateOutOfRange { vertex: usize, value: f32, limit: f32 },
     #[error("unknown material `{name}`; defined materials: {known}")]
     UnknownMaterial { name: String, known: String },
     #[error("mesh `{file}` was not imported: load the scene with `load_file` or call `resolve_meshes`")]
@@ -135,12 +146,70 @@ pub enum SceneError {
     },
     #[error("scene `{name}` is not generated, so it takes no size; generated scenes: {generated}")]
     NotGenerated { name: String, generated: String },
+    /// An error that came after warnings which may explain it (a missing MTL file): reads as
+    /// the error; [`SceneError::warnings`] gives the warnings, to print first.
+    #[error(transparent)]
+    AfterWarnings(Box<Warned>),
+}
+
+/// An error with the warnings issued before it (see [`SceneError::AfterWarnings`]).
+#[derive(Debug)]
+pub struct Warned {
+    pub warnings: Vec<String>,
+    pub error: SceneError,
+}
+
+impl std::fmt::Display for Warned {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.error.fmt(f)
+    }
+}
+
+impl std::error::Error for Warned {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        std::error::Error::source(&self.error)
+    }
 }
 
 impl SceneError {
+    /// `self` with `warnings` (issued before it) attached; no change when there are none.
+    pub fn after_warnings(self, warnings: &[String]) -> SceneError {
+        if warnings.is_empty() {
+            return self;
+        }
+        match self {
+            SceneError::AfterWarnings(mut w) => {
+                let mut all = warnings.to_vec();
+                all.append(&mut w.warnings);
+                w.warnings = all;
+                SceneError::AfterWarnings(w)
+            }
+            error => SceneError::AfterWarnings(Box::new(Warned {
+                warnings: warnings.to_vec(),
+                error,
+            })),
+        }
+    }
+
+    /// The warnings issued before this error (empty for most errors).
+    pub fn warnings(&self) -> &[String] {
+        match self {
+            SceneError::AfterWarnings(w) => &w.warnings,
+            _ => &[],
+        }
+    }
+
+    /// The error itself, without the warnings before it.
+    pub fn without_warnings(&self) -> &SceneError {
+        match self {
+            SceneError::AfterWarnings(w) => &w.error,
+            e => e,
+        }
+    }
+
     /// The semantic problem, if this is a validation error.
     pub fn invalid_kind(&self) -> Option<&Invalid> {
-        match self {
+        match self.without_warnings() {
             SceneError::Invalid { kind, .. } => Some(kind),
             _ => None,
         }
@@ -148,7 +217,7 @@ impl SceneError {
 
     /// The location, if the error has one.
     pub fn location(&self) -> Option<&Location> {
-        match self {
+        match self.without_warnings() {
             SceneError::Syntax { location, .. } | SceneError::Invalid { location, .. } => Some(location),
             _ => None,
         }

@@ -570,3 +570,59 @@ fn mesh_files_load_directly_when_they_emit() {
     assert_eq!(desc.cameras.len(), 1);
     assert_eq!(desc.lights.len(), 2);
 }
+
+// --- Messages that name the real cause (issue 19) -------------------------------------------
+
+#[test]
+fn an_obj_face_of_two_vertices_is_dropped_with_a_warning_naming_its_line() {
+    let dir = folder("two_vertex_face");
+    write(&dir, "lamp.mtl", "newmtl lamp\nKd 0.5 0.5 0.5\nKe 1 1 1\n");
+    let obj = write(
+        &dir,
+        "edge.obj",
+        "mtllib lamp.mtl\nusemtl lamp\nv 0 0 0\nv 1 0 0\nv 1 0 1\nf 1 2\nf 1 2 3\n",
+    );
+    let loaded = scene::load_file_with_warnings(&obj).unwrap();
+    assert_eq!(loaded.description.objects.len(), 1, "the triangle stays");
+    let warning = format!("{}: line 6: face with 2 vertices dropped", obj.display());
+    assert!(
+        loaded.warnings.iter().any(|w| w.starts_with(&warning)),
+        "{:?}",
+        loaded.warnings
+    );
+}
+
+#[test]
+fn a_binary_file_named_obj_is_not_a_text_obj_file() {
+    let dir = folder("binary_obj");
+    let path = dir.join("image.obj");
+    // The first bytes of a PNG file: the signature (with a NUL-free line end) and an IHDR chunk.
+    std::fs::write(&path, b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR\0\0\0\x10").unwrap();
+    let e = import::import_file(&path, "image", &ImportOptions::default()).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!("{}: line 1: not a text OBJ file (binary data)", path.display())
+    );
+}
+
+#[test]
+fn the_missing_mtl_warning_comes_with_the_error_it_explains() {
+    let dir = folder("missing_mtl_error");
+    // The emission was in the missing MTL file: the import has no emitter.
+    let obj = write(
+        &dir,
+        "dark.obj",
+        "mtllib gone.mtl\nusemtl lamp\nv 0 0 0\nv 1 0 0\nv 1 0 1\nf 1 2 3\n",
+    );
+    let e = scene::load_file_with_warnings(&obj).unwrap_err();
+    assert!(e.to_string().contains("no emitter"), "{e}");
+    assert!(
+        !e.to_string().contains("gone.mtl"),
+        "the warning is not folded into the message: {e}"
+    );
+    assert!(
+        e.warnings().iter().any(|w| w.contains("`gone.mtl` not found")),
+        "{:?}",
+        e.warnings()
+    );
+}

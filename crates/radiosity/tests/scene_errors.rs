@@ -924,3 +924,83 @@ fn built_in_scene_files_load() {
         assert!(!scene.objects.is_empty() && !scene.cameras.is_empty(), "{name}");
     }
 }
+
+// --- Messages that name the real cause (issue 19) -------------------------------------------
+
+/// A red quad object named `name`, four lines long.
+fn quad_object(name: &str) -> String {
+    format!(
+        "[[object]]\nname = \"{name}\"\nmaterial = \"red\"\nshape = {{ type = \"quad\", corner = [0, 0, 0], edge_u = [1, 0, 0], edge_v = [0, 0, 1] }}\n"
+    )
+}
+
+#[test]
+fn two_objects_with_one_name_are_refused_like_two_materials() {
+    let e = parse(&format!("{RED}{}\n{}", quad_object("wall"), quad_object("wall")));
+    assert!(
+        matches!(e.invalid_kind(), Some(Invalid::DuplicateName { kind: "object", name }) if name == "wall"),
+        "{e:?}"
+    );
+    // RED is lines 1–4, the first object 5–8, a blank line, the second object from line 10.
+    let m = e.to_string();
+    assert!(m.starts_with("scene.toml:11:"), "{m}");
+    assert!(m.contains("object name `wall` is defined twice"), "{m}");
+}
+
+#[test]
+fn a_bow_tie_polygon_is_self_intersecting_not_collinear() {
+    // In the y = 0 plane, (x, z): a symmetric bow-tie, whose signed areas cancel, and a lopsided
+    // one, whose net area is not zero; edges 0–1 and 2–3 cross in both.
+    for vertices in [
+        "[[0, 0, 0], [1, 0, 1], [1, 0, 0], [0, 0, 1]]",
+        "[[0, 0, 0], [3, 0, 1], [3, 0, 0], [0, 0, 2]]",
+    ] {
+        let e = parse(&format!(
+            "{RED}[[object]]\nname = \"tie\"\nmaterial = \"red\"\nshape = {{ type = \"polygon\", vertices = {vertices} }}\n"
+        ));
+        let m = e.to_string();
+        assert!(
+            matches!(
+                e.invalid_kind(),
+                Some(Invalid::SelfIntersectingPolygon {
+                    first: 0,
+                    first_end: 1,
+                    second: 2,
+                    second_end: 3
+                })
+            ),
+            "{vertices}: {e:?}"
+        );
+        assert!(m.contains("self-intersecting") && !m.contains("collinear"), "{m}");
+    }
+    // Really collinear vertices keep their own message.
+    let e = parse(&format!(
+        "{RED}[[object]]\nname = \"line\"\nmaterial = \"red\"\nshape = {{ type = \"polygon\", vertices = [[0, 0, 0], [1, 0, 0], [2, 0, 0]] }}\n"
+    ));
+    assert!(e.to_string().contains("zero area (collinear vertices)"), "{e}");
+}
+
+#[test]
+fn a_huge_box_is_out_of_the_coordinate_range_not_coincident() {
+    let e = parse(&format!(
+        "{RED}[[object]]\nname = \"huge\"\nmaterial = \"red\"\nshape = {{ type = \"box\", min = [-1e30, -1e30, -1e30], max = [1e30, 1e30, 1e30] }}\n"
+    ));
+    let m = e.to_string();
+    assert!(
+        matches!(e.invalid_kind(), Some(Invalid::CoordinateOutOfRange { value, limit, .. }) if value.abs() == 1e30 && *limit == 1e9),
+        "{e:?}"
+    );
+    assert!(
+        m.contains("outside the supported range") && !m.contains("coincide"),
+        "{m}"
+    );
+}
+
+#[test]
+fn json_type_errors_name_the_field_path() {
+    let src = "{\n  \"material\": [\n    { \"name\": \"red\", \"reflectance\": \"red\" }\n  ]\n}\n";
+    let e = parse_json(src, Some(Path::new("scene.json"))).unwrap_err();
+    let m = e.to_string();
+    assert!(m.starts_with("scene.json:3:"), "{m}");
+    assert!(m.contains("at `material[0].reflectance`: invalid type: string"), "{m}");
+}

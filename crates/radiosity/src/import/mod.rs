@@ -259,6 +259,11 @@ impl<'a> Builder<'a> {
         self.out.warnings.push(message.into());
     }
 
+    /// The warnings so far, for an error that ends the import.
+    pub(crate) fn take_warnings(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.out.warnings)
+    }
+
     /// A unique, label-prefixed name of a kind (`material`, `camera`, `light`).
     pub(crate) fn unique_name(&mut self, kind: &'static str, name: &str) -> String {
         let base = format!("{}/{name}", self.out.label);

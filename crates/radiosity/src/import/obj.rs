@@ -68,7 +68,7 @@ pub fn import(
             ),
         ));
     }
-    prescan(bytes, file, limits)?;
+    let face_warnings = prescan(bytes, file, limits)?;
 
     let mut builder = Builder::new(file, label, limits);
     let warnings = RefCell::new(Vec::new());
@@ -102,14 +102,29 @@ pub fn import(
     };
     let mut reader = LineReader::new(bytes);
     let loaded = tobj::load_obj_buf(&mut reader, &load_options, material_loader);
+    // Warnings so far (a missing MTL file, a dropped face) go with a later error.
+    let mut so_far = face_warnings;
+    so_far.extend(warnings.take());
     if let Some(e) = mtl_error.take() {
-        return Err(e);
+        return Err(e.after_warnings(&so_far));
     }
-    let (models, materials) = loaded.map_err(|e| error(file, reader.element(), e.to_string()))?;
-    for w in warnings.take() {
+    let (models, materials) =
+        loaded.map_err(|e| error(file, reader.element(), e.to_string()).after_warnings(&so_far))?;
+    for w in so_far {
         builder.warn(w);
     }
+    import_models(builder, &models, materials, options, file).map_err(|(e, warnings)| e.after_warnings(&warnings))
+}
 
+/// The models and materials `tobj` read, through the builder; an error comes with the
+/// builder's warnings.
+fn import_models(
+    mut builder: Builder<'_>,
+    models: &[tobj::Model],
+    materials: Result<Vec<tobj::Material>, tobj::LoadError>,
+    options: &ImportOptions,
+    file: &Path,
+) -> Result<Imported, (SceneError, Vec<String>)> {
     let materials = materials.unwrap_or_default();
     let mut names = Vec::with_capacity(materials.len());
     for m in &materials {
@@ -117,10 +132,13 @@ pub fn import(
         let ke = m.emissive.unwrap_or([0.0; 3]).map(|e| e * options.emission_scale);
         for (key, value) in [("Kd", kd), ("Ke", ke)] {
             if value.iter().any(|v| !v.is_finite()) {
-                return Err(error(
-                    file,
-                    format!("material `{}`", m.name),
-                    format!("{key} {value:?} is not finite"),
+                return Err((
+                    error(
+                        file,
+                        format!("material `{}`", m.name),
+                        format!("{key} {value:?} is not finite"),
+                    ),
+                    builder.take_warnings(),
                 ));
             }
         }
@@ -128,7 +146,7 @@ pub fn import(
     }
 
     let mut without_material = 0usize;
-    for model in &models {
+    for model in models {
         let mesh = &model.mesh;
         let object = if model.name.is_empty() || model.name == "unnamed_object" {
             "mesh"
@@ -164,7 +182,9 @@ pub fn import(
                     .map(|&i| fetch(&mesh.normals, i))
                     .collect()
             });
-            builder.face(object, &material, &vertices, normals.as_deref())?;
+            if let Err(e) = builder.face(object, &material, &vertices, normals.as_deref()) {
+                return Err((e, builder.take_warnings()));
+            }
             start += arity;
         }
     }
@@ -177,8 +197,10 @@ pub fn import(
     Ok(builder.finish())
 }
 
-/// Checks the limits and every face index before `tobj` allocates, naming the line.
-fn prescan(bytes: &[u8], file: &Path, limits: &Limits) -> Result<(), SceneError> {
+/// Checks the limits and every face index before `tobj` allocates, naming the line, and that
+/// the file is text. Returns warnings for faces of fewer than 3 vertices (dropped).
+fn prescan(bytes: &[u8], file: &Path, limits: &Limits) -> Result<Vec<String>, SceneError> {
+    let mut warnings = Vec::new();
     let lines = || bytes.split(|&b| b == b'\n');
     // Texture and normal indices count only where the file has any (tobj ignores them otherwise).
     let mut any_vt = false;
@@ -193,6 +215,10 @@ fn prescan(bytes: &[u8], file: &Path, limits: &Limits) -> Result<(), SceneError>
     let (mut v, mut vt, mut vn, mut faces) = (0usize, 0usize, 0usize, 0usize);
     for (number, line) in lines().enumerate() {
         let at = || format!("line {}", number + 1);
+        // NUL or invalid UTF-8: an image, archive or other binary file with an .obj name.
+        if line.contains(&0) || std::str::from_utf8(line).is_err() {
+            return Err(error(file, at(), "not a text OBJ file (binary data)"));
+        }
         let Some(word) = first_word(line) else { continue };
         let count = match word {
             b"v" => &mut v,
@@ -221,6 +247,13 @@ fn prescan(bytes: &[u8], file: &Path, limits: &Limits) -> Result<(), SceneError>
         }
         let text = String::from_utf8_lossy(line);
         let corners: Vec<&str> = text.split_whitespace().skip(1).collect();
+        if word == b"f" && corners.len() < 3 {
+            warnings.push(format!(
+                "{}: face with {} vertices dropped (a face needs at least 3)",
+                at(),
+                corners.len()
+            ));
+        }
         if corners.len() > limits.max_face_vertices {
             return Err(error(
                 file,
@@ -278,7 +311,7 @@ fn prescan(bytes: &[u8], file: &Path, limits: &Limits) -> Result<(), SceneError>
             }
         }
     }
-    Ok(())
+    Ok(warnings)
 }
 
 fn first_word(line: &[u8]) -> Option<&[u8]> {

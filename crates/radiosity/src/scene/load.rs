@@ -31,18 +31,20 @@ pub fn load_file_with_warnings(path: &Path) -> Result<Loaded, SceneError> {
     let mut warnings = Vec::new();
     if import::is_mesh_file(path) {
         let imported = import::import_file(path, &import::file_label(path), &ImportOptions::default())?;
+        // The import's warnings often say why a check fails (a missing MTL file has the
+        // emission): they go with the error rather than being lost with the scene.
+        let w: Vec<String> = imported
+            .warnings
+            .iter()
+            .map(|w| format!("{}: {w}", path.display()))
+            .collect();
         if !imported.has_emitter() {
-            // The import's warnings often say why (a missing MTL file has the emission): they
-            // go with the error rather than being lost with the scene.
-            let mut message = String::from("no emitter; add lights in a scene file that references this mesh");
-            for w in &imported.warnings {
-                message.push_str(&format!(" (after the warning: {w})"));
-            }
-            return Err(import::error(path, "scene", message));
+            let message = "no emitter; add lights in a scene file that references this mesh";
+            return Err(import::error(path, "scene", message).after_warnings(&w));
         }
-        warnings.extend(imported.warnings.iter().cloned());
+        warnings.extend(w.iter().cloned());
         let description = imported.into_description();
-        validate::check(&description).map_err(|e| invalid(e, Some(path.to_path_buf()), None))?;
+        validate::check(&description).map_err(|e| invalid(e, Some(path.to_path_buf()), None).after_warnings(&w))?;
         return Ok(Loaded { description, warnings });
     }
     // The limits of mesh files: a regular file (not `/dev/zero` or a FIFO) of at most 512 MiB.
@@ -94,8 +96,9 @@ fn toml(source: &str, file: Option<&Path>, warnings: &mut Vec<String>) -> Result
         };
         invalid(e, file.map(Path::to_path_buf), offset.map(|o| line_column(source, o)))
     };
-    resolve(&mut desc, file, warnings, &locate)?;
-    validate::check(&desc).map_err(locate)?;
+    validate::check_object_names(&desc).map_err(locate)?;
+    resolve(&mut desc, file, warnings, &locate).map_err(|e| e.after_warnings(warnings))?;
+    validate::check(&desc).map_err(|e| locate(e).after_warnings(warnings))?;
     Ok(desc)
 }
 
@@ -106,17 +109,29 @@ pub fn parse_json(source: &str, file: Option<&Path>) -> Result<SceneDescription,
 }
 
 fn json(source: &str, file: Option<&Path>, warnings: &mut Vec<String>) -> Result<SceneDescription, SceneError> {
-    let mut desc: SceneDescription = serde_json::from_str(source).map_err(|e| SceneError::Syntax {
+    let syntax = |e: &serde_json::Error, path: Option<String>| SceneError::Syntax {
         location: Location {
             file: file.map(Path::to_path_buf),
             line_column: Some((e.line(), e.column())),
             object: None,
         },
-        message: strip_json_position(&e.to_string()),
+        message: match path {
+            Some(p) => format!("at `{p}`: {}", strip_json_position(&e.to_string())),
+            None => strip_json_position(&e.to_string()),
+        },
+    };
+    // Through serde_path_to_error, so that a value error names its field (`object[2].shape.min`).
+    let mut de = serde_json::Deserializer::from_str(source);
+    let mut desc: SceneDescription = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let data = e.inner().is_data();
+        let path = (data && e.path().iter().next().is_some()).then(|| e.path().to_string());
+        syntax(e.inner(), path)
     })?;
+    de.end().map_err(|e| syntax(&e, None))?;
     let locate = |e: PathError| invalid(e, file.map(Path::to_path_buf), None);
-    resolve(&mut desc, file, warnings, &locate)?;
-    validate::check(&desc).map_err(locate)?;
+    validate::check_object_names(&desc).map_err(locate)?;
+    resolve(&mut desc, file, warnings, &locate).map_err(|e| e.after_warnings(warnings))?;
+    validate::check(&desc).map_err(|e| locate(e).after_warnings(warnings))?;
     Ok(desc)
 }
 
@@ -126,7 +141,7 @@ fn json(source: &str, file: Option<&Path>, warnings: &mut Vec<String>) -> Result
 pub fn resolve_meshes(desc: &mut SceneDescription, dir: &Path) -> Result<Vec<String>, SceneError> {
     let mut warnings = Vec::new();
     let file = dir.join("scene");
-    resolve(desc, Some(&file), &mut warnings, &|e| invalid(e, None, None))?;
+    resolve(desc, Some(&file), &mut warnings, &|e| invalid(e, None, None)).map_err(|e| e.after_warnings(&warnings))?;
     Ok(warnings)
 }
 

@@ -150,6 +150,34 @@ impl Checker<'_> {
     }
 }
 
+/// Refuses two objects of a scene file with the same name, as two materials or cameras are
+/// refused. Run on the file's own objects, before meshes are imported: an imported mesh gives
+/// each of its faces its object's name.
+pub fn check_object_names(desc: &SceneDescription) -> Result<()> {
+    let c = Checker {
+        object: String::new(),
+        _desc: desc,
+    };
+    let mut names: HashMap<&str, usize> = HashMap::new();
+    for (i, o) in desc.objects.iter().enumerate() {
+        let Some(name) = &o.name else { continue };
+        if names.insert(name.as_str(), i).is_some() {
+            let c = Checker {
+                object: format!("object \"{name}\""),
+                ..c
+            };
+            return Err(c.err(
+                ValuePath::default().key("object").index(i).key("name"),
+                Invalid::DuplicateName {
+                    kind: "object",
+                    name: name.clone(),
+                },
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Checks every value of the description and builds its world polygons.
 pub fn check(desc: &SceneDescription) -> Result<Checked> {
     let root = ValuePath::default();
@@ -692,17 +720,48 @@ fn check_shape(c: &Checker, shape: &Shape, path: &ValuePath) -> Result<()> {
     Ok(())
 }
 
-/// Checks a world polygon: non-degenerate, planar, convex. Returns its unit normal.
+/// Largest world coordinate, m (as for imported meshes): beyond it f32 positions are too coarse
+/// for the ray offsets and element sizes of a room-scale scene.
+pub const MAX_COORDINATE: f32 = 1e9;
+
+/// Checks a world polygon: coordinates in range, non-degenerate, not self-intersecting, planar,
+/// convex. Returns its unit normal.
 fn check_polygon(c: &Checker, vertices: &[Vec3], path: &ValuePath, face: usize) -> Result<Vec3> {
-    let size = vertices
-        .iter()
-        .map(|p| (*p - vertices[0]).length())
-        .fold(0.0f32, f32::max);
     // Tessellated shapes have no vertex list in the file: point at the shape.
     let vertex = |i: usize| match path.0.last() {
         Some(Segment::Key("vertices")) => path.index(i),
         _ => path.clone(),
     };
+    for (i, v) in vertices.iter().enumerate() {
+        if let Some(&value) = v.to_array().iter().find(|x| x.abs() > MAX_COORDINATE) {
+            return Err(c.err(
+                vertex(i),
+                Invalid::CoordinateOutOfRange {
+                    vertex: i,
+                    value,
+                    limit: MAX_COORDINATE,
+                },
+            ));
+        }
+    }
+    let crossing = |n: Vec3| {
+        crossing_edges(vertices, n).map(|(i, j)| {
+            let k = vertices.len();
+            c.err(
+                path.clone(),
+                Invalid::SelfIntersectingPolygon {
+                    first: i,
+                    first_end: (i + 1) % k,
+                    second: j,
+                    second_end: (j + 1) % k,
+                },
+            )
+        })
+    };
+    let size = vertices
+        .iter()
+        .map(|p| (*p - vertices[0]).length())
+        .fold(0.0f32, f32::max);
     let at = |what: &str| {
         if face == 0 {
             what.to_string()
@@ -722,6 +781,12 @@ fn check_polygon(c: &Checker, vertices: &[Vec3], path: &ValuePath, face: usize) 
         }
     }
     let Some(n) = geometry::normal(vertices) else {
+        // Signed areas that cancel: a bow-tie, unless the vertices really lie on one line.
+        if let Some(plane) = spanned_normal(vertices, size)
+            && let Some(e) = crossing(plane)
+        {
+            return Err(e);
+        }
         return Err(c.err(
             path.clone(),
             Invalid::DegeneratePolygon {
@@ -736,7 +801,49 @@ fn check_polygon(c: &Checker, vertices: &[Vec3], path: &ValuePath, face: usize) 
         return Err(c.err(vertex(v), Invalid::NonPlanarPolygon { vertex: v, distance_m }));
     }
     if let Some(v) = geometry::non_convex_vertex(vertices, n) {
+        if let Some(e) = crossing(n) {
+            return Err(e);
+        }
         return Err(c.err(vertex(v), Invalid::NonConvexPolygon { vertex: v }));
     }
     Ok(n)
+}
+
+/// The unit normal of the plane that vertex 0 and two others span best, or `None` when every
+/// vertex lies within 1e-6 of `size` of one line.
+fn spanned_normal(vertices: &[Vec3], size: f32) -> Option<Vec3> {
+    let mut best = Vec3::ZERO;
+    for i in 1..vertices.len() {
+        for j in i + 1..vertices.len() {
+            let n = (vertices[i] - vertices[0]).cross(vertices[j] - vertices[0]);
+            if n.length_squared() > best.length_squared() {
+                best = n;
+            }
+        }
+    }
+    // |cross| = base × height: a height under 1e-6 of the size is collinear at f32 precision.
+    (best.length() > 1e-6 * size * size).then(|| best.normalize())
+}
+
+/// The first two non-adjacent edges (by start vertex) that properly cross, projected onto the
+/// plane of normal `n`.
+fn crossing_edges(vertices: &[Vec3], n: Vec3) -> Option<(usize, usize)> {
+    let (t, b) = geometry::orthonormal_basis(n);
+    let p: Vec<(f64, f64)> = vertices.iter().map(|v| (v.dot(t) as f64, v.dot(b) as f64)).collect();
+    let k = p.len();
+    let orient = |a: (f64, f64), b: (f64, f64), c: (f64, f64)| (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0);
+    for i in 0..k {
+        for j in i + 2..k {
+            if i == 0 && j == k - 1 {
+                continue;
+            }
+            let (a, b2, c2, d) = (p[i], p[(i + 1) % k], p[j], p[(j + 1) % k]);
+            let (o1, o2) = (orient(a, b2, c2), orient(a, b2, d));
+            let (o3, o4) = (orient(c2, d, a), orient(c2, d, b2));
+            if o1 * o2 < 0.0 && o3 * o4 < 0.0 {
+                return Some((i, j));
+            }
+        }
+    }
+    None
 }
