@@ -13,7 +13,7 @@ seconds="${1:-60}"
 shift || true
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
-    targets=(scene_toml scene_json import_obj import_gltf)
+    targets=(scene_toml scene_json import_obj import_gltf radsol cli_args)
 fi
 
 if ! rustup toolchain list | grep -q '^nightly'; then
@@ -38,6 +38,18 @@ cp crates/radiosity/scenes/*.toml fuzz/corpus/scene_toml/
 seed scene_json minimal.json '{"material":[{"name":"w","reflectance":[0.5,0.5,0.5],"emission":[1,1,1]}],"object":[{"material":"w","shape":{"type":"box","min":[0,0,0],"max":[1,1,1],"inside":true}}]}'
 seed import_obj quad.obj $'v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\no quad\nf 1//1 2//1 3//1 4//1\ng l\nf -4 -3 -2 -1\nf 1 2 3 4 1\n'
 seed import_gltf triangle.gltf '{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0,"translation":[1,2,3]}],"meshes":[{"primitives":[{"attributes":{"POSITION":0},"mode":4}]}],"buffers":[{"byteLength":36,"uri":"data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAA"}],"bufferViews":[{"buffer":0,"byteLength":36}],"accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}]}'
+mkdir -p fuzz/corpus/radsol
+if [ ! -e fuzz/corpus/radsol/cornell.radsol ]; then
+    cargo run -q -p radiosity-cli -- solve cornell-box --element-size 0.3 --quiet -o fuzz/corpus/radsol/cornell.radsol >/dev/null
+fi
+# Command lines: arguments separated by NUL bytes (written with `tr`, as shell strings hold none).
+seed_argv() {
+    mkdir -p fuzz/corpus/cli_args
+    printf '%s' "$2" | tr '|' '\0' > "fuzz/corpus/cli_args/$1"
+}
+seed_argv render 'render|cornell-box|--width|64|-o|x.png'
+seed_argv grid 'grid|office|--plane|y=0.8|--region|0,0,4,3|--spacing|0.5'
+seed_argv solve 'solve|cornell-box|--solver|jacobi|--checkpoint-every|1|-o|x.radsol'
 
 status=0
 for target in "${targets[@]}"; do
