@@ -113,18 +113,18 @@ pub fn import(
     for w in so_far {
         builder.warn(w);
     }
-    import_models(builder, &models, materials, options, file).map_err(|(e, warnings)| e.after_warnings(&warnings))
+    import_models(builder, &models, materials, options, file)
 }
 
 /// The models and materials `tobj` read, through the builder; an error comes with the
-/// builder's warnings.
+/// builder's warnings (see [`SceneError::after_warnings`]).
 fn import_models(
     mut builder: Builder<'_>,
     models: &[tobj::Model],
     materials: Result<Vec<tobj::Material>, tobj::LoadError>,
     options: &ImportOptions,
     file: &Path,
-) -> Result<Imported, (SceneError, Vec<String>)> {
+) -> Result<Imported, SceneError> {
     let materials = materials.unwrap_or_default();
     let mut names = Vec::with_capacity(materials.len());
     for m in &materials {
@@ -132,14 +132,12 @@ fn import_models(
         let ke = m.emissive.unwrap_or([0.0; 3]).map(|e| e * options.emission_scale);
         for (key, value) in [("Kd", kd), ("Ke", ke)] {
             if value.iter().any(|v| !v.is_finite()) {
-                return Err((
-                    error(
-                        file,
-                        format!("material `{}`", m.name),
-                        format!("{key} {value:?} is not finite"),
-                    ),
-                    builder.take_warnings(),
-                ));
+                let e = error(
+                    file,
+                    format!("material `{}`", m.name),
+                    format!("{key} {value:?} is not finite"),
+                );
+                return Err(e.after_warnings(&builder.take_warnings()));
             }
         }
         names.push(builder.material(&m.name, kd, ke));
@@ -183,7 +181,7 @@ fn import_models(
                     .collect()
             });
             if let Err(e) = builder.face(object, &material, &vertices, normals.as_deref()) {
-                return Err((e, builder.take_warnings()));
+                return Err(e.after_warnings(&builder.take_warnings()));
             }
             start += arity;
         }
