@@ -110,6 +110,19 @@ fn thousands_of_damaged_radsol_files_give_errors_not_panics() {
 }
 
 #[test]
+fn payload_lengths_at_the_ends_of_the_range_are_errors() {
+    // Found by the radsol fuzz target: a payload length near u64::MAX overflowed the header
+    // length added to it in the "truncated" message.
+    let good = real_file();
+    for len in [u64::MAX, u64::MAX - 33, u64::MAX / 2, good.len() as u64] {
+        let mut b = good.clone();
+        b[22..30].copy_from_slice(&len.to_le_bytes());
+        let e = solution::decode(&b).unwrap_err();
+        assert!(!e.to_string().is_empty());
+    }
+}
+
+#[test]
 fn every_truncation_of_a_radsol_file_is_an_error() {
     let good = real_file();
     // Every prefix of the header and a stride through the payload (a cut anywhere is missing

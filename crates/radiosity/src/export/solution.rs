@@ -425,7 +425,8 @@ pub fn decode(bytes: &[u8]) -> Result<SavedSolution, SolutionFileError> {
     let available = (bytes.len() - HEADER_LEN) as u64;
     if payload_len > available {
         return Err(SolutionFileError::Truncated {
-            expected: HEADER_LEN as u64 + payload_len,
+            // A hostile length near u64::MAX must not overflow.
+            expected: (HEADER_LEN as u64).saturating_add(payload_len),
             actual: bytes.len() as u64,
         });
     }
