@@ -7,400 +7,28 @@
 //! With no arguments it renders the built-in Cornell box to `cornell-box.png`.
 
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use clap::{Args, Parser, Subcommand};
+use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use radiosity::enums::{FormFactorMethod, Meshing, RenderMode, Shading, Solver, VertexRadiosity};
-use radiosity::grid::{Region, WorkPlane};
-use radiosity::options::help;
+use radiosity::enums::{Meshing, Shading, Solver};
+use radiosity::grid::WorkPlane;
 use radiosity::output::{self, EXPORT_EXTENSIONS, IMAGE_EXTENSIONS};
-use radiosity::ray::RayBackend;
-use radiosity::render::{Exposure, ToneMap};
+use radiosity::render::Exposure;
 use radiosity::scene::{
     self, SceneDescription,
     builtin::{BUILTIN_SCENES, GENERATED_SCENES},
 };
-use radiosity::{Event, ImageSettings, PreparedScene, Session, StageSettings, Status, export, pipeline};
+use radiosity::solve::EnergyBalance;
+use radiosity::{CancelToken, Event, ImageSettings, PreparedScene, Session, StageSettings, Status, export, pipeline};
 
-#[derive(Parser)]
-#[command(
-    name = "radiosity",
-    version,
-    about = "Global illumination by the radiosity method",
-    long_about = "Global illumination by the radiosity method: meshes a scene into patches and \
-                  elements, computes form factors with visibility, solves B = E + ρFB, and renders \
-                  the viewpoint-independent solution from any number of cameras.\n\n\
-                  With no command, renders the built-in Cornell box to cornell-box.png."
-)]
-struct Cli {
-    #[command(subcommand)]
-    command: Option<Command>,
-}
+mod args;
 
-#[derive(Subcommand)]
-enum Command {
-    /// Solve a scene (or load a saved solution) and render it to an image (PNG, EXR or HDR by
-    /// extension).
-    Render(Box<RenderArgs>),
-    /// Solve a scene and save the solution (.radsol) for `render --solution` and `export`.
-    Solve(Box<SolveArgs>),
-    /// Bake a solution (a .radsol, or a scene solved now) into a .glb or .ply with vertex colours.
-    Export(Box<ExportArgs>),
-    /// Illuminance on a work plane: a CSV of grid points and a false-colour PNG with a legend.
-    Grid(Box<GridArgs>),
-    /// List the built-in scenes.
-    Scenes,
-    /// Render the lecture's comparison pictures from the built-in scenes into OUT_DIR, with an
-    /// index.html showing them side by side with their settings and timings.
-    Gallery(GalleryArgs),
-}
-
-#[derive(Args)]
-struct GridArgs {
-    #[command(flatten)]
-    scene: SceneArgs,
-
-    /// The work plane: `y=H` (horizontal at height H m, facing up), or `x=…`/`z=…` (facing +x/+z).
-    #[arg(long, allow_hyphen_values = true)]
-    plane: WorkPlane,
-
-    /// Distance between grid points, m.
-    #[arg(long, default_value_t = 0.25)]
-    spacing: f32,
-
-    /// The rectangle to cover, `u0,v0,u1,v1` in the plane's axes (x,z for `y=…`; z,y for `x=…`;
-    /// x,y for `z=…`). Defaults to the scene's bounds.
-    #[arg(long, allow_hyphen_values = true)]
-    region: Option<Region>,
-
-    /// CSV output (x, y, z, illuminance r, g, b and luminance). Defaults to SCENE-grid.csv.
-    #[arg(short, long)]
-    output: Option<PathBuf>,
-
-    /// False-colour PNG output. Defaults to the CSV's name with `.png`.
-    #[arg(long)]
-    png: Option<PathBuf>,
-
-    /// Shadow rays per area light per grid point (rounded to a square).
-    #[arg(long, default_value_t = 16)]
-    light_rays: u32,
-
-    /// Hemisphere rays per grid point for indirect light (rounded up to a square).
-    #[arg(long, default_value_t = 256)]
-    gather_rays: u32,
-
-    /// Do not add the ambient term to an unconverged progressive solution.
-    #[arg(long)]
-    no_ambient: bool,
-}
-
-#[derive(Args)]
-struct GalleryArgs {
-    /// Folder for the images and index.html (created if missing).
-    out_dir: PathBuf,
-    /// Image width in pixels.
-    #[arg(long, default_value_t = 320)]
-    width: u32,
-    /// Image height in pixels.
-    #[arg(long, default_value_t = 320)]
-    height: u32,
-    /// Samples per pixel of the path-traced references.
-    #[arg(long, default_value_t = 256)]
-    spp: u32,
-    /// Hemisphere rays per shading point for final gather.
-    #[arg(long, default_value_t = 64)]
-    gather_rays: u32,
-}
-
-/// Where the scene comes from and how it is meshed and solved: shared by `render`, `solve`,
-/// `export` and `grid`. The options named like a `[settings]` key override it; their help is
-/// the library's doc of that key (`radiosity::options`).
-#[derive(Args)]
-struct SceneArgs {
-    /// A scene file (.toml or .json), a mesh file with emitters (.obj, .gltf, .glb), or the name
-    /// of a built-in scene (see `radiosity scenes`); `export` also takes a saved solution
-    /// (.radsol). Defaults to `cornell-box`.
-    scene: Option<String>,
-
-    /// Target element count: a generated scene (`office`) picks its desk grid and element size
-    /// to meet it; any other scene its uniform element and patch edge (keeping their ratio).
-    #[arg(long)]
-    size: Option<usize>,
-
-    #[arg(long, value_enum, help = help("solver"))]
-    solver: Option<Solver>,
-    #[arg(long = "form-factors", value_enum, help = help("form_factors"))]
-    form_factors: Option<FormFactorMethod>,
-    #[arg(long, help = help("element_size"))]
-    element_size: Option<f32>,
-    #[arg(long, help = help("patch_size"))]
-    patch_size: Option<f32>,
-    #[arg(long, help = help("threshold"))]
-    threshold: Option<f32>,
-    #[arg(long, help = help("max_iterations"))]
-    max_iterations: Option<usize>,
-    #[arg(long, help = help("shadow_rays"))]
-    shadow_rays: Option<u32>,
-    #[arg(long, help = help("hemicube_resolution"))]
-    hemicube_resolution: Option<u32>,
-    #[arg(long, help = help("seed"))]
-    seed: Option<u64>,
-    #[arg(long, value_enum, help = help("meshing"))]
-    meshing: Option<Meshing>,
-    #[arg(long, value_enum, help = help("vertex_radiosity"))]
-    vertex_radiosity: Option<VertexRadiosity>,
-    #[arg(long, help = help("adaptive_threshold"))]
-    adaptive_threshold: Option<f32>,
-    #[arg(long, help = help("adaptive_absolute"))]
-    adaptive_absolute: Option<f32>,
-    #[arg(long, help = help("min_element_size"))]
-    min_element_size: Option<f32>,
-    #[arg(long, help = help("max_subdivisions"))]
-    max_subdivisions: Option<u8>,
-    #[arg(long, help = help("hierarchical_epsilon"))]
-    hierarchical_epsilon: Option<f32>,
-    #[arg(long, help = help("hierarchical_min_area"))]
-    hierarchical_min_area: Option<f32>,
-    #[arg(long, help = help("hierarchical_tolerance"))]
-    hierarchical_tolerance: Option<f32>,
-    #[arg(long, help = help("hierarchical_final_gather"))]
-    hierarchical_final_gather: Option<bool>,
-
-    /// Largest full form-factor matrix to allocate, in GiB (matrix solvers) [default: 8].
-    #[arg(long)]
-    matrix_memory_gib: Option<f64>,
-
-    /// Ray-casting backend.
-    #[arg(long, value_enum, default_value = "obvhs")]
-    ray_backend: RayBackend,
-
-    /// No progress bar.
-    #[arg(short, long)]
-    quiet: bool,
-}
-
-impl SceneArgs {
-    /// The options that change the mesh or the solve, by flag, where given: they make no sense
-    /// for a solution that is already solved.
-    fn solve_options_given(&self) -> Vec<String> {
-        let mut given = Vec::new();
-        let mut check = |key: &str, is: bool| {
-            if is {
-                given.push(format!("--{}", key.replace('_', "-")));
-            }
-        };
-        check("size", self.size.is_some());
-        check("matrix_memory_gib", self.matrix_memory_gib.is_some());
-        let mut probe = scene::Settings::default();
-        let before = probe.clone();
-        // Every `[settings]` key of a meshing or solving stage that the flags would change.
-        self.apply(&mut probe);
-        for o in radiosity::options::OPTIONS {
-            if o.stage != radiosity::options::Stage::Display && changed(&before, &probe, o.key) {
-                check(o.key, true);
-            }
-        }
-        given
-    }
-
-    /// Copies the given overrides into a scene file's settings; an element size alone also
-    /// raises the patch size to it.
-    fn apply(&self, s: &mut scene::Settings) {
-        macro_rules! copy {
-            ($($field:ident),+) => {
-                $(if let Some(v) = self.$field {
-                    s.$field = v;
-                })+
-            };
-        }
-        if let Some(v) = self.element_size {
-            s.element_size = v;
-            if self.patch_size.is_none() {
-                s.patch_size = s.patch_size.max(v);
-            }
-        }
-        copy!(
-            solver,
-            form_factors,
-            meshing,
-            vertex_radiosity,
-            patch_size,
-            threshold,
-            max_iterations,
-            shadow_rays,
-            hemicube_resolution,
-            seed,
-            adaptive_threshold,
-            adaptive_absolute,
-            min_element_size,
-            max_subdivisions,
-            hierarchical_epsilon,
-            hierarchical_min_area,
-            hierarchical_tolerance,
-            hierarchical_final_gather
-        );
-    }
-
-    fn scene_spec(&self) -> &str {
-        self.scene.as_deref().unwrap_or("cornell-box")
-    }
-
-    /// The input files this command reads (an output must not be one of them).
-    fn inputs(&self) -> Vec<PathBuf> {
-        let path = PathBuf::from(self.scene_spec());
-        let mut inputs = vec![path.clone()];
-        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj")) {
-            inputs.push(path.with_extension("mtl"));
-        }
-        inputs
-    }
-}
-
-/// Whether the setting `key` differs between `a` and `b` (compared as TOML values, so every
-/// key of [`radiosity::options::OPTIONS`] is covered without a list of its own).
-fn changed(a: &scene::Settings, b: &scene::Settings, key: &str) -> bool {
-    let table = |s: &scene::Settings| toml::Table::try_from(s).ok().and_then(|t| t.get(key).cloned());
-    table(a) != table(b)
-}
-
-#[derive(Args)]
-struct RenderArgs {
-    #[command(flatten)]
-    scene: SceneArgs,
-
-    /// Render a saved solution (from `radiosity solve`) instead of solving a scene.
-    #[arg(long, value_name = "FILE.radsol", conflicts_with = "scene")]
-    solution: Option<PathBuf>,
-
-    /// Finish an unfinished saved solve (see `solve --checkpoint-every`), then render it.
-    #[arg(long, value_name = "FILE.radsol", conflicts_with_all = ["scene", "solution"])]
-    resume: Option<PathBuf>,
-
-    /// Output image; `.png` is sRGB with exposure, `.exr`/`.hdr` linear radiance in W/(m²·sr).
-    /// Defaults to SCENE.png. With several cameras, `-CAMERA` is added before the extension.
-    #[arg(short, long)]
-    output: Option<PathBuf>,
-
-    /// Camera to render: a camera name from the scene, or `all`. Defaults to the first camera.
-    #[arg(long)]
-    camera: Option<String>,
-
-    #[arg(long, value_enum, help = help("shading"))]
-    shading: Option<Shading>,
-
-    /// Image width in pixels.
-    #[arg(long, default_value_t = 512)]
-    width: u32,
-
-    /// Image height in pixels.
-    #[arg(long, default_value_t = 512)]
-    height: u32,
-
-    /// Supersampling: N×N primary rays per pixel (1 to 16).
-    #[arg(long, default_value_t = 2)]
-    supersampling: u32,
-
-    /// How to make the image from the solution (or, for `whitted` and `path`, from the scene alone).
-    #[arg(long, value_enum, default_value = "radiosity")]
-    render: RenderMode,
-
-    /// Samples per pixel of the path tracer (`--render path`).
-    #[arg(long, default_value_t = 256)]
-    spp: u32,
-
-    /// Hemisphere rays per shading point for final gather (`--render gather`).
-    #[arg(long, default_value_t = 64)]
-    gather_rays: u32,
-
-    /// Exposure for PNG output: `auto`, or EV stops (radiance × 2^EV).
-    #[arg(long, default_value = "auto", allow_hyphen_values = true)]
-    exposure: Exposure,
-
-    /// Draw the element edges over the image.
-    #[arg(long)]
-    show_mesh: bool,
-
-    /// Tone curve for PNG output.
-    #[arg(long, value_enum, default_value = "clamp")]
-    tonemap: ToneMap,
-
-    /// Do not add the ambient term to an unconverged progressive solution.
-    #[arg(long)]
-    no_ambient: bool,
-}
-
-#[derive(Args)]
-struct SolveArgs {
-    #[command(flatten)]
-    scene: SceneArgs,
-
-    /// The saved solution (.radsol); defaults to SCENE.radsol (or the --resume file).
-    #[arg(short, long)]
-    output: Option<PathBuf>,
-
-    /// Save the solve so far to the output every SECONDS (atomically, marked unfinished), so a
-    /// killed solve can go on with --resume. Uniform and discontinuity meshing.
-    #[arg(long, value_name = "SECONDS")]
-    checkpoint_every: Option<f64>,
-
-    /// Go on with an unfinished solve saved by --checkpoint-every or an interrupted `solve`,
-    /// with its own settings, to the same answer an uninterrupted solve gives.
-    #[arg(long, value_name = "FILE.radsol", conflicts_with = "scene")]
-    resume: Option<PathBuf>,
-}
-
-#[derive(Args)]
-struct ExportArgs {
-    #[command(flatten)]
-    scene: SceneArgs,
-
-    /// Output: `.glb` (binary glTF 2.0) or `.ply` (binary PLY), with the solution baked into
-    /// vertex colours; or `.obj` (+ `.mtl`), the scene's surfaces and materials.
-    #[arg(short, long)]
-    output: PathBuf,
-
-    /// `gouraud`: vertex radiosities averaged over the elements around each vertex; `flat`: every
-    /// element its own vertices and colour. Defaults to the scene's shading.
-    #[arg(long, value_enum)]
-    shading: Option<Shading>,
-
-    /// Exposure of the baked colours: `auto`, or EV stops (radiance × 2^EV).
-    #[arg(long, default_value = "auto", allow_hyphen_values = true)]
-    exposure: Exposure,
-
-    /// Do not add the ambient term to an unconverged progressive solution.
-    #[arg(long)]
-    no_ambient: bool,
-
-    /// Also bake a lightmap atlas (OUTPUT with `.lightmap.exr`: linear radiance B/π, as
-    /// `--shading` displays it); a .glb gets its coordinates as TEXCOORD_1 and embeds it as an
-    /// 8-bit sRGB PNG (the exposure of COLOR_0) bound as the emissive texture on texCoord 1.
-    #[arg(long)]
-    lightmap: bool,
-
-    /// Lightmap texel density, texels per metre on every chart (lowered when the atlas would
-    /// exceed 8192 texels a side).
-    #[arg(long, default_value_t = 128.0)]
-    texels_per_metre: f32,
-
-    /// Lightmap gutter around each chart, texels (filled from the chart's edge texels).
-    #[arg(long, default_value_t = 2)]
-    lightmap_padding: u32,
-}
-
-impl ExportArgs {
-    fn lightmap_settings(&self) -> export::lightmap::LightmapSettings {
-        export::lightmap::LightmapSettings {
-            texels_per_metre: self.texels_per_metre,
-            padding: self.lightmap_padding,
-            ..Default::default()
-        }
-    }
-}
+use args::*;
 
 /// `println!` that ends the process quietly when stdout is closed (`radiosity … | head`).
 macro_rules! say {
@@ -413,7 +41,16 @@ macro_rules! say {
 }
 
 fn main() {
+    install_signal_handlers();
     if let Err(e) = run() {
+        // Warnings that came before the error may explain it (a missing MTL file).
+        let before = e
+            .chain()
+            .filter_map(|c| c.downcast_ref::<radiosity::SceneError>())
+            .find(|s| !s.warnings().is_empty());
+        for w in before.map(|s| s.warnings()).unwrap_or_default() {
+            eprintln!("warning: {w}");
+        }
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
@@ -596,9 +233,64 @@ fn size_mesh(scene: &PreparedScene, settings: &mut StageSettings, target: usize)
     }
 }
 
-/// Ctrl-C presses so far: the first stops the solve (which keeps its work), the second ends the
-/// process at once; either way the exit status is 130.
+/// Ctrl-C presses so far: the first stops a running solve (which keeps its work), the second,
+/// or a first with no solve running, ends the process at once; either way the exit status is 130.
 static INTERRUPTS: AtomicUsize = AtomicUsize::new(0);
+
+/// The cancel token of the solve running now, if any.
+static SOLVING: Mutex<Option<CancelToken>> = Mutex::new(None);
+
+/// Exit status after SIGTERM: 128 + 15, as a shell reports a process the signal ended.
+const EXIT_TERMINATED: i32 = 143;
+
+/// Marks a solve as running (for Ctrl-C) until dropped.
+struct Solving;
+
+impl Solving {
+    fn new(token: CancelToken) -> Self {
+        *SOLVING.lock().unwrap_or_else(|e| e.into_inner()) = Some(token);
+        Solving
+    }
+}
+
+impl Drop for Solving {
+    fn drop(&mut self) {
+        *SOLVING.lock().unwrap_or_else(|e| e.into_inner()) = None;
+    }
+}
+
+/// Ends the process at once with `status`, first removing the temporary files of writes in
+/// progress (the files they would replace stay as they were).
+fn abandon_writes_and_exit(status: i32) -> ! {
+    output::remove_temp_files();
+    std::process::exit(status)
+}
+
+/// Ctrl-C (SIGINT) and SIGTERM for the whole run. SIGTERM is blocked in every thread (they
+/// inherit the mask, so this runs before any starts) and taken by one waiting thread, which
+/// abandons the writes in progress and exits 143. Ctrl-C is `ctrlc`'s thread: see
+/// [`INTERRUPTS`].
+fn install_signal_handlers() {
+    use nix::sys::signal::{SigSet, Signal};
+    let mut term = SigSet::empty();
+    term.add(Signal::SIGTERM);
+    if term.thread_block().is_ok() {
+        std::thread::spawn(move || {
+            if term.wait().is_ok() {
+                abandon_writes_and_exit(EXIT_TERMINATED);
+            }
+        });
+    }
+    // Without a handler (one could not be installed) Ctrl-C simply ends the process.
+    let _ = ctrlc::set_handler(|| {
+        let first = INTERRUPTS.fetch_add(1, Ordering::SeqCst) == 0;
+        let solving = SOLVING.lock().ok().and_then(|s| s.clone());
+        match solving {
+            Some(token) if first => token.cancel(),
+            _ => abandon_writes_and_exit(130),
+        }
+    });
+}
 
 /// Where and how often a long solve saves itself.
 struct Checkpointing {
@@ -615,17 +307,7 @@ fn solve_scene(p: Prepared, quiet: bool, checkpoint: Option<&Checkpointing>) -> 
 /// Runs a session to its end with a progress bar and Ctrl-C handling, saving it atomically at
 /// each checkpoint period, and prints the summary.
 fn drive(mut session: Session, stem: &str, quiet: bool, checkpoint: Option<&Checkpointing>) -> Result<Session> {
-    let cancel = session.cancel_token();
-    // Without a handler (e.g. one already installed) Ctrl-C simply ends the process.
-    let _ = ctrlc::set_handler(move || {
-        if INTERRUPTS.fetch_add(1, Ordering::SeqCst) == 0 {
-            cancel.cancel();
-        } else {
-            // A write in progress would leave its temporary file: remove it, keep the old file.
-            output::remove_temp_files();
-            std::process::exit(130);
-        }
-    });
+    let _solving = Solving::new(session.cancel_token());
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -684,10 +366,7 @@ fn drive(mut session: Session, stem: &str, quiet: bool, checkpoint: Option<&Chec
         session.settings().mesh.meshing,
         session.mesh_time().as_secs_f64()
     );
-    say!(
-        "{}",
-        pipeline::summary(session.mesh(), &session.solution(), &session.settings().solve)
-    );
+    print_summary(&session);
     if session.status() == Status::Cancelled {
         say!("interrupted:   using the solution so far (with the ambient term)");
     }
@@ -755,11 +434,21 @@ fn load_solution(path: &Path, args: &SceneArgs) -> Result<Session> {
         session.scene().lights.len(),
         t.elapsed().as_secs_f64()
     );
+    print_summary(&session);
+    Ok(session)
+}
+
+/// Prints the solve's summary and energy balance, and warns of a form-factor deficit.
+fn print_summary(session: &Session) {
+    let solution = session.solution();
+    let balance = EnergyBalance::of(session.scene(), session.mesh(), &solution);
     say!(
         "{}",
-        pipeline::summary(session.mesh(), &session.solution(), &session.settings().solve)
+        pipeline::summary(session.mesh(), &solution, &session.settings().solve, &balance)
     );
-    Ok(session)
+    if let Some(w) = balance.deficit_warning() {
+        eprintln!("warning: {w}");
+    }
 }
 
 /// What an image is made from: a solved session, or the scene alone (Whitted, path tracing).
@@ -1095,6 +784,11 @@ fn grid(args: GridArgs) -> Result<()> {
         radiosity::grid::short(s.mean)
     );
     say!("uniformity:    U0 = min/mean = {:.3}", s.uniformity);
+    if s.max <= 0.0 {
+        eprintln!(
+            "warning: every value of the grid is zero: no lit surface or light is visible from the work plane {plane} (is it outside the scene, or facing away from the light?)"
+        );
+    }
     say!("output:        {} and {}", csv.display(), png.display());
     Ok(())
 }

@@ -658,34 +658,42 @@ impl Session {
         })
     }
 
-    /// Where the emitted power went, W per channel: `emitted`, `absorbed`, `unshot`,
-    /// `escaped` (left through openings, or lost to form-factor error in a closed scene) and
-    /// `radiated` (Σ B·A), with each as a fraction of the emitted power (`*_fraction`, summed
-    /// over channels).
+    /// Where the emitted power went, W per channel: `emitted` = `absorbed` + `unshot` +
+    /// `escaped` (through openings: rays toward no surface) + `deficit` (the form factors'
+    /// discretisation error), and `radiated` (Σ B·A); each also as a fraction of the emitted
+    /// power (`*_fraction`, channel sums), and `warning`, the CLI's hint when the deficit
+    /// exceeds 1 % (else `None`).
     #[getter]
     fn energy<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let b = self.with(py, |s| Ok(EnergyBalance::of(s.mesh(), &s.solution())))?;
-        let emitted = radiosity::solve::power_of(b.emitted).max(f32::MIN_POSITIVE);
+        let b = self.with(py, |s| {
+            Ok(py.detach(|| EnergyBalance::of(s.scene(), s.mesh(), &s.solution())))
+        })?;
         let d = PyDict::new(py);
         for (key, value) in [
             ("emitted", b.emitted),
             ("absorbed", b.absorbed),
             ("unshot", b.unshot),
             ("escaped", b.escaped),
+            ("deficit", b.deficit),
             ("radiated", b.radiated),
         ] {
             d.set_item(key, rgb_tuple(value))?;
             if key != "emitted" {
-                d.set_item(format!("{key}_fraction"), radiosity::solve::power_of(value) / emitted)?;
+                d.set_item(format!("{key}_fraction"), b.percent(value) / 100.0)?;
             }
         }
+        d.set_item("warning", b.deficit_warning())?;
         Ok(d)
     }
 
     /// The CLI's summary of the solve (mesh, form factors, solver, energy).
     fn summary(&self, py: Python<'_>) -> PyResult<String> {
         self.with(py, |s| {
-            Ok(pipeline::summary(s.mesh(), &s.solution(), &s.settings().solve))
+            Ok(py.detach(|| {
+                let solution = s.solution();
+                let balance = EnergyBalance::of(s.scene(), s.mesh(), &solution);
+                pipeline::summary(s.mesh(), &solution, &s.settings().solve, &balance)
+            }))
         })
     }
 

@@ -32,9 +32,11 @@ def test_furnace_from_numpy_arrays_gives_e_over_one_minus_rho(solver):
     # receiver's hemisphere), so B is uniform; 0.2 % covers f32 accumulation, as in the Rust
     # furnace test.
     assert np.abs(b - expected).max() / expected < 2e-3
-    # Energy: everything emitted is absorbed in a closed box, up to the same tolerance.
+    # Energy: everything emitted is absorbed in a closed box, up to the same tolerance, and
+    # no ray from inside finds an opening.
     energy = session.energy
     assert abs(energy["absorbed_fraction"] - 1.0) < 2e-3
+    assert energy["escaped_fraction"] == 0.0 and energy["warning"] is None
     areas = session.areas
     assert abs(areas.sum() - 6.0) < 1e-4
 
@@ -55,6 +57,26 @@ def test_image_equals_the_cli_exr_bit_for_bit(cornell, cli, tmp_path):
     assert exr.dtype == np.float32 and exr.shape == image.shape
     # Same library, same settings, same seed: the same float32 pixels.
     np.testing.assert_array_equal(image, exr)
+
+
+def test_an_open_scene_escapes_one_minus_the_analytic_form_factor():
+    # A 1 m square lamp (E = 1, ρ = 0) 1 m above a black 1 m square floor: the floor receives
+    # F = 0.19982 of the lamp's power (parallel unit squares at unit distance, Howell's
+    # catalogue C-11) and absorbs it all; the rest leaves through the open sides.
+    vertices = np.array(
+        [[0, 1, 0], [1, 1, 0], [1, 1, 1], [0, 1, 1], [0, 0, 0], [0, 0, 1], [1, 0, 1], [1, 0, 0]], dtype=float
+    )
+    faces = np.array([[0, 1, 2, 3], [4, 5, 6, 7]])
+    lamp_down = np.cross(vertices[1] - vertices[0], vertices[2] - vertices[0])
+    assert lamp_down[1] < 0
+    scene = radiosity.Scene.from_arrays(vertices, faces, reflectance=0.0, emission=np.array([[1.0] * 3, [0.0] * 3]))
+    energy = scene.solve(element_size=0.1, patch_size=0.1, threshold=1e-6).energy
+    f = 0.19982
+    # Ray-cast form factors of 0.1 m elements match the catalogue to about 0.5 %; the opening
+    # rays are stratified samples of the lamp's hemisphere (≥ 4 per element over 100
+    # elements), good to about 1 % of the emitted power.
+    assert abs(energy["absorbed_fraction"] - f) < 0.005
+    assert abs(energy["escaped_fraction"] - (1 - f)) < 0.01
 
 
 def test_a_python_camera_equal_to_a_named_one_gives_the_same_image(cornell):
