@@ -375,6 +375,12 @@ pub(crate) struct ExportArgs {
     /// Lightmap gutter around each chart, texels (filled from the chart's edge texels).
     #[arg(long, default_value_t = 2)]
     pub(crate) lightmap_padding: u32,
+
+    /// Write a new flat mesh even when the scene's geometry came from a glTF file (by default a
+    /// .glb export of such a scene, without --lightmap, keeps that document: its nodes, names,
+    /// materials and textures, with COLOR_0 and _RADIOSITY added).
+    #[arg(long)]
+    pub(crate) flat: bool,
 }
 
 impl ExportArgs {

@@ -715,7 +715,23 @@ fn export(args: ExportArgs) -> Result<()> {
             percent(st.seam_mismatch_unstitched)
         );
     }
-    export::write(&args.output, &baked)?;
+    let glb = args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("glb"));
+    let sources = if glb && !args.flat && !args.lightmap && !is_radsol(spec) {
+        radiosity::scene::gltf_sources(Path::new(spec))?
+    } else {
+        Vec::new()
+    };
+    if let Some(source) = sources.first() {
+        export::write_keeping(&args.output, source, session.scene(), &baked)?;
+        say!(
+            "export:        {} keeps {} (its nodes, materials and textures; COLOR_0 and _RADIOSITY added), the other surfaces as node `{}`",
+            args.output.display(),
+            source.file.display(),
+            export::gltf_keep::SCENE_SURFACES_NODE
+        );
+    } else {
+        export::write(&args.output, &baked)?;
+    }
     say!(
         "export:        {} ({} vertices, {} faces, {} shading, exposure scale {:.4}, {:.3} s)",
         args.output.display(),

@@ -184,7 +184,14 @@ pub fn to_glb(baked: &BakedMesh) -> Result<Vec<u8>, ExportError> {
         bin.push(0);
     }
     doc["buffers"] = json!([{ "byteLength": bin.len() }]);
-    let mut json_bytes = serde_json::to_vec(&doc).expect("a JSON value serialises");
+    glb(serde_json::to_vec(&doc).expect("a JSON value serialises"), bin)
+}
+
+/// A GLB file of a JSON document and its binary chunk (padded here).
+pub(crate) fn glb(mut json_bytes: Vec<u8>, mut bin: Vec<u8>) -> Result<Vec<u8>, ExportError> {
+    while !bin.len().is_multiple_of(4) {
+        bin.push(0);
+    }
     while !json_bytes.len().is_multiple_of(4) {
         json_bytes.push(b' ');
     }

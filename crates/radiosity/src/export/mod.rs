@@ -16,6 +16,7 @@
 //! PNG are one mapping, exact below white; the unclamped values stay in the HDR radiosity.
 
 pub mod gltf;
+pub mod gltf_keep;
 pub mod lightmap;
 pub mod obj;
 pub mod ply;
@@ -273,8 +274,27 @@ pub enum ExportError {
     UnsupportedFormat { file: PathBuf },
     #[error("the export is too large for its format: {0}")]
     TooLarge(String),
+    #[error("{file}: cannot write this glTF again with the baked light: {message}", file = .file.display())]
+    Source { file: PathBuf, message: String },
+    #[error("could not build the glTF document: {0}")]
+    Document(String),
     #[error("could not encode the lightmap as PNG: {0}")]
     Image(#[from] image::ImageError),
+}
+
+/// Writes a `.glb` of the glTF document `source` with the light of `baked` added
+/// ([`gltf_keep`]), atomically.
+pub fn write_keeping(
+    path: &Path,
+    source: &crate::scene::GltfSource,
+    scene: &crate::prepared::PreparedScene,
+    baked: &BakedMesh,
+) -> Result<(), ExportError> {
+    let bytes = gltf_keep::to_glb(source, scene, baked)?;
+    crate::output::write_bytes_atomically(path, &bytes).map_err(|source| ExportError::Io {
+        file: path.to_path_buf(),
+        source,
+    })
 }
 
 /// Writes a baked mesh; the format follows the extension (`.glb` or `.ply`). The file is written

@@ -342,6 +342,12 @@ fn frame(world: Mat4) -> (Vec3, Option<Vec3>, Vec3) {
     (position, forward, up)
 }
 
+/// The bytes a buffer or image URI names (a `data:` URI or a file relative to `dir`), within
+/// `limits`; for exports that write a document again.
+pub(crate) fn uri_bytes(dir: &Path, uri: &str, limits: &Limits) -> Result<Vec<u8>, String> {
+    Context { dir: Some(dir), limits }.uri(uri)
+}
+
 struct Context<'a> {
     dir: Option<&'a Path>,
     limits: &'a Limits,

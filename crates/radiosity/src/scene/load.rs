@@ -442,3 +442,61 @@ mod tests {
         assert_eq!(line_column("ab", 99), (1, 3));
     }
 }
+
+/// A glTF file a scene's geometry came from: what an export needs to write that document again
+/// with the baked light added ([`crate::export::gltf_keep`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GltfSource {
+    /// The `.gltf` or `.glb` file.
+    pub file: PathBuf,
+    /// The prefix of its objects' names (`LABEL/node`).
+    pub label: String,
+    /// Its placement in the scene (the `[[mesh]]` entry's transform; identity for a direct file).
+    pub placement: glam::Affine3A,
+}
+
+/// The glTF files a scene's geometry is imported from: the file itself for a `.gltf`/`.glb`
+/// scene, the `[[mesh]]` entries naming one for a TOML or JSON scene (read again, without
+/// importing), none for anything else.
+pub fn gltf_sources(path: &Path) -> Result<Vec<GltfSource>, SceneError> {
+    let is_gltf = |p: &Path| {
+        p.extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"))
+    };
+    if is_gltf(path) {
+        return Ok(vec![GltfSource {
+            file: path.to_path_buf(),
+            label: import::file_label(path),
+            placement: glam::Affine3A::IDENTITY,
+        }]);
+    }
+    if import::is_mesh_file(path) || !path.is_file() {
+        return Ok(Vec::new());
+    }
+    let bytes = import::read_limited(path, &import::Limits::default())?;
+    let source = String::from_utf8_lossy(&bytes);
+    let syntax = |message: String| SceneError::Syntax {
+        location: Location {
+            file: Some(path.to_path_buf()),
+            line_column: None,
+            object: None,
+        },
+        message,
+    };
+    let desc: SceneDescription = match path.extension().and_then(|e| e.to_str()) {
+        Some("json") => serde_json::from_str(&source).map_err(|e| syntax(e.to_string()))?,
+        _ => toml::from_str(&source).map_err(|e| syntax(e.to_string()))?,
+    };
+    let dir = path.parent().unwrap_or(Path::new(""));
+    Ok(desc
+        .meshes
+        .iter()
+        .filter(|m| is_gltf(Path::new(&m.file)))
+        .map(|m| GltfSource {
+            file: dir.join(&m.file),
+            label: m.name.clone().unwrap_or_else(|| import::file_label(Path::new(&m.file))),
+            placement: m.transform.world_from_object(),
+        })
+        .collect())
+}
