@@ -70,6 +70,9 @@ fn world_matrices(doc: &gltf::Document) -> HashMap<usize, Mat4> {
 struct Flat {
     corners: Vec<[Vec3; 3]>,
     values: Vec<[Vec3; 3]>,
+    /// The connected piece (triangles sharing vertices) each triangle is in: a surface, since
+    /// the flat export's vertices are per surface.
+    piece: Vec<usize>,
 }
 
 fn flat_export(baked: &BakedMesh) -> Flat {
@@ -81,17 +84,36 @@ fn flat_export(baked: &BakedMesh) -> Flat {
     let radiosity = vec3s(&prim.get(&gltf::Semantic::Extras("RADIOSITY".into())).unwrap(), blob);
     let indices: Vec<u32> = prim.reader(|_| Some(blob)).read_indices().unwrap().into_u32().collect();
     let tri = |t: &[u32], v: &[Vec3]| [v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]];
+    // Union-find over vertices joined by triangles.
+    let mut parent: Vec<usize> = (0..positions.len()).collect();
+    fn find(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    for t in indices.chunks(3) {
+        for k in 1..3 {
+            let (a, b) = (find(&mut parent, t[0] as usize), find(&mut parent, t[k] as usize));
+            parent[a] = b;
+        }
+    }
     Flat {
         corners: indices.chunks(3).map(|t| tri(t, &positions)).collect(),
         values: indices.chunks(3).map(|t| tri(t, &radiosity)).collect(),
+        piece: indices.chunks(3).map(|t| find(&mut parent, t[0] as usize)).collect(),
     }
 }
 
 impl Flat {
-    /// The radiosity at `p` on a flat-export triangle facing `normal` that contains `p`,
-    /// interpolated linearly (as a GPU shows it).
-    fn at(&self, p: Vec3, normal: Vec3) -> Option<Vec3> {
-        for (c, v) in self.corners.iter().zip(&self.values) {
+    /// The radiosity at `p` on a flat-export triangle facing `normal` that contains `p` (in
+    /// surface `piece`, if given), interpolated linearly (as a GPU shows it), with its piece.
+    fn at(&self, p: Vec3, normal: Vec3, piece: Option<usize>) -> Option<(Vec3, usize)> {
+        for ((c, v), &q) in self.corners.iter().zip(&self.values).zip(&self.piece) {
+            if piece.is_some_and(|x| x != q) {
+                continue;
+            }
             let n = (c[1] - c[0]).cross(c[2] - c[0]);
             let area2 = n.length();
             if area2 < 1e-12 || n.dot(normal) / area2 < 0.9 || (p - c[0]).dot(n / area2).abs() > 1e-4 {
@@ -104,7 +126,7 @@ impl Flat {
                 (c[1] - c[0]).cross(p - c[0]).dot(n) / (area2 * area2),
             ];
             if w.iter().all(|&x| x > -1e-4) {
-                return Some(v[0] * w[0] + v[1] * w[1] + v[2] * w[2]);
+                return Some((v[0] * w[0] + v[1] * w[1] + v[2] * w[2], q));
             }
         }
         None
@@ -205,15 +227,18 @@ fn kept_gltf_has_its_nodes_materials_and_textures_and_the_baked_light() {
             // (-0.5, 0, -0.5) scaled by (2, 1, 2), raised 0.1 by Group, moved 0.5 along +z.
             assert!(points[0].distance(Vec3::new(-1.0, 0.1, -0.5)) < 1e-6, "{}", points[0]);
         }
-        // The solution at the vertex: on each of its triangles' surfaces, the flat export's
-        // value there (read back with the gltf crate), averaged over the triangles.
+        // The solution at the vertex: on each of its triangles' surfaces (the surface under the
+        // triangle's centroid), the flat export's value there (read back with the gltf crate),
+        // averaged over the triangles.
         let mut sum = vec![Vec3::ZERO; points.len()];
         let mut count = vec![0u32; points.len()];
         for t in indices.chunks(3) {
             let [a, b, c] = [0, 1, 2].map(|k| points[t[k] as usize]);
             let normal = (b - a).cross(c - a).normalize();
+            // The triangle's surface: the one under its centroid.
+            let (_, piece) = flat.at((a + b + c) / 3.0, normal, None).expect("a centroid on a baked triangle");
             for &v in t {
-                let value = flat.at(points[v as usize], normal).expect("a vertex on a baked triangle");
+                let (value, _) = flat.at(points[v as usize], normal, Some(piece)).expect("a vertex on its surface");
                 sum[v as usize] += value;
                 count[v as usize] += 1;
             }

@@ -288,7 +288,9 @@ fn triangles(mode: ::gltf::mesh::Mode, indices: &[u32]) -> Vec<[u32; 3]> {
 }
 
 /// Each vertex's radiosity: the mean of the baked mesh sampled at it on each of its triangles'
-/// surfaces; a vertex on no usable triangle takes the nearest baked point.
+/// surfaces (the surface under the triangle's centroid, so that coplanar neighbours, which
+/// Gouraud shading keeps apart, are not mixed up); a vertex on no usable triangle takes the
+/// nearest baked point.
 fn vertex_values(points: &[Vec3], tris: &[[u32; 3]], mirrored: bool, lookup: &Lookup) -> Vec<Rgb> {
     let mut sum = vec![Rgb::ZERO; points.len()];
     let mut count = vec![0u32; points.len()];
@@ -301,8 +303,11 @@ fn vertex_values(points: &[Vec3], tris: &[[u32; 3]], mirrored: bool, lookup: &Lo
         let Some(normal) = normal.try_normalize() else {
             continue;
         };
+        let Some((_, surface)) = lookup.at((a + b + c) / 3.0, Some(normal), None) else {
+            continue;
+        };
         for &i in t {
-            if let Some(v) = lookup.at(points[i as usize], Some(normal)) {
+            if let Some((v, _)) = lookup.at(points[i as usize], Some(normal), Some(surface)) {
                 sum[i as usize] += v;
                 count[i as usize] += 1;
             }
@@ -310,7 +315,7 @@ fn vertex_values(points: &[Vec3], tris: &[[u32; 3]], mirrored: bool, lookup: &Lo
     }
     (0..points.len())
         .map(|i| match count[i] {
-            0 => lookup.at(points[i], None).unwrap_or(Rgb::ZERO),
+            0 => lookup.at(points[i], None, None).map_or(Rgb::ZERO, |(v, _)| v),
             c => sum[i] / c as f32,
         })
         .collect()
@@ -380,10 +385,15 @@ impl<'a> Lookup<'a> {
         }
     }
 
-    /// The baked radiosity at the nearest point to `q` on a triangle facing `normal` (any, if
-    /// `None`): the triangles of `q`'s cell first, all of them if none there fits.
-    fn at(&self, q: Vec3, normal: Option<Vec3>) -> Option<Rgb> {
-        let fits = |k: u32| normal.is_none_or(|n| self.normals[k as usize].dot(n) > 0.9);
+    /// The baked radiosity at the nearest point to `q` on a triangle facing `normal` and of
+    /// `surface` (any, if `None`), with that triangle's surface: the triangles of `q`'s cell
+    /// first, all of them if none there fits.
+    fn at(&self, q: Vec3, normal: Option<Vec3>, surface: Option<u32>) -> Option<(Rgb, u32)> {
+        let fits = |k: u32| {
+            let t = self.tris[k as usize];
+            normal.is_none_or(|n| self.normals[k as usize].dot(n) > 0.9)
+                && surface.is_none_or(|s| self.baked.surfaces[t[0] as usize] == s)
+        };
         let key = ((q - self.origin) / self.cell).floor().as_ivec3().to_array();
         let best = |candidates: &mut dyn Iterator<Item = u32>| {
             candidates
@@ -404,7 +414,7 @@ impl<'a> Lookup<'a> {
             .filter(|(d2, _, _)| d2.sqrt() <= 1e-3 * self.cell);
         let (_, t, w) = near.or_else(|| best(&mut (0..self.tris.len() as u32)))?;
         let r = |i: usize| self.baked.radiosity[t[i] as usize];
-        Some(r(0) * w[0] + r(1) * w[1] + r(2) * w[2])
+        Some((r(0) * w[0] + r(1) * w[1] + r(2) * w[2], self.baked.surfaces[t[0] as usize]))
     }
 }
 
