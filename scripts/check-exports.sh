@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Round trips of the baked exports through the tools people load them into:
 #   - every .glb through the Khronos glTF Validator (npm `gltf-validator`, scripts/validate-gltf.mjs),
-#     failing on any error;
+#     failing on any error, including a kept imported glTF (tests/data/keep-scene.toml);
 #   - every .ply through Python's `plyfile` and `trimesh` (scripts/check_ply.py): vertex counts,
 #     and colours equal to the exposed radiosity and to the .glb's COLOR_0, within 1/255;
 #   - the lightmapped Cornell box .glb through three.js's GLTFLoader in headless Chromium
@@ -71,6 +71,9 @@ glbs+=("$tmp/direct.glb")
 # The lightmapped Cornell box of the three.js check below (a fixed exposure, EV 1.7).
 cli export "$tmp/cornell-box.radsol" -o "$tmp/threejs.glb" --lightmap --texels-per-metre 128 --exposure 1.7 --quiet
 glbs+=("$tmp/threejs.glb")
+# An imported glTF (nodes, materials and a texture kept, the baked light added) in a scene-file room.
+cli export crates/radiosity/tests/data/keep-scene.toml -o "$tmp/gltf-kept.glb" --quiet
+glbs+=("$tmp/gltf-kept.glb")
 plys+=("$tmp/direct.ply")
 
 echo "check-exports: installing gltf-validator (npm) and plyfile, trimesh, numpy (pip)"

@@ -5,6 +5,8 @@
 //! - [`gltf`]: a binary glTF 2.0 (`.glb`) of the mesh with the solution baked into vertex colours
 //!   (`COLOR_0`, clamped to [0, 1]) and the HDR radiosity (`_RADIOSITY`), optionally with a
 //!   lightmap atlas embedded as an 8-bit sRGB PNG on `TEXCOORD_1`;
+//! - [`gltf_keep`]: the glTF document a scene was imported from, written again with `COLOR_0` and
+//!   `_RADIOSITY` added to its primitives;
 //! - [`ply`]: a binary little-endian PLY with the same vertices, float radiosity and 8-bit sRGB.
 //!
 //! Both baked formats come from one [`BakedMesh`]: what is baked is the *displayed* radiosity
