@@ -56,8 +56,12 @@ fn vec3s(accessor: &gltf::Accessor, blob: &[u8]) -> Vec<Vec3> {
 /// World matrices of the nodes of the default scene, composed down from its roots.
 fn world_matrices(doc: &gltf::Document) -> HashMap<usize, Mat4> {
     let mut out = HashMap::new();
-    let mut stack: Vec<(gltf::Node, Mat4)> =
-        doc.default_scene().unwrap().nodes().map(|n| (n, Mat4::IDENTITY)).collect();
+    let mut stack: Vec<(gltf::Node, Mat4)> = doc
+        .default_scene()
+        .unwrap()
+        .nodes()
+        .map(|n| (n, Mat4::IDENTITY))
+        .collect();
     while let Some((node, parent)) = stack.pop() {
         let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
         out.insert(node.index(), world);
@@ -150,7 +154,12 @@ fn kept_gltf_has_its_nodes_materials_and_textures_and_the_baked_light() {
     for node in input.nodes() {
         let kept = out.nodes().nth(node.index()).unwrap();
         assert_eq!(kept.name(), node.name());
-        assert_eq!(kept.transform().decomposed(), node.transform().decomposed(), "{:?}", node.name());
+        assert_eq!(
+            kept.transform().decomposed(),
+            node.transform().decomposed(),
+            "{:?}",
+            node.name()
+        );
         assert_eq!(
             kept.children().map(|c| c.index()).collect::<Vec<_>>(),
             node.children().map(|c| c.index()).collect::<Vec<_>>()
@@ -162,7 +171,10 @@ fn kept_gltf_has_its_nodes_materials_and_textures_and_the_baked_light() {
     let names: Vec<Option<&str>> = roots.iter().map(|n| n.name()).collect();
     assert_eq!(names, [Some("model"), Some(gltf_keep::SCENE_SURFACES_NODE)]);
     assert_eq!(roots[0].transform().decomposed().0, [0.0, 0.0, 0.5]);
-    assert_eq!(roots[0].children().map(|c| c.name()).collect::<Vec<_>>(), [Some("Group")]);
+    assert_eq!(
+        roots[0].children().map(|c| c.name()).collect::<Vec<_>>(),
+        [Some("Group")]
+    );
 
     // Materials and the texture reference survive; the image is embedded byte for byte.
     let materials: Vec<Option<&str>> = out.materials().map(|m| m.name()).collect();
@@ -178,13 +190,21 @@ fn kept_gltf_has_its_nodes_materials_and_textures_and_the_baked_light() {
         }
         s => panic!("image not embedded: {s:?}"),
     }
-    let red = out.materials().nth(1).unwrap().pbr_metallic_roughness().base_color_factor();
+    let red = out
+        .materials()
+        .nth(1)
+        .unwrap()
+        .pbr_metallic_roughness()
+        .base_color_factor();
     assert_eq!(red, [0.8, 0.1, 0.1, 1.0]);
 
     // Asset extras: the input's kept, the mapping added.
     let extras: serde_json::Value = serde_json::from_str(out.as_json().asset.extras.as_ref().unwrap().get()).unwrap();
     assert_eq!(extras["author"], "fixture");
-    assert_eq!(extras["radiosity"]["exposure_scale"].as_f64().unwrap() as f32, baked.exposure_scale);
+    assert_eq!(
+        extras["radiosity"]["exposure_scale"].as_f64().unwrap() as f32,
+        baked.exposure_scale
+    );
 
     // The baked light on the input's own primitives.
     let flat = flat_export(&baked);
@@ -236,9 +256,13 @@ fn kept_gltf_has_its_nodes_materials_and_textures_and_the_baked_light() {
             let [a, b, c] = [0, 1, 2].map(|k| points[t[k] as usize]);
             let normal = (b - a).cross(c - a).normalize();
             // The triangle's surface: the one under its centroid.
-            let (_, piece) = flat.at((a + b + c) / 3.0, normal, None).expect("a centroid on a baked triangle");
+            let (_, piece) = flat
+                .at((a + b + c) / 3.0, normal, None)
+                .expect("a centroid on a baked triangle");
             for &v in t {
-                let (value, _) = flat.at(points[v as usize], normal, Some(piece)).expect("a vertex on its surface");
+                let (value, _) = flat
+                    .at(points[v as usize], normal, Some(piece))
+                    .expect("a vertex on its surface");
                 sum[v as usize] += value;
                 count[v as usize] += 1;
             }
@@ -249,7 +273,11 @@ fn kept_gltf_has_its_nodes_materials_and_textures_and_the_baked_light() {
             peak = peak.max(expected.max_element());
             // COLOR_0 is B/π × the exposure scale, clamped.
             let color = (expected / std::f32::consts::PI * baked.exposure_scale).clamp(Vec3::ZERO, Vec3::ONE);
-            assert!((colors[v] - color).abs().max_element() < 1e-4, "{} vs {color}", colors[v]);
+            assert!(
+                (colors[v] - color).abs().max_element() < 1e-4,
+                "{} vs {color}",
+                colors[v]
+            );
             if node.name() == Some("Block") {
                 let up = world.transform_vector3(input_points[v]).y;
                 // Vertices of the top face (all its triangles face +y) or of the bottom face.
@@ -268,7 +296,10 @@ fn kept_gltf_has_its_nodes_materials_and_textures_and_the_baked_light() {
     assert!(largest_error <= 1e-4 * peak, "{largest_error} vs peak {peak}");
     // The lamp is above: the block's upper corners see it, its lower ones mostly the floor.
     let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len() as f32;
-    assert!(mean(&block_top) > mean(&block_bottom), "{block_top:?} vs {block_bottom:?}");
+    assert!(
+        mean(&block_top) > mean(&block_bottom),
+        "{block_top:?} vs {block_bottom:?}"
+    );
 }
 
 #[test]
@@ -287,7 +318,11 @@ fn vertex_radiosity_lies_within_the_solution_around_it() {
     let elements: Vec<(Vec3, Vec3, Rgb)> = (0..mesh.elements.len())
         .map(|e| {
             let el = &mesh.elements[e];
-            (el.center, el.normal.normalize(), solution.display_radiosity(mesh, e, true))
+            (
+                el.center,
+                el.normal.normalize(),
+                solution.display_radiosity(mesh, e, true),
+            )
         })
         .collect();
     for name in ["Floor", "Block"] {
@@ -296,7 +331,10 @@ fn vertex_radiosity_lies_within_the_solution_around_it() {
         let positions = vec3s(&prim.get(&gltf::Semantic::Positions).unwrap(), blob);
         let radiosity = vec3s(&prim.get(&gltf::Semantic::Extras("RADIOSITY".into())).unwrap(), blob);
         let indices: Vec<u32> = prim.reader(|_| Some(blob)).read_indices().unwrap().into_u32().collect();
-        let points: Vec<Vec3> = positions.iter().map(|p| worlds[&node.index()].transform_point3(*p)).collect();
+        let points: Vec<Vec3> = positions
+            .iter()
+            .map(|p| worlds[&node.index()].transform_point3(*p))
+            .collect();
         let mut normals: Vec<Vec<Vec3>> = vec![Vec::new(); points.len()];
         for t in indices.chunks(3) {
             let [a, b, c] = [0, 1, 2].map(|k| points[t[k] as usize]);
@@ -308,7 +346,9 @@ fn vertex_radiosity_lies_within_the_solution_around_it() {
             let near: Vec<Rgb> = elements
                 .iter()
                 .filter(|(c, n, _)| {
-                    normals[v].iter().any(|m| n.dot(*m) > 0.9 && (*c - *p).dot(*m).abs() < 1e-3)
+                    normals[v]
+                        .iter()
+                        .any(|m| n.dot(*m) > 0.9 && (*c - *p).dot(*m).abs() < 1e-3)
                         && c.distance(*p) < 0.1
                 })
                 .map(|e| e.2)
@@ -318,7 +358,10 @@ fn vertex_radiosity_lies_within_the_solution_around_it() {
             let lo = near.iter().map(|r| r.x).fold(f32::INFINITY, f32::min);
             let hi = near.iter().map(|r| r.x).fold(f32::NEG_INFINITY, f32::max);
             // 1e-4 relative: f32 rounding of the weighted averages.
-            assert!(b >= lo * (1.0 - 1e-4) && b <= hi * (1.0 + 1e-4), "{name} vertex {v}: {b} not in [{lo}, {hi}]");
+            assert!(
+                b >= lo * (1.0 - 1e-4) && b <= hi * (1.0 + 1e-4),
+                "{name} vertex {v}: {b} not in [{lo}, {hi}]"
+            );
         }
     }
 }

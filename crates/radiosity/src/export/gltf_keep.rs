@@ -78,7 +78,7 @@ pub fn to_glb(source: &GltfSource, scene: &PreparedScene, baked: &BakedMesh) -> 
     let prefix = format!("{}/", source.label);
     let ours: Vec<bool> = scene.surfaces.iter().map(|s| s.object.starts_with(&prefix)).collect();
     let is_ours = |s: u32| ours.get(s as usize).copied().unwrap_or(false);
-    let lookup = Lookup::new(baked, &|s| is_ours(s));
+    let lookup = Lookup::new(baked, &is_ours);
 
     // The node instances with a mesh, in the import's order, with their world transforms.
     let placement = Mat4::from(source.placement);
@@ -116,7 +116,10 @@ pub fn to_glb(source: &GltfSource, scene: &PreparedScene, baked: &BakedMesh) -> 
     // Values per vertex of each primitive instance, read from the original document.
     let mut baked_prims: Vec<(usize, usize, usize, Vec<Rgb>)> = Vec::new(); // (node, mesh, primitive, B)
     for &(n, m, world) in &instances {
-        let mesh = document.meshes().nth(m).ok_or_else(|| err(format!("node {n}: no mesh {m}")))?;
+        let mesh = document
+            .meshes()
+            .nth(m)
+            .ok_or_else(|| err(format!("node {n}: no mesh {m}")))?;
         for primitive in mesh.primitives() {
             let mode = primitive.mode();
             if !matches!(
@@ -135,7 +138,10 @@ pub fn to_glb(source: &GltfSource, scene: &PreparedScene, baked: &BakedMesh) -> 
                 None => (0..points.len() as u32).collect(),
             };
             if indices.iter().any(|&i| i as usize >= points.len()) {
-                return Err(err(format!("mesh {m} primitive {}: index out of range", primitive.index())));
+                return Err(err(format!(
+                    "mesh {m} primitive {}: index out of range",
+                    primitive.index()
+                )));
             }
             let values = vertex_values(&points, &triangles(mode, &indices), world.determinant() < 0.0, &lookup);
             baked_prims.push((n, m, primitive.index(), values));
@@ -202,7 +208,10 @@ pub fn to_glb(source: &GltfSource, scene: &PreparedScene, baked: &BakedMesh) -> 
         let set = (0..)
             .find(|k| !attributes.contains_key(&json::validation::Checked::Valid(json::mesh::Semantic::Colors(*k))))
             .unwrap_or(0);
-        attributes.insert(json::validation::Checked::Valid(json::mesh::Semantic::Colors(set)), color);
+        attributes.insert(
+            json::validation::Checked::Valid(json::mesh::Semantic::Colors(set)),
+            color,
+        );
         attributes.insert(
             json::validation::Checked::Valid(json::mesh::Semantic::Extras("RADIOSITY".into())),
             hdr,
@@ -249,7 +258,12 @@ pub fn to_glb(source: &GltfSource, scene: &PreparedScene, baked: &BakedMesh) -> 
         "units": "metres; radiosity W/m^2; colour radiance W/(m^2 sr) x exposure_scale",
         "scene_surfaces_node": SCENE_SURFACES_NODE,
     });
-    let mut extras = match root.asset.extras.as_ref().map(|r| serde_json::from_str::<serde_json::Value>(r.get())) {
+    let mut extras = match root
+        .asset
+        .extras
+        .as_ref()
+        .map(|r| serde_json::from_str::<serde_json::Value>(r.get()))
+    {
         Some(Ok(serde_json::Value::Object(map))) => serde_json::Value::Object(map),
         _ => json!({}),
     };
@@ -347,11 +361,10 @@ impl<'a> Lookup<'a> {
         for t in &tris {
             let (a, b) = t.iter().fold((lo, hi), |(l, h), &i| (l.min(p(i)), h.max(p(i))));
             (lo, hi) = (a, b);
-            let (tl, th) = t
-                .iter()
-                .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(l, h), &i| {
-                    (l.min(p(i)), h.max(p(i)))
-                });
+            let (tl, th) = t.iter().fold(
+                (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+                |(l, h), &i| (l.min(p(i)), h.max(p(i))),
+            );
             mean_size += (th - tl).max_element() / tris.len() as f32;
         }
         let extent = (hi - lo).max_element().max(1e-6);
@@ -361,11 +374,10 @@ impl<'a> Lookup<'a> {
         let mut cells: HashMap<[i32; 3], Vec<u32>> = HashMap::new();
         let key = |q: Vec3| ((q - lo) / cell).floor().as_ivec3().to_array();
         for (k, t) in tris.iter().enumerate() {
-            let (tl, th) = t
-                .iter()
-                .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(l, h), &i| {
-                    (l.min(p(i)), h.max(p(i)))
-                });
+            let (tl, th) = t.iter().fold(
+                (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+                |(l, h), &i| (l.min(p(i)), h.max(p(i))),
+            );
             let (a, b) = (key(tl - eps), key(th + eps));
             for x in a[0]..=b[0] {
                 for y in a[1]..=b[1] {
@@ -414,7 +426,10 @@ impl<'a> Lookup<'a> {
             .filter(|(d2, _, _)| d2.sqrt() <= 1e-3 * self.cell);
         let (_, t, w) = near.or_else(|| best(&mut (0..self.tris.len() as u32)))?;
         let r = |i: usize| self.baked.radiosity[t[i] as usize];
-        Some((r(0) * w[0] + r(1) * w[1] + r(2) * w[2], self.baked.surfaces[t[0] as usize]))
+        Some((
+            r(0) * w[0] + r(1) * w[1] + r(2) * w[2],
+            self.baked.surfaces[t[0] as usize],
+        ))
     }
 }
 
@@ -493,7 +508,11 @@ fn subset(baked: &BakedMesh, keep: &dyn Fn(u32) -> bool) -> BakedMesh {
 }
 
 /// Adds a flat baked mesh (as [`super::gltf`] writes it) as a new root node; returns the node.
-fn push_flat_mesh(root: &mut json::Root, bin: &mut Vec<u8>, baked: &BakedMesh) -> Result<Index<json::Node>, ExportError> {
+fn push_flat_mesh(
+    root: &mut json::Root,
+    bin: &mut Vec<u8>,
+    baked: &BakedMesh,
+) -> Result<Index<json::Node>, ExportError> {
     let n = baked.positions.len();
     let colors: Vec<[f32; 3]> = (0..n).map(|v| baked.display_color(v).to_array()).collect();
     let radiosity: Vec<[f32; 3]> = baked.radiosity.iter().map(|b| b.to_array()).collect();

@@ -9,7 +9,9 @@ pub mod primitives;
 pub mod validate;
 
 pub use description::*;
-pub use load::{GltfSource, Loaded, gltf_sources, load_file, load_file_with_warnings, parse_json, parse_toml, resolve_meshes};
+pub use load::{
+    GltfSource, Loaded, gltf_sources, load_file, load_file_with_warnings, parse_json, parse_toml, resolve_meshes,
+};
 
 impl crate::photometry::Units {
     /// The units of a scene: photometric when it gives any light or emitter in lumens, candela or
