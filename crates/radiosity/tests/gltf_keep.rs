@@ -232,6 +232,17 @@ fn kept_gltf_has_its_nodes_materials_and_textures_and_the_baked_light() {
         assert_eq!(prim.material().name(), input_prim.material().name());
         let positions = vec3s(&prim.get(&gltf::Semantic::Positions).unwrap(), blob);
         assert_eq!(positions, input_points);
+        // The model's own attributes stay (the floor's texture coordinates).
+        let input_uv = input_prim
+            .reader(|_| Some(&input_bin))
+            .read_tex_coords(0)
+            .map(|t| t.into_f32().collect::<Vec<_>>());
+        let kept_uv = prim
+            .reader(|_| Some(blob))
+            .read_tex_coords(0)
+            .map(|t| t.into_f32().collect::<Vec<_>>());
+        assert_eq!(kept_uv, input_uv);
+        assert_eq!(node.name() == Some("Floor"), input_uv.is_some());
         let colors = vec3s(&prim.get(&gltf::Semantic::Colors(0)).unwrap(), blob);
         let radiosity = vec3s(&prim.get(&gltf::Semantic::Extras("RADIOSITY".into())).unwrap(), blob);
         assert_eq!(colors.len(), input_points.len());

@@ -4,7 +4,7 @@ Python's standard library only (json, struct, zlib), independently of the render
 
 A root node `Group` (translation (0, 0.1, 0)) with two children:
   - `Floor`: a unit quad in the xz plane facing +y (4 vertices, 2 triangles), scale (2, 1, 2),
-    material `Painted` with a base-colour texture (checker.png, an external image);
+    material `Painted` with a base-colour texture (checker.png, an external image) on TEXCOORD_0;
   - `Block`: a unit cube (24 vertices, 12 triangles, faces outward), translation (0.3, 0.35, -0.2),
     rotation 30 degrees about +y, scale 0.5, material `Red`; node extras {"tag": "keep-me"}.
 One external buffer (keep.bin) holds positions (float VEC3) and indices (u16) of both meshes.
@@ -72,7 +72,12 @@ def main():
         accessors.append({"bufferView": view, "componentType": 5123, "count": len(idx), "type": "SCALAR"})
         return len(accessors) - 1
 
-    floor = (positions(floor_pos), indices(floor_idx))
+    def texcoords(uvs):
+        view = add(b"".join(struct.pack("<2f", *uv) for uv in uvs), 34962)
+        accessors.append({"bufferView": view, "componentType": 5126, "count": len(uvs), "type": "VEC2"})
+        return len(accessors) - 1
+
+    floor = (positions(floor_pos), indices(floor_idx), texcoords([(0.0, 0.0), (0.0, 1.0), (1.0, 1.0), (1.0, 0.0)]))
     cube = (positions(cube_pos), indices(cube_idx))
     while len(blob) % 4:
         blob.append(0)
@@ -91,7 +96,7 @@ def main():
              "extras": {"tag": "keep-me"}},
         ],
         "meshes": [
-            {"name": "floor", "primitives": [{"attributes": {"POSITION": floor[0]}, "indices": floor[1], "material": 0}]},
+            {"name": "floor", "primitives": [{"attributes": {"POSITION": floor[0], "TEXCOORD_0": floor[2]}, "indices": floor[1], "material": 0}]},
             {"name": "block", "primitives": [{"attributes": {"POSITION": cube[0]}, "indices": cube[1], "material": 1}]},
         ],
         "materials": [
