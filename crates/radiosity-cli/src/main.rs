@@ -729,9 +729,15 @@ fn export(args: ExportArgs) -> Result<()> {
             source.file.display(),
             export::gltf_keep::SCENE_SURFACES_NODE
         );
-    } else {
-        export::write(&args.output, &baked)?;
+        say!(
+            "               {} shading, exposure scale {:.4}, {:.3} s",
+            display.shading,
+            baked.exposure_scale,
+            t.elapsed().as_secs_f64()
+        );
+        return Ok(());
     }
+    export::write(&args.output, &baked)?;
     say!(
         "export:        {} ({} vertices, {} faces, {} shading, exposure scale {:.4}, {:.3} s)",
         args.output.display(),
