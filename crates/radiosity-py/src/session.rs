@@ -323,6 +323,21 @@ pub fn image_result(py: Python<'_>, image: LinearImage, error: Option<f32>, with
     }
 }
 
+/// A grid's error as the Python exception.
+fn grid_error(e: radiosity::grid::GridError) -> PyErr {
+    RenderError::new_err(crate::errors::message(&e))
+}
+
+/// The grid settings of a plane (`"y=0.8"`), a spacing and an optional region, with the
+/// default sampling.
+fn grid_settings(plane: &str, spacing: f32, region: Option<(f32, f32, f32, f32)>) -> PyResult<GridSettings> {
+    let plane: WorkPlane = plane.parse().map_err(grid_error)?;
+    Ok(GridSettings {
+        region: region.map(|(u0, v0, u1, v1)| Region { u0, v0, u1, v1 }),
+        ..GridSettings::new(plane, spacing)
+    })
+}
+
 /// What a pickled session holds: its `.radsol` bytes and its name.
 type Pickled<'py> = (Bound<'py, PyBytes>, String);
 
@@ -586,17 +601,15 @@ impl Session {
         ambient: bool,
         rows: Option<(usize, usize)>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let grid_error = |e: radiosity::grid::GridError| RenderError::new_err(crate::errors::message(&e));
-        let plane: WorkPlane = plane.parse().map_err(grid_error)?;
+        let base = grid_settings(plane, spacing, region)?;
         let grid = self.with(py, |s| {
             let settings = GridSettings {
-                region: region.map(|(u0, v0, u1, v1)| Region { u0, v0, u1, v1 }),
                 light_rays,
                 gather_rays,
                 ambient,
                 shading: s.settings().display.shading,
                 seed: s.settings().display.seed,
-                ..GridSettings::new(plane, spacing)
+                ..base
             };
             settings.validate().map_err(grid_error)?;
             let range = rows.map_or(0..usize::MAX, |(a, b)| a..b);
@@ -647,12 +660,7 @@ impl Session {
         spacing: f32,
         region: Option<(f32, f32, f32, f32)>,
     ) -> PyResult<(usize, usize)> {
-        let grid_error = |e: radiosity::grid::GridError| RenderError::new_err(crate::errors::message(&e));
-        let plane: WorkPlane = plane.parse().map_err(grid_error)?;
-        let settings = GridSettings {
-            region: region.map(|(u0, v0, u1, v1)| Region { u0, v0, u1, v1 }),
-            ..GridSettings::new(plane, spacing)
-        };
+        let settings = grid_settings(plane, spacing, region)?;
         self.with(py, |s| {
             radiosity::grid::point_count(&settings, s.scene().bounds).map_err(grid_error)
         })

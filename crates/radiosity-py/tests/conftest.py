@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
+import threading
+import time
 import subprocess
 from pathlib import Path
 
@@ -80,3 +83,24 @@ def inward_box(size: float = 1.0, cells: int = 1):
                     vertices.extend(quad)
                     faces.append([base, base + 1, base + 2, base + 3])
     return np.array(vertices), np.array(faces)
+
+
+@contextlib.contextmanager
+def ticking():
+    """Counts, in another Python thread, ticks of 1 ms while the block runs: a count well above
+    zero shows the block released the GIL. Yields a one-element list holding the count."""
+    ticks = [0]
+    stop = threading.Event()
+
+    def count():
+        while not stop.is_set():
+            ticks[0] += 1
+            time.sleep(0.001)
+
+    counter = threading.Thread(target=count)
+    counter.start()
+    try:
+        yield ticks
+    finally:
+        stop.set()
+        counter.join()

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import radiosity
-from conftest import inward_box, need
+from conftest import inward_box, need, ticking
 
 
 @pytest.mark.parametrize("solver", ["progressive", "jacobi", "gauss-seidel"])
@@ -153,27 +153,15 @@ def test_an_exception_in_the_callback_stops_the_solve_and_is_raised():
 
 def test_the_gil_is_released_and_cancel_works_from_another_thread():
     session = radiosity.load("cornell-box").session(element_size=0.015, threshold=1e-6)
-    ticks = 0
-    stop = threading.Event()
-
-    def count():
-        nonlocal ticks
-        while not stop.is_set():
-            ticks += 1
-            time.sleep(0.001)
-
-    counter = threading.Thread(target=count)
-    counter.start()
     timer = threading.Timer(0.5, session.cancel)
     timer.start()
     t = time.time()
-    status = session.run()
-    stop.set()
-    counter.join()
+    with ticking() as ticks:
+        status = session.run()
     assert status == "cancelled"
     assert time.time() - t < 30
     # Python ran in the other thread while the solve worked.
-    assert ticks > 50
+    assert ticks[0] > 50
 
 
 def test_keyboard_interrupt_stops_the_solve_and_keeps_the_work():
@@ -370,18 +358,6 @@ def test_progress_true_draws_a_tqdm_bar(capsys):
 
 
 def test_rendering_releases_the_gil(cornell):
-    ticks = 0
-    stop = threading.Event()
-
-    def count():
-        nonlocal ticks
-        while not stop.is_set():
-            ticks += 1
-            time.sleep(0.001)
-
-    counter = threading.Thread(target=count)
-    counter.start()
-    cornell.render("front", mode="gather", width=96, height=96, gather_rays=32)
-    stop.set()
-    counter.join()
-    assert ticks > 20
+    with ticking() as ticks:
+        cornell.render("front", mode="gather", width=96, height=96, gather_rays=32)
+    assert ticks[0] > 20
