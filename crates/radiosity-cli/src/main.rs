@@ -52,6 +52,9 @@ enum Command {
     Export(Box<ExportArgs>),
     /// Illuminance on a work plane: a CSV of grid points and a false-colour PNG with a legend.
     Grid(Box<GridArgs>),
+    /// Watch the solve converge in a browser: a local server streams the mesh and radiosities
+    /// to a three.js page with walk-through, false colour, render and relighting (docs/viewer.md).
+    View(Box<ViewArgs>),
     /// List the built-in scenes.
     Scenes,
     /// Render the lecture's comparison pictures from the built-in scenes into OUT_DIR, with an
@@ -96,6 +99,29 @@ struct GridArgs {
     /// Do not add the ambient term to an unconverged progressive solution.
     #[arg(long)]
     no_ambient: bool,
+}
+
+#[derive(Args)]
+struct ViewArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+
+    /// View a saved solution (from `radiosity solve`) instead of solving a scene.
+    #[arg(long, value_name = "FILE.radsol", conflicts_with = "scene")]
+    solution: Option<PathBuf>,
+
+    /// Port to listen on; 0 picks a free one.
+    #[arg(long, default_value_t = 0)]
+    port: u16,
+
+    /// Listen on this address instead of 127.0.0.1 (e.g. 0.0.0.0): the URL then carries a
+    /// random access token, and requests without it are refused.
+    #[arg(long, value_name = "ADDR")]
+    listen: Option<std::net::IpAddr>,
+
+    /// Do not open the page in a browser.
+    #[arg(long)]
+    no_open: bool,
 }
 
 #[derive(Args)]
@@ -439,6 +465,7 @@ fn run() -> Result<()> {
         Some(Command::Solve(args)) => solve(*args),
         Some(Command::Export(args)) => export(*args),
         Some(Command::Gallery(args)) => gallery(args),
+        Some(Command::View(args)) => view(*args),
         Some(Command::Grid(args)) => grid(*args),
         None => match Cli::parse_from(["radiosity", "render"]).command {
             Some(Command::Render(args)) => render(*args),
@@ -1142,6 +1169,68 @@ fn gallery(args: GalleryArgs) -> Result<()> {
         t.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+fn view(args: ViewArgs) -> Result<()> {
+    let (session, name) = match &args.solution {
+        Some(path) => (load_solution(path, &args.scene)?, stem_of(path)),
+        None => {
+            let p = prepare_scene(&args.scene, None)?;
+            let t = Instant::now();
+            let stem = p.stem.clone();
+            let session = Session::with_prepared(p.desc, p.scene, &p.settings)?;
+            let m = session.mesh();
+            say!(
+                "mesh:          {} elements, {} vertices, {:.3} s",
+                m.elements.len(),
+                m.vertices.len(),
+                t.elapsed().as_secs_f64()
+            );
+            (session, stem)
+        }
+    };
+    let config = radiosity_viewer::ViewerConfig {
+        listen: args.listen,
+        port: args.port,
+        name,
+    };
+    radiosity_viewer::serve(session, &config, |viewer| {
+        say!("view:          {}", viewer.url);
+        if viewer.token.is_some() {
+            say!("access:        the URL's token is required; share it only with who may see the scene");
+        }
+        if !args.no_open {
+            open_browser(&viewer.url);
+        }
+        say!("               Ctrl-C stops the server");
+    })?;
+    Ok(())
+}
+
+/// Opens `url` in the default browser, where there is a desktop to show it on.
+fn open_browser(url: &str) {
+    let program = if cfg!(target_os = "macos") {
+        Some(("open", vec![url]))
+    } else if cfg!(windows) {
+        Some(("cmd", vec!["/C", "start", "", url]))
+    } else if std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some() {
+        Some(("xdg-open", vec![url]))
+    } else {
+        None
+    };
+    let Some((program, args)) = program else {
+        say!("               no display: open the URL in a browser");
+        return;
+    };
+    let spawned = std::process::Command::new(program)
+        .args(args)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn();
+    if spawned.is_err() {
+        say!("               could not start {program}: open the URL in a browser");
+    }
 }
 
 /// `out.png` + `front` → `out-front.png`.
