@@ -19,6 +19,8 @@ pub enum Command {
     Resume,
     /// One step (a shot) while paused.
     Step,
+    /// At most this many steps a second (to watch the shots one by one); `None`: flat out.
+    Pace { shots_per_second: Option<f32> },
     /// Mesh and solve again with other settings (those left out stay).
     Restart {
         solver: Option<Solver>,

@@ -213,6 +213,12 @@ async fn handle(cmd: Command, app: &App, reply: &mpsc::Sender<Message>) {
             c.paused = true;
             c.steps += 1
         }),
+        Command::Pace { shots_per_second } => match shots_per_second {
+            Some(p) if !(p.is_finite() && p > 0.0 && p <= 10_000.0) => {
+                let _ = reply.send(error_frame("shots_per_second must be in (0, 10000]")).await;
+            }
+            p => hub.control(|c| c.pace = p),
+        },
         Command::Restart {
             solver,
             meshing,

@@ -38,6 +38,8 @@ pub struct Control {
     pub steps: usize,
     pub restart: Option<Restart>,
     pub quit: bool,
+    /// Steps a second, when paced.
+    pub pace: Option<f32>,
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -157,10 +159,11 @@ pub fn run(hub: Arc<Hub>, mut base: Base) {
         };
         match action {
             Action::Run | Action::Step => {
+                let pace = lock(&hub.control).pace;
                 let result = {
                     let mut session = lock(&hub.session);
                     session.cancel_token().reset();
-                    if matches!(action, Action::Step) {
+                    if matches!(action, Action::Step) || pace.is_some() {
                         session.step()
                     } else {
                         session.run_for(Duration::from_millis(40))
@@ -177,6 +180,11 @@ pub fn run(hub: Arc<Hub>, mut base: Base) {
                             last_update = Instant::now();
                         }
                     }
+                }
+                if let (Some(p), Action::Run) = (pace, &action) {
+                    // Waits out the pace, woken early by any command.
+                    let c = lock(&hub.control);
+                    let _ = hub.wake.wait_timeout(c, Duration::from_secs_f32(1.0 / p));
                 }
             }
             Action::Restart(r) => {

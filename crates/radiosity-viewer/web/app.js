@@ -301,6 +301,7 @@ function drawChart() {
 $('pause').onclick = () => send({ cmd: 'pause' });
 $('resume').onclick = () => send({ cmd: 'resume' });
 $('step').onclick = () => send({ cmd: 'step' });
+$('pace').onchange = () => send({ cmd: 'pace', shots_per_second: $('pace').value ? Number($('pace').value) : null });
 $('restart').onclick = () => {
   const size = Number($('element-size').value);
   send({ cmd: 'restart', solver: $('solver').value, meshing: $('meshing').value, ...(size > 0 ? { element_size: size } : {}) });

@@ -74,8 +74,10 @@ try {
   const differ = (a, b) => a.reduce((n, x, i) => n + (x !== b[i] ? 1 : 0), 0);
   const lit = (p) => p.filter((x, i) => i % 4 !== 3 && x > 0).length;
 
-  // 2. Live: the default mesh (about 4k elements) takes many seconds to converge.
-  await wait(() => viewer.state.status === 'running' && viewer.state.iteration > 0);
+  // 2. Live: the default mesh (about 4k elements) converges in a tenth of a second flat out, so
+  // solve it again at 10 shots a second (the page's pace control) to watch it.
+  await page.evaluate(() => { viewer.send({ cmd: 'pace', shots_per_second: 10 }); viewer.send({ cmd: 'restart' }); });
+  await wait(() => viewer.state.status === 'running' && viewer.state.iteration > 2);
   const before = await pixels();
   check(lit(before) > 0.3 * W * H * 3, 'the canvas shows the scene');
   await wait((n) => viewer.state.updates > n + 2, await page.evaluate(() => viewer.state.updates));
@@ -91,7 +93,10 @@ try {
     `pixels stop changing after pause (${differ(paused, later)} values changed in 2 s)`);
 
   // 3. Restart on a coarser mesh, then compare the converged picture with the CLI's.
-  await page.evaluate((size) => viewer.send({ cmd: 'restart', element_size: size }), COARSE);
+  await page.evaluate((size) => {
+    viewer.send({ cmd: 'pace', shots_per_second: null });
+    viewer.send({ cmd: 'restart', element_size: size });
+  }, COARSE);
   await wait(() => viewer.state.status === 'finished' && viewer.state.groups.length === viewer.state.hello.groups.length
     && viewer.state.hello.elements < 3000, null, 300000);
   const camera = await page.evaluate(() => viewer.state.hello.cameras[0].name);
