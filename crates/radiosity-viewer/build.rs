@@ -14,7 +14,12 @@ const THREE_FILES: &[(&str, &str)] = &[
 
 fn main() {
     let web = Path::new("web");
-    for f in ["web/index.html", "web/app.js", "web/package.json", "web/package-lock.json"] {
+    for f in [
+        "web/index.html",
+        "web/app.js",
+        "web/package.json",
+        "web/package-lock.json",
+    ] {
         println!("cargo:rerun-if-changed={f}");
     }
     println!("cargo:rerun-if-changed=web/node_modules/three/package.json");
@@ -25,7 +30,9 @@ fn main() {
     let out = PathBuf::from(std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
     let available = THREE_FILES.iter().all(|(p, _)| three.join(p).exists());
     let mut rs = String::new();
-    rs.push_str(&format!("/// Whether three.js was found at build time.\npub const THREE_EMBEDDED: bool = {available};\n"));
+    rs.push_str(&format!(
+        "/// Whether three.js was found at build time.\npub const THREE_EMBEDDED: bool = {available};\n"
+    ));
     rs.push_str("/// (served name, bytes) of the three.js modules.\npub const THREE_FILES: &[(&str, &[u8])] = &[\n");
     for (path, name) in THREE_FILES {
         let dest = out.join(name);
@@ -34,7 +41,9 @@ fn main() {
         } else {
             std::fs::write(&dest, b"").expect("write into OUT_DIR");
         }
-        rs.push_str(&format!("    ({name:?}, include_bytes!(concat!(env!(\"OUT_DIR\"), \"/{name}\"))),\n"));
+        rs.push_str(&format!(
+            "    ({name:?}, include_bytes!(concat!(env!(\"OUT_DIR\"), \"/{name}\"))),\n"
+        ));
     }
     rs.push_str("];\n");
     std::fs::write(out.join("assets.rs"), rs).expect("write assets.rs");
@@ -47,7 +56,11 @@ fn npm_ci(web: &Path) {
             "cargo:warning=radiosity-viewer: three.js is missing ({why}); `radiosity view` will serve a page that says so. Run `npm ci` in crates/radiosity-viewer/web (needs node and npm) and rebuild."
         )
     };
-    match Command::new("npm").args(["ci", "--no-audit", "--no-fund", "--omit=dev"]).current_dir(web).status() {
+    match Command::new("npm")
+        .args(["ci", "--no-audit", "--no-fund", "--omit=dev"])
+        .current_dir(web)
+        .status()
+    {
         Ok(s) if s.success() => {}
         Ok(s) => warn(&format!("`npm ci` failed: {s}")),
         Err(_) => warn("npm is not installed"),

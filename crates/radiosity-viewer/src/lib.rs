@@ -60,7 +60,9 @@ impl Viewer {
         let listener = tokio::net::TcpListener::bind(addr)
             .await
             .map_err(|source| ViewerError::Bind { addr, source })?;
-        let addr = listener.local_addr().map_err(|source| ViewerError::Bind { addr, source })?;
+        let addr = listener
+            .local_addr()
+            .map_err(|source| ViewerError::Bind { addr, source })?;
         // `--listen` given: a token, even on a loopback address (it may be shared).
         let token = config.listen.map(|_| new_token());
         let base = worker::Base {

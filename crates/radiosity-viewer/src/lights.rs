@@ -57,9 +57,15 @@ mod tests {
     fn each_group_alone_emits_its_share() {
         let desc = builtin("cornell-box").unwrap();
         let g = groups(&desc).unwrap();
-        assert_eq!(g.len(), 1, "the Cornell box has one emitting material and no point lights");
+        assert_eq!(
+            g.len(),
+            1,
+            "the Cornell box has one emitting material and no point lights"
+        );
         let whole = radiosity::PreparedScene::new(&desc).unwrap().emitted_power();
-        let part = radiosity::PreparedScene::new(&alone(&desc, &g[0])).unwrap().emitted_power();
+        let part = radiosity::PreparedScene::new(&alone(&desc, &g[0]))
+            .unwrap()
+            .emitted_power();
         assert_eq!(whole, part);
         let other = LightGroup {
             name: "none".into(),

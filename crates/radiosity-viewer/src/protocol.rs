@@ -15,12 +15,15 @@ pub const MAX_MESSAGE_BYTES: usize = 16 * 1024;
 #[derive(Debug, Deserialize, PartialEq)]
 #[serde(tag = "cmd", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Command {
-    Pause,
-    Resume,
+    // Struct variants, so that unknown fields are refused (serde lets them through unit ones).
+    Pause {},
+    Resume {},
     /// One step (a shot) while paused.
-    Step,
+    Step {},
     /// At most this many steps a second (to watch the shots one by one); `None`: flat out.
-    Pace { shots_per_second: Option<f32> },
+    Pace {
+        shots_per_second: Option<f32>,
+    },
     /// Mesh and solve again with other settings (those left out stay).
     Restart {
         solver: Option<Solver>,
@@ -39,7 +42,9 @@ pub enum Command {
         tonemap: Option<ToneMap>,
     },
     /// The server's own B, H, area and reflectance of an element (a `element` message).
-    Element { id: u32 },
+    Element {
+        id: u32,
+    },
 }
 
 /// A camera as the page and the scene give it (vertical field of view in degrees).
@@ -73,7 +78,11 @@ impl CameraMsg {
         if !(self.fov_deg > 0.5 && self.fov_deg < 179.0) {
             return Err("camera fov_deg must be between 0.5 and 179".into());
         }
-        let (p, l, u) = (glam::Vec3::from(self.position), glam::Vec3::from(self.look_at), glam::Vec3::from(self.up));
+        let (p, l, u) = (
+            glam::Vec3::from(self.position),
+            glam::Vec3::from(self.look_at),
+            glam::Vec3::from(self.up),
+        );
         let forward: glam::Vec3 = l - p;
         if forward.length() < 1e-6 || forward.cross(u).length() < 1e-6 * forward.length() {
             return Err("camera look_at must differ from position and not lie along up".into());
@@ -202,7 +211,7 @@ mod tests {
 
     #[test]
     fn commands_parse_and_unknown_fields_are_refused() {
-        assert_eq!(parse_command(r#"{"cmd":"pause"}"#), Ok(Command::Pause));
+        assert_eq!(parse_command(r#"{"cmd":"pause"}"#), Ok(Command::Pause {}));
         assert!(parse_command(r#"{"cmd":"pause","x":1}"#).is_err());
         assert!(parse_command(r#"{"cmd":"restart","solver":"nonsense"}"#).is_err());
         assert!(parse_command(r#"{"cmd":"rm -rf"}"#).is_err());

@@ -207,9 +207,9 @@ async fn page(socket: WebSocket, app: App) {
 async fn handle(cmd: Command, app: &App, reply: &mpsc::Sender<Message>) {
     let hub = &app.hub;
     match cmd {
-        Command::Pause => hub.control(|c| c.paused = true),
-        Command::Resume => hub.control(|c| c.paused = false),
-        Command::Step => hub.control(|c| {
+        Command::Pause {} => hub.control(|c| c.paused = true),
+        Command::Resume {} => hub.control(|c| c.paused = false),
+        Command::Step {} => hub.control(|c| {
             c.paused = true;
             c.steps += 1
         }),
@@ -231,7 +231,9 @@ async fn handle(cmd: Command, app: &App, reply: &mpsc::Sender<Message>) {
         Command::Element { id } => {
             let hub = hub.clone();
             let m = tokio::task::spawn_blocking(move || element(&hub, id as usize)).await;
-            let _ = reply.send(m.unwrap_or_else(|_| error_frame("element query failed"))).await;
+            let _ = reply
+                .send(m.unwrap_or_else(|_| error_frame("element query failed")))
+                .await;
         }
         Command::Render {
             id,
@@ -247,7 +249,11 @@ async fn handle(cmd: Command, app: &App, reply: &mpsc::Sender<Message>) {
                 Err(e) => return drop(reply.send(error_frame(&e)).await),
             };
             if !(16..=2048).contains(&width) || !(16..=2048).contains(&height) {
-                return drop(reply.send(error_frame("render width and height must be 16 to 2048")).await);
+                return drop(
+                    reply
+                        .send(error_frame("render width and height must be 16 to 2048"))
+                        .await,
+                );
             }
             if exposure.is_some_and(|e| !e.is_finite()) {
                 return drop(reply.send(error_frame("exposure must be finite")).await);
@@ -274,7 +280,11 @@ async fn handle(cmd: Command, app: &App, reply: &mpsc::Sender<Message>) {
                     let image = session.render(&camera, &settings).map_err(|e| e.to_string())?;
                     let exposure = exposure.map_or(radiosity::Exposure::Auto, radiosity::Exposure::Ev);
                     let png = image
-                        .encode(std::path::Path::new("view.png"), exposure, tonemap.unwrap_or(radiosity::ToneMap::Clamp))
+                        .encode(
+                            std::path::Path::new("view.png"),
+                            exposure,
+                            tonemap.unwrap_or(radiosity::ToneMap::Clamp),
+                        )
                         .map_err(|e| e.to_string())?;
                     Ok::<_, String>((png, t.elapsed().as_secs_f64()))
                 })
@@ -283,7 +293,9 @@ async fn handle(cmd: Command, app: &App, reply: &mpsc::Sender<Message>) {
                 let m = match job {
                     Ok(Ok((png, seconds))) => {
                         let _ = reply
-                            .send(text(json!({"type": "rendered", "id": id, "mode": mode, "seconds": seconds})))
+                            .send(text(
+                                json!({"type": "rendered", "id": id, "mode": mode, "seconds": seconds}),
+                            ))
                             .await;
                         Message::Binary(protocol::image_frame(id, &png).into())
                     }
@@ -319,7 +331,11 @@ fn element(hub: &Hub, e: usize) -> Message {
 
 /// The address a `SocketAddr` is served under, for the URL.
 pub fn url(addr: SocketAddr, token: Option<&str>) -> String {
-    let host = if addr.ip().is_unspecified() { "127.0.0.1".to_string() } else { addr.ip().to_string() };
+    let host = if addr.ip().is_unspecified() {
+        "127.0.0.1".to_string()
+    } else {
+        addr.ip().to_string()
+    };
     let host = if host.contains(':') { format!("[{host}]") } else { host };
     match token {
         Some(t) => format!("http://{host}:{}/?token={t}", addr.port()),

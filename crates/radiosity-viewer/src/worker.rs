@@ -154,7 +154,11 @@ pub fn run(hub: Arc<Hub>, mut base: Base) {
                 if !unfinished && !groups_done {
                     break Action::Groups;
                 }
-                c = hub.wake.wait_timeout(c, Duration::from_millis(500)).map(|r| r.0).unwrap_or_else(|p| p.into_inner().0);
+                c = hub
+                    .wake
+                    .wait_timeout(c, Duration::from_millis(500))
+                    .map(|r| r.0)
+                    .unwrap_or_else(|p| p.into_inner().0);
             }
         };
         match action {
@@ -222,7 +226,8 @@ fn restart(hub: &Hub, base: &mut Base, r: Restart) -> Result<(), String> {
     let scene = radiosity::PreparedScene::new(&base.description).map_err(|e| format!("restart: {e}"))?;
     radiosity::pipeline::check_resources(&scene, &settings).map_err(|e| format!("restart: {e}"))?;
     hub.send(Out::Text(json!({"type": "status", "text": "meshing…"}).to_string()));
-    let session = Session::with_prepared(base.description.clone(), scene, &settings).map_err(|e| format!("restart: {e}"))?;
+    let session =
+        Session::with_prepared(base.description.clone(), scene, &settings).map_err(|e| format!("restart: {e}"))?;
     *lock(&hub.cancel) = session.cancel_token();
     *lock(&hub.session) = session;
     base.settings = settings;
@@ -280,7 +285,13 @@ fn publish_update(hub: &Hub, clock: &Instant, interval: &mut Duration) {
     let session = lock(&hub.session);
     let solution = session.solution();
     let photometric = session.scene().photometric;
-    let frame = protocol::solution_frame(b"RAD0", session.iteration() as u32, session.mesh(), &solution, photometric);
+    let frame = protocol::solution_frame(
+        b"RAD0",
+        session.iteration() as u32,
+        session.mesh(),
+        &solution,
+        photometric,
+    );
     let status = session.status();
     let progress = json!({
         "type": "progress",
@@ -311,7 +322,9 @@ fn publish_update(hub: &Hub, clock: &Instant, interval: &mut Duration) {
 
 /// Solves each light group alone and sends its `GRP0` frame (one group: the solution itself).
 fn solve_groups(hub: &Hub, base: &Base) {
-    let Ok(groups) = lights::groups(&base.description) else { return };
+    let Ok(groups) = lights::groups(&base.description) else {
+        return;
+    };
     let (photometric, n_elements, n_vertices) = {
         let s = lock(&hub.session);
         (s.scene().photometric, s.mesh().elements.len(), s.mesh().vertices.len())
@@ -323,7 +336,13 @@ fn solve_groups(hub: &Hub, base: &Base) {
     };
     if groups.len() == 1 {
         let s = lock(&hub.session);
-        send(protocol::solution_frame(b"GRP0", 0, s.mesh(), &s.solution(), photometric));
+        send(protocol::solution_frame(
+            b"GRP0",
+            0,
+            s.mesh(),
+            &s.solution(),
+            photometric,
+        ));
         return;
     }
     let settings = *lock(&hub.session).settings();
@@ -332,9 +351,20 @@ fn solve_groups(hub: &Hub, base: &Base) {
         hub.send(Out::Text(json!({"type": "status", "text": text}).to_string()));
         match solve_alone(hub, &base.description, group, &settings) {
             Ok(Some(s)) if s.mesh().elements.len() == n_elements && s.mesh().vertices.len() == n_vertices => {
-                send(protocol::solution_frame(b"GRP0", k as u32, s.mesh(), &s.solution(), photometric));
+                send(protocol::solution_frame(
+                    b"GRP0",
+                    k as u32,
+                    s.mesh(),
+                    &s.solution(),
+                    photometric,
+                ));
             }
-            Ok(Some(_)) => return error(hub, "relighting: a light group meshed differently (use uniform meshing)"),
+            Ok(Some(_)) => {
+                return error(
+                    hub,
+                    "relighting: a light group meshed differently (use uniform meshing)",
+                );
+            }
             Ok(None) => return,
             Err(e) => return error(hub, &format!("relighting: {e}")),
         }

@@ -67,7 +67,11 @@ async fn start(listen: Option<IpAddr>) -> Running {
 async fn get(port: u16, path: &str, headers: &str) -> (u16, String) {
     let mut s = tokio::net::TcpStream::connect(("127.0.0.1", port)).await.unwrap();
     let has_host = headers.to_ascii_lowercase().contains("host:");
-    let host = if has_host { String::new() } else { format!("Host: 127.0.0.1:{port}\r\n") };
+    let host = if has_host {
+        String::new()
+    } else {
+        format!("Host: 127.0.0.1:{port}\r\n")
+    };
     let request = format!("GET {path} HTTP/1.1\r\n{host}{headers}Connection: close\r\n\r\n");
     s.write_all(request.as_bytes()).await.unwrap();
     let mut response = Vec::new();
@@ -114,7 +118,10 @@ async fn a_foreign_host_or_origin_is_refused_on_loopback() {
     request
         .headers_mut()
         .insert("Origin", "http://evil.example".parse().unwrap());
-    assert!(tokio_tungstenite::connect_async(request).await.is_err(), "cross-origin WebSocket");
+    assert!(
+        tokio_tungstenite::connect_async(request).await.is_err(),
+        "cross-origin WebSocket"
+    );
     server.stop().await;
 }
 
@@ -132,12 +139,17 @@ async fn listening_beyond_loopback_needs_the_token() {
     assert_eq!(get(port, &format!("/?token={wrong_length}"), "").await.0, 403);
     let (status, response) = get(port, &format!("/?token={token}"), "").await;
     assert_eq!(status, 200);
-    assert!(response.contains(&format!("radiosity_token={token}")), "sets the cookie");
+    assert!(
+        response.contains(&format!("radiosity_token={token}")),
+        "sets the cookie"
+    );
     // The page's module imports carry the cookie, not the query.
     let cookie = format!("Cookie: radiosity_token={token}\r\n");
     assert_eq!(get(port, "/app.js", &cookie).await.0, 200);
     assert!(
-        tokio_tungstenite::connect_async(format!("ws://127.0.0.1:{port}/ws")).await.is_err(),
+        tokio_tungstenite::connect_async(format!("ws://127.0.0.1:{port}/ws"))
+            .await
+            .is_err(),
         "WebSocket without the token"
     );
     let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://127.0.0.1:{port}/ws?token={token}"))
