@@ -293,18 +293,21 @@ fn publish_update(hub: &Hub, clock: &Instant, interval: &mut Duration) {
         photometric,
     );
     let status = session.status();
-    let progress = json!({
-        "type": "progress",
-        "iteration": session.iteration(),
-        "unshot": solution.stats.unshot_fraction,
-        "seconds": clock.elapsed().as_secs_f64(),
-        "status": match status { Status::Running => "running", Status::Finished => "finished", Status::Cancelled => "stopped" },
-        "update_bytes": frame.len(),
-    })
-    .to_string();
+    let (iteration, unshot) = (session.iteration(), solution.stats.unshot_fraction);
     drop(solution);
     drop(session);
     let ms = t.elapsed().as_secs_f64() * 1e3;
+    let progress = json!({
+        "type": "progress",
+        "iteration": iteration,
+        "unshot": unshot,
+        "seconds": clock.elapsed().as_secs_f64(),
+        "status": match status { Status::Running => "running", Status::Finished => "finished", Status::Cancelled => "stopped" },
+        "update_bytes": frame.len(),
+        "update_ms": ms,
+        "interval_ms": interval.as_secs_f64() * 1e3,
+    })
+    .to_string();
     *lock(&hub.last_update_cost) = (frame.len(), ms);
     // Several updates a second for small meshes; for large ones at most ~1/8 of the time spent
     // building them, and no more than ~25 MB/s for the page to decode.
@@ -377,12 +380,12 @@ fn solve_alone(
     desc: &SceneDescription,
     group: &LightGroup,
     settings: &StageSettings,
-) -> Result<Option<Session>, radiosity::Error> {
-    let mut s = Session::new(lights::alone(desc, group), settings)?;
+) -> Result<Option<Session>, String> {
+    let mut s = Session::new(lights::alone(desc, group), settings).map_err(|e| e.to_string())?;
     *lock(&hub.cancel) = s.cancel_token();
     let status = s.run();
     *lock(&hub.cancel) = lock(&hub.session).cancel_token();
-    match status? {
+    match status.map_err(|e| e.to_string())? {
         Status::Cancelled => Ok(None),
         _ => Ok(Some(s)),
     }

@@ -17,9 +17,12 @@ let fixedSize = null;
 
 const state = {
   hello: null, mesh: null, live: null, groups: [], weights: [], updates: 0, iteration: 0,
-  status: 'connecting', errors: [], lastPick: null, history: [], rendered: null, lastElement: null,
+  status: 'connecting', errors: [], recolourMs: 0, lastPick: null, history: [], rendered: null, lastElement: null,
 };
 let meshObject = null, wireObject = null, colours = null, bounds = null;
+// Drawn only when something changed (a software GL draws a large mesh slowly).
+let dirty = true;
+controls.addEventListener('change', () => { dirty = true; });
 
 // ---- the connection ----
 const token = new URLSearchParams(location.search).get('token');
@@ -42,7 +45,8 @@ function onText(msg) {
       if (state.history.length > 2000) state.history.splice(0, state.history.length - 2000);
       drawChart();
       setStatus(`${msg.status}: iteration ${msg.iteration}, unshot ${(100 * msg.unshot).toFixed(3)} %, ` +
-        `${msg.seconds.toFixed(1)} s\nupdate ${(msg.update_bytes / 1024).toFixed(0)} KiB`);
+        `${msg.seconds.toFixed(1)} s\nupdate ${(msg.update_bytes / 1024).toFixed(0)} KiB, built in ${msg.update_ms.toFixed(1)} ms, ` +
+        `shown in ${state.recolourMs.toFixed(1)} ms, every ≥ ${msg.interval_ms.toFixed(0)} ms`);
       break;
     case 'status': setStatus(msg.text); break;
     case 'element': state.lastElement = msg; if (pendingElement) { pendingElement(msg); pendingElement = null; } break;
@@ -125,7 +129,7 @@ function onBinary(buf) {
       const loaded = state.hello.groups && state.groups.filter(Boolean).length === state.hello.groups.length;
       document.querySelectorAll('#lights input').forEach((i) => { i.disabled = !loaded; });
     }
-    recolour();
+    scheduleRecolour();
   } else if (tag === 'IMG0') {
     const url = URL.createObjectURL(new Blob([new Uint8Array(buf, 8)], { type: 'image/png' }));
     const img = $('rendered').querySelector('img');
@@ -170,6 +174,7 @@ function buildMesh() {
   wireObject = new THREE.LineSegments(wg, new THREE.LineBasicMaterial({ color: 0x202020 }));
   wireObject.visible = $('wireframe').checked;
   scene3.add(meshObject, wireObject);
+  dirty = true;
   g.computeBoundingBox();
   bounds = g.boundingBox;
   const size = bounds.getSize(new THREE.Vector3()).length();
@@ -192,6 +197,7 @@ function setCamera(name) {
   controls.update();
   camera.lookAt(...c.look_at);
   camera.updateProjectionMatrix();
+  dirty = true;
   return true;
 }
 
@@ -215,8 +221,19 @@ function shownValues() {
 const filmic = (x) => { x = Math.max(0, x); return Math.min(1, Math.max(0, (x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14))); };
 const lum = (r, g, b) => 0.2126 * r + 0.7152 * g + 0.0722 * b;
 
+// Updates that arrive faster than the page can recolour are coalesced: only the latest is shown,
+// at most every max(100 ms, 2 × the last recolour's time), so a large mesh never freezes the tab.
+let recolourPending = false, lastRecolour = 0;
+function scheduleRecolour() {
+  if (recolourPending) return;
+  recolourPending = true;
+  const wait = Math.max(0, lastRecolour + Math.max(100, 2 * state.recolourMs) - performance.now());
+  setTimeout(() => { recolourPending = false; lastRecolour = performance.now(); recolour(); }, wait);
+}
+
 // Radiance per drawn vertex (linear, before exposure), then exposure and tone curve.
 function recolour() {
+  const t0 = performance.now();
   const m = state.mesh, vals = shownValues();
   if (!m || !vals || !colours) return;
   const flat = $('shading').value === 'flat', amb = $('ambient').checked ? vals.ambient : [0, 0, 0];
@@ -258,6 +275,8 @@ function recolour() {
     $('legend').style.display = 'none';
   }
   colours.needsUpdate = true;
+  dirty = true;
+  state.recolourMs = performance.now() - t0;
 }
 
 // Blue → cyan → green → yellow → red, in linear display values.
@@ -308,7 +327,7 @@ $('restart').onclick = () => {
 };
 for (const id of ['shading', 'ambient', 'tonemap', 'falsecolour', 'auto-exposure']) $(id).onchange = recolour;
 $('exposure').oninput = () => { $('auto-exposure').checked = false; recolour(); };
-$('wireframe').onchange = () => { if (wireObject) wireObject.visible = $('wireframe').checked; };
+$('wireframe').onchange = () => { if (wireObject) wireObject.visible = $('wireframe').checked; dirty = true; };
 $('close-render').onclick = () => { $('rendered').style.display = 'none'; };
 let renderId = 0;
 function renderView(mode) {
@@ -374,6 +393,7 @@ renderer.domElement.addEventListener('pointermove', (e) => {
     if (Math.abs(pitched.clone().normalize().dot(camera.up)) < 0.98) dir.copy(pitched);
     controls.target.copy(camera.position).addScaledVector(dir.normalize(), dist);
     camera.lookAt(controls.target);
+    dirty = true;
   }
   drag = [e.clientX, e.clientY];
 });
@@ -396,9 +416,13 @@ function frame(now) {
     camera.position.add(move);
     controls.target.add(move);
     camera.lookAt(controls.target);
+    dirty = true;
   }
   resize();
-  renderer.render(scene3, camera);
+  if (dirty) {
+    dirty = false;
+    renderer.render(scene3, camera);
+  }
   requestAnimationFrame(frame);
 }
 function resize() {
@@ -408,6 +432,7 @@ function resize() {
     renderer.setSize(w, h);
     camera.aspect = w / h;
     camera.updateProjectionMatrix();
+    dirty = true;
   }
 }
 requestAnimationFrame(frame);
