@@ -20,6 +20,9 @@ pub enum Command {
     Resume {},
     /// One step (a shot) while paused.
     Step {},
+    /// The page has shown the last update frame: the next may come (flow control, so that a
+    /// slow page gets fewer, always the latest, updates instead of a backlog).
+    Ack {},
     /// At most this many steps a second (to watch the shots one by one); `None`: flat out.
     Pace {
         shots_per_second: Option<f32>,

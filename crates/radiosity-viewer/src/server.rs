@@ -150,16 +150,17 @@ fn error_frame(text: &str) -> Message {
 async fn page(socket: WebSocket, app: App) {
     let (mut sink, mut stream) = socket.split();
     let mut rx = app.hub.tx.subscribe();
-    let first: Vec<Message> = {
+    let (first, update_sent): (Vec<Message>, bool) = {
         let l = lock(&app.hub.latest);
         let mut v = vec![Message::Text(l.hello.clone().into())];
         v.extend(l.mesh.clone().map(Message::Binary));
         v.extend(l.update.clone().map(Message::Binary));
         v.extend(l.progress.clone().map(|p| Message::Text(p.into())));
         v.extend(l.groups.iter().cloned().map(Message::Binary));
-        v
+        (v, l.update.is_some())
     };
     let (reply, mut replies) = mpsc::channel::<Message>(16);
+    let (ack, mut acks) = mpsc::channel::<()>(4);
     let hub = app.hub.clone();
     let writer = tokio::spawn(async move {
         for m in first {
@@ -167,17 +168,35 @@ async fn page(socket: WebSocket, app: App) {
                 return;
             }
         }
+        // One update frame in flight: the next is sent when the page acknowledges it, and only
+        // the latest waits meanwhile.
+        let (mut in_flight, mut waiting): (bool, Option<Bytes>) = (update_sent, None);
         loop {
             let m = tokio::select! {
                 r = rx.recv() => match r {
                     Ok(Out::Text(t)) => Message::Text(t.into()),
-                    Ok(Out::Binary(b)) => Message::Binary(b),
+                    Ok(Out::Binary(b)) if b.starts_with(b"RAD0") && in_flight => {
+                        waiting = Some(b);
+                        continue;
+                    }
+                    Ok(Out::Binary(b)) => {
+                        in_flight |= b.starts_with(b"RAD0");
+                        Message::Binary(b)
+                    }
                     // A slow page skips to the latest update.
-                    Err(broadcast::error::RecvError::Lagged(_)) => match lock(&hub.latest).update.clone() {
-                        Some(b) => Message::Binary(b),
-                        None => continue,
-                    },
+                    Err(broadcast::error::RecvError::Lagged(_)) => {
+                        waiting = lock(&hub.latest).update.clone();
+                        continue;
+                    }
                     Err(broadcast::error::RecvError::Closed) => return,
+                },
+                r = acks.recv() => match (r, waiting.take()) {
+                    (None, _) => return,
+                    (Some(()), Some(b)) => Message::Binary(b),
+                    (Some(()), None) => {
+                        in_flight = false;
+                        continue;
+                    }
                 },
                 r = replies.recv() => match r { Some(m) => m, None => return },
             };
@@ -189,6 +208,9 @@ async fn page(socket: WebSocket, app: App) {
     while let Some(Ok(message)) = stream.next().await {
         match message {
             Message::Text(t) => match protocol::parse_command(t.as_str()) {
+                Ok(Command::Ack {}) => {
+                    let _ = ack.try_send(());
+                }
                 Ok(cmd) => handle(cmd, &app, &reply).await,
                 Err(e) => {
                     let _ = reply.send(error_frame(&e)).await;
@@ -207,6 +229,7 @@ async fn page(socket: WebSocket, app: App) {
 async fn handle(cmd: Command, app: &App, reply: &mpsc::Sender<Message>) {
     let hub = &app.hub;
     match cmd {
+        Command::Ack {} => {}
         Command::Pause {} => hub.control(|c| c.paused = true),
         Command::Resume {} => hub.control(|c| c.paused = false),
         Command::Step {} => hub.control(|c| {

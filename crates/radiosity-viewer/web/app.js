@@ -21,7 +21,7 @@ const state = {
 };
 let meshObject = null, wireObject = null, colours = null, bounds = null;
 // Drawn only when something changed (a software GL draws a large mesh slowly).
-let dirty = true;
+let dirty = true, ackAfterDraw = false;
 controls.addEventListener('change', () => { dirty = true; });
 
 // ---- the connection ----
@@ -124,7 +124,7 @@ function onBinary(buf) {
   } else if (tag === 'RAD0' || tag === 'GRP0') {
     const values = decodeValues(buf);
     if (!state.mesh || values.nv !== state.mesh.nv || values.ne !== state.mesh.ne) return;
-    if (tag === 'RAD0') { state.live = values; state.updates++; } else {
+    if (tag === 'RAD0') { state.live = values; state.updates++; ackAfterDraw = true; } else {
       state.groups[values.index] = values;
       const loaded = state.hello.groups && state.groups.filter(Boolean).length === state.hello.groups.length;
       document.querySelectorAll('#lights input').forEach((i) => { i.disabled = !loaded; });
@@ -422,6 +422,11 @@ function frame(now) {
   if (dirty) {
     dirty = false;
     renderer.render(scene3, camera);
+  }
+  // Flow control: the next update comes once this one is drawn.
+  if (ackAfterDraw && !recolourPending) {
+    ackAfterDraw = false;
+    send({ cmd: 'ack' });
   }
   requestAnimationFrame(frame);
 }
