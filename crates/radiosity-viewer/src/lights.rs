@@ -78,4 +78,43 @@ mod tests {
             radiosity::Rgb::ZERO
         );
     }
+
+    #[test]
+    fn the_groups_solved_alone_add_up_to_the_whole() {
+        // The premise of relighting: B is linear in the emission. The Cornell box with a point
+        // light beside its ceiling light; Gauss–Seidel to a residual of 1e-6, so the sum and
+        // the whole agree to far better than the 1e-3 asserted (f32 sums of ~1e3 terms).
+        let mut desc = builtin("cornell-box").unwrap();
+        desc.lights.push(radiosity::scene::LightDesc::point(
+            "bulb",
+            [0.15, 0.3, -0.25],
+            [0.5, 0.4, 0.3],
+        ));
+        desc.settings.element_size = 0.14;
+        desc.settings.patch_size = 0.14;
+        desc.settings.solver = radiosity::Solver::GaussSeidel;
+        desc.settings.threshold = 1e-6;
+        let g = groups(&desc).unwrap();
+        assert_eq!(g.len(), 2);
+        let settings = radiosity::StageSettings::from_file(&desc.settings);
+        let solve = |d: SceneDescription| {
+            let mut s = radiosity::Session::new(d, &settings).unwrap();
+            s.run().unwrap();
+            s.solution().radiosity.clone()
+        };
+        let whole = solve(desc.clone());
+        let parts: Vec<_> = g.iter().map(|group| solve(alone(&desc, group))).collect();
+        let peak = whole.iter().map(|b| b.max_element()).fold(0.0f32, f32::max);
+        for (e, b) in whole.iter().enumerate() {
+            let sum = parts[0][e] + parts[1][e];
+            assert!(
+                (sum - *b).abs().max_element() <= 1e-3 * peak,
+                "element {e}: {sum} vs {b}"
+            );
+        }
+        assert!(
+            parts[1].iter().any(|b| b.max_element() > 1e-3 * peak),
+            "the bulb lights something"
+        );
+    }
 }
