@@ -30,7 +30,7 @@ pub struct ViewerConfig {
 /// Why the viewer could not start.
 #[derive(Debug, thiserror::Error)]
 pub enum ViewerError {
-    #[error("cannot listen on {addr}: {source}")]
+    #[error("cannot listen on {addr}")]
     Bind { addr: SocketAddr, source: std::io::Error },
     #[error("the server failed: {0}")]
     Serve(std::io::Error),
@@ -70,6 +70,7 @@ impl Viewer {
             settings: *session.settings(),
         };
         let hub = worker::Hub::new(session, config.name.clone());
+        worker::publish_mesh(&hub);
         let solver = {
             let hub = hub.clone();
             std::thread::Builder::new()

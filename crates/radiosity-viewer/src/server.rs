@@ -13,7 +13,7 @@ use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use futures_util::{SinkExt, StreamExt};
-use radiosity::ImageSettings;
+use radiosity::{ImageSettings, RenderMode};
 use serde_json::json;
 use tokio::sync::{broadcast, mpsc};
 
@@ -289,26 +289,34 @@ async fn handle(cmd: Command, app: &App, reply: &mpsc::Sender<Message>) {
                 let _ = reply
                     .send(text(json!({"type": "status", "text": format!("rendering {mode}…")})))
                     .await;
+                // Monte Carlo modes first send a quick preview (a quarter of the size, 4 samples).
+                let preview = matches!(mode, RenderMode::Path | RenderMode::Gather) && width >= 64 && height >= 64;
+                let (hub2, reply2) = (hub.clone(), reply.clone());
                 let job = tokio::task::spawn_blocking(move || {
-                    let session = lock(&hub.session);
-                    let settings = ImageSettings {
-                        mode,
-                        width,
-                        height,
-                        path_samples: 64,
-                        ..ImageSettings::default()
-                    }
-                    .with_display(&session.settings().display);
-                    let t = std::time::Instant::now();
-                    let image = session.render(&camera, &settings).map_err(|e| e.to_string())?;
+                    let session = lock(&hub2.session);
                     let exposure = exposure.map_or(radiosity::Exposure::Auto, radiosity::Exposure::Ev);
-                    let png = image
-                        .encode(
-                            std::path::Path::new("view.png"),
-                            exposure,
-                            tonemap.unwrap_or(radiosity::ToneMap::Clamp),
-                        )
-                        .map_err(|e| e.to_string())?;
+                    let tonemap = tonemap.unwrap_or(radiosity::ToneMap::Clamp);
+                    let render = |width: u32, height: u32, samples: u32| {
+                        let settings = ImageSettings {
+                            mode,
+                            width,
+                            height,
+                            path_samples: samples,
+                            gather_rays: samples.min(64),
+                            ..ImageSettings::default()
+                        }
+                        .with_display(&session.settings().display);
+                        let image = session.render(&camera, &settings).map_err(|e| e.to_string())?;
+                        image
+                            .encode(std::path::Path::new("view.png"), exposure, tonemap)
+                            .map_err(|e| e.to_string())
+                    };
+                    let t = std::time::Instant::now();
+                    if preview {
+                        let png = render(width / 4, height / 4, 4)?;
+                        let _ = reply2.blocking_send(Message::Binary(protocol::image_frame(id, &png).into()));
+                    }
+                    let png = render(width, height, 64)?;
                     Ok::<_, String>((png, t.elapsed().as_secs_f64()))
                 })
                 .await;

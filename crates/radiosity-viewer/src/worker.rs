@@ -125,7 +125,6 @@ enum Action {
 
 /// Runs the solve thread until [`Hub::quit`].
 pub fn run(hub: Arc<Hub>, mut base: Base) {
-    publish_mesh(&hub);
     let mut groups_done = false;
     let mut last_update = Instant::now() - Duration::from_secs(1);
     let mut interval = Duration::from_millis(150);
@@ -239,8 +238,9 @@ fn error(hub: &Hub, text: &str) {
     hub.send(Out::Text(json!({"type": "error", "text": text}).to_string()));
 }
 
-/// The hello message and the mesh frame of the current session, to every page.
-fn publish_mesh(hub: &Hub) {
+/// The hello message and the mesh frame of the current session, to every page (first called
+/// before the server accepts a connection, so a page never finds them missing).
+pub fn publish_mesh(hub: &Hub) {
     let session = lock(&hub.session);
     let mesh = session.mesh();
     let settings = session.settings();

@@ -133,6 +133,7 @@ function onBinary(buf) {
   } else if (tag === 'IMG0') {
     const url = URL.createObjectURL(new Blob([new Uint8Array(buf, 8)], { type: 'image/png' }));
     const img = $('rendered').querySelector('img');
+    img.style.width = `${renderer.getSize(new THREE.Vector2()).x}px`; // a preview shows enlarged
     img.onload = () => { state.rendered = { id: u(0), width: img.naturalWidth, height: img.naturalHeight }; };
     img.src = url;
     $('rendered').style.display = 'block';
