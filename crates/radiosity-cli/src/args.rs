@@ -37,6 +37,9 @@ pub(crate) enum Command {
     Export(Box<ExportArgs>),
     /// Illuminance on a work plane: a CSV of grid points and a false-colour PNG with a legend.
     Grid(Box<GridArgs>),
+    /// Watch the solve converge in a browser: a local server streams the mesh and radiosities
+    /// to a three.js page with walk-through, false colour, render and relighting (docs/viewer.md).
+    View(Box<ViewArgs>),
     /// List the built-in scenes.
     Scenes,
     /// Render the lecture's comparison pictures from the built-in scenes into OUT_DIR, with an
@@ -81,6 +84,29 @@ pub(crate) struct GridArgs {
     /// Do not add the ambient term to an unconverged progressive solution.
     #[arg(long)]
     pub(crate) no_ambient: bool,
+}
+
+#[derive(Args)]
+pub(crate) struct ViewArgs {
+    #[command(flatten)]
+    pub(crate) scene: SceneArgs,
+
+    /// View a saved solution (from `radiosity solve`) instead of solving a scene.
+    #[arg(long, value_name = "FILE.radsol", conflicts_with = "scene")]
+    pub(crate) solution: Option<PathBuf>,
+
+    /// Port to listen on; 0 picks a free one.
+    #[arg(long, default_value_t = 0)]
+    pub(crate) port: u16,
+
+    /// Listen on this address instead of 127.0.0.1 (e.g. 0.0.0.0): the URL then carries a
+    /// random access token, and requests without it are refused.
+    #[arg(long, value_name = "ADDR")]
+    pub(crate) listen: Option<std::net::IpAddr>,
+
+    /// Do not open the page in a browser.
+    #[arg(long)]
+    pub(crate) no_open: bool,
 }
 
 #[derive(Args)]

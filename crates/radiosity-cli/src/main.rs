@@ -76,6 +76,7 @@ fn run() -> Result<()> {
         Some(Command::Solve(args)) => solve(*args),
         Some(Command::Export(args)) => export(*args),
         Some(Command::Gallery(args)) => gallery(args),
+        Some(Command::View(args)) => view(*args),
         Some(Command::Grid(args)) => grid(*args),
         None => match Cli::parse_from(["radiosity", "render"]).command {
             Some(Command::Render(args)) => render(*args),
@@ -844,6 +845,68 @@ fn gallery(args: GalleryArgs) -> Result<()> {
         t.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+fn view(args: ViewArgs) -> Result<()> {
+    let (session, name) = match &args.solution {
+        Some(path) => (load_solution(path, &args.scene)?, stem_of(path)),
+        None => {
+            let p = prepare_scene(&args.scene, None)?;
+            let t = Instant::now();
+            let stem = p.stem.clone();
+            let session = Session::with_prepared(p.desc, p.scene, &p.settings)?;
+            let m = session.mesh();
+            say!(
+                "mesh:          {} elements, {} vertices, {:.3} s",
+                m.elements.len(),
+                m.vertices.len(),
+                t.elapsed().as_secs_f64()
+            );
+            (session, stem)
+        }
+    };
+    let config = radiosity_viewer::ViewerConfig {
+        listen: args.listen,
+        port: args.port,
+        name,
+    };
+    radiosity_viewer::serve(session, &config, |viewer| {
+        say!("view:          {}", viewer.url);
+        if viewer.token.is_some() {
+            say!("access:        the URL's token is required; share it only with who may see the scene");
+        }
+        if !args.no_open {
+            open_browser(&viewer.url);
+        }
+        say!("               Ctrl-C stops the server");
+    })?;
+    Ok(())
+}
+
+/// Opens `url` in the default browser, where there is a desktop to show it on.
+fn open_browser(url: &str) {
+    let program = if cfg!(target_os = "macos") {
+        Some(("open", vec![url]))
+    } else if cfg!(windows) {
+        Some(("cmd", vec!["/C", "start", "", url]))
+    } else if std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some() {
+        Some(("xdg-open", vec![url]))
+    } else {
+        None
+    };
+    let Some((program, args)) = program else {
+        say!("               no display: open the URL in a browser");
+        return;
+    };
+    let spawned = std::process::Command::new(program)
+        .args(args)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn();
+    if spawned.is_err() {
+        say!("               could not start {program}: open the URL in a browser");
+    }
 }
 
 /// `out.png` + `front` → `out-front.png`.
