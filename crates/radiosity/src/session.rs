@@ -26,7 +26,7 @@ use std::time::{Duration, Instant};
 
 use crate::color::Rgb;
 use crate::enums::{Meshing, Solver, VertexRadiosity};
-use crate::error::SolveError;
+use crate::error::{Invalid, Location, SceneError, SolveError};
 use crate::export::solution::{Checkpoint, SavedSolution, SolutionFileError};
 use crate::form_factor;
 use crate::mesh::adaptive::{AdaptiveMesh, Criterion};
@@ -391,6 +391,43 @@ impl Session {
     pub fn iteration(&self) -> usize {
         self.driver.iterations()
     }
+
+    /// Changes the diffuse reflectance ρ of material `material` (of the description, so a save
+    /// keeps it) and goes on from the current solution instead of from zero: progressive
+    /// refinement gets each changed element's difference E + ρ′H − B as unshot radiosity
+    /// (negative where ρ decreased), the matrix solvers sweep on from the current B, the
+    /// hierarchical solver solves again, and a loaded solution goes on by progressive
+    /// refinement. Returns the number of elements changed; the status is then `Running` until
+    /// the solve converges again. The new ρ is checked as a scene file's would be.
+    pub fn set_reflectance(&mut self, material: &str, reflectance: [f32; 3]) -> Result<usize, SceneError> {
+        let Some(k) = self.description.materials.iter().position(|m| m.name == material) else {
+            let known: Vec<&str> = self.description.materials.iter().map(|m| m.name.as_str()).collect();
+            return Err(SceneError::Invalid {
+                location: Location::object(format!("material `{material}`")),
+                kind: Invalid::UnknownMaterial {
+                    name: material.to_string(),
+                    known: known.join(", "),
+                },
+            });
+        };
+        let mut changed = self.description.clone();
+        changed.materials[k].reflectance = reflectance;
+        crate::scene::load::check_description(&changed)?;
+        self.description = changed;
+        let rho = Rgb::from(reflectance);
+        let mut on_surface = vec![false; self.scene.surfaces.len()];
+        for (m, mat) in self.scene.materials.iter_mut().enumerate() {
+            if mat.name == material {
+                mat.reflectance = rho;
+                for (flag, surface) in on_surface.iter_mut().zip(&self.scene.surfaces) {
+                    *flag |= surface.material.0 as usize == m;
+                }
+            }
+        }
+        Ok(self
+            .driver
+            .set_reflectance(&self.scene, &self.settings.solve, &on_surface, rho))
+    }
 }
 
 /// What [`Session::bake`] makes.
@@ -630,6 +667,56 @@ impl Driver {
             mesh_time: Duration::ZERO,
             status: Status::Running,
         })
+    }
+
+    /// Sets ρ on the elements and patches of the surfaces flagged in `on_surface` and lets the
+    /// solver go on from where it stands; see [`Session::set_reflectance`].
+    fn set_reflectance(
+        &mut self,
+        scene: &PreparedScene,
+        solve: &SolveSettings,
+        on_surface: &[bool],
+        rho: Rgb,
+    ) -> usize {
+        let mesh = match &mut self.mesh {
+            MeshState::Fixed(m) => m,
+            MeshState::Refining(a) => &mut a.mesh,
+        };
+        let mut changed = Vec::new();
+        for (j, e) in mesh.elements.iter_mut().enumerate() {
+            if on_surface[e.surface.0 as usize] {
+                e.reflectance = rho;
+                changed.push(j as u32);
+            }
+        }
+        for p in mesh.patches.iter_mut().filter(|p| on_surface[p.surface.0 as usize]) {
+            p.reflectance = rho;
+        }
+        if changed.is_empty() {
+            return 0;
+        }
+        let mesh = self.mesh.mesh();
+        match &mut self.solver {
+            SolverState::Progressive(shooter) => shooter.reflectance_changed(mesh, &changed),
+            SolverState::Matrix {
+                matrix: Some((f, _)),
+                sweeps: Some(sweeps),
+                ..
+            } => sweeps.reflectance_changed(mesh, f, &self.sources),
+            // Not swept yet: the sweeps start (or resume) with the new ρ.
+            SolverState::Matrix { .. } => {}
+            SolverState::Hierarchical(solved) => *solved = None,
+            SolverState::Loaded(solution) => {
+                let (sources, _) = Self::start(scene, mesh, solve);
+                let unshot_emission = vec![Rgb::ZERO; mesh.elements.len()];
+                let mut shooter = Shooter::resume(mesh, &sources, solve, solution, unshot_emission);
+                shooter.reflectance_changed(mesh, &changed);
+                self.sources = sources;
+                self.solver = SolverState::Progressive(Box::new(shooter));
+            }
+        }
+        self.status = Status::Running;
+        changed.len()
     }
 
     /// What a saved unfinished solve needs to go on; `None` once finished.

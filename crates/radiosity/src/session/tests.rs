@@ -275,3 +275,146 @@ fn adaptive_checkpoints_are_refused_with_the_reason() {
     let err = Session::resume(saved, RayBackend::Obvhs).err().expect("refused");
     assert!(err.to_string().contains("adaptive meshing cannot be resumed"), "{err}");
 }
+
+/// Solves `desc` with `settings` from zero.
+fn solved(desc: SceneDescription, settings: &StageSettings) -> Session {
+    let mut s = Session::new(desc, settings).unwrap();
+    assert_eq!(s.run().unwrap(), Status::Finished);
+    s
+}
+
+#[test]
+fn a_reflectance_change_goes_on_to_the_fresh_solve_of_the_new_scene() {
+    // The independent twin: the scene with the new ρ solved from zero on the same mesh (the same
+    // seeded form factors). Solved to 1e-6 of the emitted power unshot (residual for the matrix
+    // solvers), the two differ by far less than the 1e-3 of the peak B asserted.
+    for solver in [
+        Solver::Progressive,
+        Solver::Jacobi,
+        Solver::GaussSeidel,
+        Solver::Hierarchical,
+    ] {
+        for new_rho in [[0.7, 0.6, 0.55], [0.2, 0.3, 0.25]] {
+            let (desc, mut settings) = room();
+            settings.solve.solver = solver;
+            settings.solve.threshold = 1e-6;
+            let mut session = solved(desc.clone(), &settings);
+            let before = session.iteration();
+            let changed = session.set_reflectance("wall", new_rho).unwrap();
+            let wall_elements = session
+                .mesh()
+                .elements
+                .iter()
+                .filter(|e| e.emission == Rgb::ZERO)
+                .count();
+            assert_eq!(changed, wall_elements, "{solver}: every wall element changes");
+            assert_eq!(session.status(), Status::Running, "{solver}");
+            assert_eq!(session.run().unwrap(), Status::Finished, "{solver}");
+            if solver != Solver::Hierarchical {
+                // (The hierarchical solver solves again as one step, by design.)
+                assert!(
+                    session.iteration() > before,
+                    "{solver}: it goes on, it does not start over"
+                );
+            }
+            assert_eq!(session.description().materials[0].reflectance, new_rho);
+
+            let mut fresh_desc = desc.clone();
+            fresh_desc.materials[0].reflectance = new_rho;
+            let fresh = solved(fresh_desc, &settings);
+            assert_eq!(session.mesh(), fresh.mesh(), "{solver}: the mesh carries the new ρ");
+            let (a, b) = (session.solution(), fresh.solution());
+            let peak = b.radiosity.iter().map(|c| c.max_element()).fold(0.0f32, f32::max);
+            for (e, (x, y)) in a.radiosity.iter().zip(&b.radiosity).enumerate() {
+                assert!(
+                    (*x - *y).abs().max_element() <= 1e-3 * peak,
+                    "{solver} ρ′ {new_rho:?}: element {e}: {x} vs fresh {y}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_small_reflectance_change_needs_fewer_shots_than_a_new_solve() {
+    // What going on from the current solution is for. A 5 % change of every wall's ρ leaves
+    // about 5 % of the power unshot instead of all of it; the unshot power falls roughly
+    // geometrically with the shots, so reaching the threshold t = 1e-3 takes about
+    // ln(0.05/t)/ln(1/t) ≈ 0.57 of the shots from zero. At least a quarter fewer is asserted.
+    let (desc, settings) = room();
+    let mut session = solved(desc.clone(), &settings);
+    let before = session.iteration();
+    session.set_reflectance("wall", [0.525; 3]).unwrap();
+    session.run().unwrap();
+    let incremental = session.iteration() - before;
+    let mut fresh_desc = desc;
+    fresh_desc.materials[0].reflectance = [0.525; 3];
+    let fresh = solved(fresh_desc, &settings).iteration();
+    assert!(
+        4 * incremental < 3 * fresh,
+        "{incremental} shots after the change against {fresh} from zero"
+    );
+}
+
+#[test]
+fn a_furnace_follows_its_reflectance_up_and_down() {
+    // The furnace's closed form B = E/(1 − ρ) after each change, the second one making the
+    // unshot radiosity negative. The bounds are those of the solvers' furnace test on this mesh
+    // (solve/tests.rs: ray-cast rows of a convex box sum to 1; 0.1 % for the mean, 0.2 % per
+    // element).
+    let desc = testing::furnace_box(1.0, 0.5, 1.0);
+    let mut settings = StageSettings::from_file(&desc.settings);
+    settings.mesh.set_sizes(0.2, 0.4);
+    settings.solve.threshold = 1e-6;
+    let mut session = solved(desc, &settings);
+    for rho in [0.8f32, 0.2] {
+        session.set_reflectance("furnace", [rho; 3]).unwrap();
+        session.run().unwrap();
+        let expected = 1.0 / (1.0 - rho);
+        let (mean, worst) = testing::furnace_mean_and_worst(session.mesh(), &session.solution().radiosity, expected);
+        assert!(
+            (mean - expected).abs() < 1e-3 * expected,
+            "ρ {rho}: mean {mean} vs {expected}"
+        );
+        assert!(worst < 2e-3, "ρ {rho}: worst element off by {worst}");
+    }
+}
+
+#[test]
+fn a_bad_reflectance_change_is_refused_and_changes_nothing() {
+    let (desc, settings) = room();
+    let mut session = solved(desc, &settings);
+    let before = session.solution().into_owned();
+    let e = session.set_reflectance("wall", [1.2, 0.5, 0.5]).unwrap_err();
+    assert!(
+        matches!(e.invalid_kind(), Some(Invalid::ReflectanceOutOfRange { .. })),
+        "{e}"
+    );
+    assert!(e.to_string().contains("material[0].reflectance"), "{e}");
+    let e = session.set_reflectance("marble", [0.5; 3]).unwrap_err();
+    assert!(e.to_string().contains("wall, lamp"), "{e}");
+    assert_eq!(session.status(), Status::Finished);
+    assert_eq!(session.solution().radiosity, before.radiosity);
+    assert_eq!(session.description().materials[0].reflectance, [0.5; 3]);
+}
+
+#[test]
+fn a_loaded_solution_goes_on_after_a_reflectance_change() {
+    // A .radsol has no solver state: the session goes on by progressive refinement from the
+    // saved B and H, to the fresh solve's answer (tolerance as in the first test).
+    let (desc, mut settings) = room();
+    settings.solve.threshold = 1e-6;
+    let session = solved(desc.clone(), &settings);
+    let saved = crate::export::solution::decode(&session.encode().unwrap()).unwrap();
+    let mut loaded = Session::from_saved(saved, RayBackend::Obvhs).unwrap();
+    loaded.set_reflectance("wall", [0.6; 3]).unwrap();
+    assert_eq!(loaded.run().unwrap(), Status::Finished);
+    let mut fresh_desc = desc;
+    fresh_desc.materials[0].reflectance = [0.6; 3];
+    let fresh = solved(fresh_desc, &settings);
+    let (a, b) = (loaded.solution(), fresh.solution());
+    let peak = b.radiosity.iter().map(|c| c.max_element()).fold(0.0f32, f32::max);
+    for (x, y) in a.radiosity.iter().zip(&b.radiosity) {
+        assert!((*x - *y).abs().max_element() <= 1e-3 * peak, "{x} vs {y}");
+    }
+}

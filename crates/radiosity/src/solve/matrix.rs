@@ -190,6 +190,14 @@ impl Sweeps {
         }
     }
 
+    /// The residual again after the mesh's reflectances changed: sweeping on from the current B
+    /// converges to the new solution.
+    pub fn reflectance_changed(&mut self, mesh: &Mesh, f: &FormFactorMatrix, sources: &Sources) {
+        let fraction;
+        (self.r, self.irradiance, fraction) = residual(mesh, f, sources, &self.b);
+        self.stats.unshot_fraction = fraction;
+    }
+
     /// One sweep `sweep(B, F·B)`, unless the residual is below the threshold, the sweep limit
     /// is reached or `progress` asks to stop; returns whether it swept.
     pub fn step(

@@ -68,7 +68,7 @@ impl Shooter {
         let unshot = radiosity.clone();
         let irradiance = sources.light_irradiance.clone();
         let patch_unshot: Vec<Rgb> = mesh.patches.iter().map(|p| unshot_power(mesh, &unshot, p)).collect();
-        let total_unshot = patch_unshot.iter().map(|u| power(*u)).sum();
+        let total_unshot = patch_unshot.iter().map(|u| magnitude(*u)).sum();
         let emitted = sources.initial_power(mesh);
         let stats = SolveStats {
             unshot_fraction: if emitted > 0.0 { total_unshot / emitted } else { 0.0 },
@@ -104,7 +104,7 @@ impl Shooter {
         let mut shooter = Shooter::new(mesh, sources, settings);
         let unshot = &solution.unshot;
         shooter.patch_unshot = mesh.patches.iter().map(|p| unshot_power(mesh, unshot, p)).collect();
-        shooter.total_unshot = shooter.patch_unshot.iter().map(|u| power(*u)).sum();
+        shooter.total_unshot = shooter.patch_unshot.iter().map(|u| magnitude(*u)).sum();
         shooter.radiosity = solution.radiosity.clone();
         shooter.unshot = solution.unshot.clone();
         shooter.irradiance = solution.irradiance.clone();
@@ -145,7 +145,7 @@ impl Shooter {
             return Shot::Done;
         }
         stats.cancelled = false;
-        let Some(p) = brightest(&self.patch_unshot) else {
+        let Some(p) = largest(&self.patch_unshot) else {
             return Shot::Done;
         };
         let patch = &mesh.patches[p.0 as usize];
@@ -190,7 +190,7 @@ impl Shooter {
             .par_iter_mut()
             .zip(mesh.patches.par_iter())
             .for_each(|(pu, q)| *pu = unshot_power(mesh, unshot, q));
-        self.total_unshot = self.patch_unshot.iter().map(|u| power(*u)).sum();
+        self.total_unshot = self.patch_unshot.iter().map(|u| magnitude(*u)).sum();
         stats.iterations += 1;
         let fraction = if self.emitted > 0.0 {
             self.total_unshot / self.emitted
@@ -201,6 +201,28 @@ impl Shooter {
         stats.unshot_fraction = fraction;
         self.solve_time += start.elapsed().saturating_sub(ff);
         Shot::Shot
+    }
+
+    /// Goes on after the reflectance of `changed` elements was changed in `mesh` (nothing else):
+    /// each keeps the irradiance H it has gathered, so its radiosity becomes E + ρ′H, and the
+    /// difference from the old B joins its unshot radiosity, negative where ρ decreased.
+    /// Shooting on then converges to the solution with ρ′ from where the solve stands, instead
+    /// of from zero (the cached form-factor columns do not depend on ρ and are kept).
+    pub fn reflectance_changed(&mut self, mesh: &Mesh, changed: &[u32]) {
+        for &j in changed {
+            let (j, e) = (j as usize, &mesh.elements[j as usize]);
+            let b = e.emission + e.reflectance * self.irradiance[j];
+            self.unshot[j] += b - self.radiosity[j];
+            self.radiosity[j] = b;
+        }
+        let unshot = &self.unshot;
+        self.patch_unshot = mesh.patches.iter().map(|p| unshot_power(mesh, unshot, p)).collect();
+        self.total_unshot = self.patch_unshot.iter().map(|u| magnitude(*u)).sum();
+        self.stats.unshot_fraction = if self.emitted > 0.0 {
+            self.total_unshot / self.emitted
+        } else {
+            0.0
+        };
     }
 
     /// The solution as it stands, with the ambient term of what is still unshot.
@@ -231,12 +253,18 @@ fn unshot_power(mesh: &Mesh, unshot: &[Rgb], patch: &crate::mesh::Patch) -> Rgb 
         .sum()
 }
 
-/// The patch with the most unshot power, if any has some.
-fn brightest(patch_unshot: &[Rgb]) -> Option<PatchId> {
+/// Size of an unshot power whose channels may be negative (after a reflectance decreased), W:
+/// the sum of their magnitudes (the power itself when none is negative).
+fn magnitude(u: Rgb) -> f32 {
+    power(u.abs())
+}
+
+/// The patch with the largest unshot power, positive or negative, if any has some.
+fn largest(patch_unshot: &[Rgb]) -> Option<PatchId> {
     let (i, best) = patch_unshot
         .iter()
         .enumerate()
-        .map(|(i, u)| (i, power(*u)))
+        .map(|(i, u)| (i, magnitude(*u)))
         .fold((0, 0.0f32), |a, b| if b.1 > a.1 { b } else { a });
     (best > 0.0).then_some(PatchId(i as u32))
 }
