@@ -870,7 +870,10 @@ fn view(args: ViewArgs) -> Result<()> {
         port: args.port,
         name,
     };
-    radiosity_viewer::serve(session, &config, |viewer| {
+    // The first Ctrl-C stops the server cleanly (exit status 0); a second ends the process.
+    let stop = CancelToken::new();
+    let _serving = Solving::new(stop.clone());
+    radiosity_viewer::serve(session, &config, stop, |viewer| {
         say!("view:          {}", viewer.url);
         if viewer.token.is_some() {
             say!("access:        the URL's token is required; share it only with who may see the scene");

@@ -347,6 +347,14 @@ fn rgb_tuple(c: radiosity::Rgb) -> (f32, f32, f32) {
 
 #[pymethods]
 impl Session {
+    /// Changes a material's diffuse reflectance and goes on from the current solution (the
+    /// difference as unshot radiosity); returns the number of elements changed.
+    fn set_reflectance(&self, py: Python<'_>, material: &str, reflectance: [f32; 3]) -> PyResult<usize> {
+        let mut guard = self.lock(py)?;
+        let session = guard.as_mut().ok_or_else(closed)?;
+        session.set_reflectance(material, reflectance).map_err(py_err)
+    }
+
     /// One step: a progressive shot, a matrix sweep, the hierarchical solve or an adaptive
     /// round. Returns the status: `running`, `finished` or `cancelled`.
     fn step(&self, py: Python<'_>) -> PyResult<&'static str> {

@@ -361,3 +361,24 @@ def test_rendering_releases_the_gil(cornell):
     with ticking() as ticks:
         cornell.render("front", mode="gather", width=96, height=96, gather_rays=32)
     assert ticks[0] > 20
+
+
+def test_a_reflectance_change_goes_on_to_the_fresh_solve_of_the_new_scene():
+    settings = dict(element_size=0.14, patch_size=0.14, threshold=1e-5)
+    scene = radiosity.load("cornell-box")
+    session = scene.solve(**settings)
+    before = session.iteration
+    assert session.set_reflectance("red", (0.2, 0.05, 0.05)) > 0
+    assert session.status == "running"
+    assert session.run() == "finished" and session.iteration > before
+    # The independent twin: the scene with the new ρ (through its dict) solved from zero on
+    # the same mesh and seeded form factors; both left under 1e-5 of the power unshot, they
+    # agree far within the 1e-3 of the peak B asserted.
+    d = scene.to_dict()
+    next(m for m in d["material"] if m["name"] == "red")["reflectance"] = [0.2, 0.05, 0.05]
+    fresh = radiosity.Scene.from_dict(d).solve(**settings)
+    assert np.abs(session.radiosity - fresh.radiosity).max() <= 1e-3 * fresh.radiosity.max()
+    with pytest.raises(radiosity.SceneError, match="reflectance"):
+        session.set_reflectance("red", 1.5)
+    with pytest.raises(radiosity.SceneError, match="unknown material"):
+        session.set_reflectance("marble", 0.5)

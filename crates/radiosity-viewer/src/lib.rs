@@ -115,9 +115,14 @@ fn new_token() -> String {
     format!("{bits:032x}")
 }
 
-/// Serves `session` until Ctrl-C, calling `ready` with the viewer once it listens (to print the
-/// URL and open a browser).
-pub fn serve(session: Session, config: &ViewerConfig, ready: impl FnOnce(&Viewer)) -> Result<(), ViewerError> {
+/// Serves `session` until `stop` is cancelled (the CLI cancels it on Ctrl-C), calling `ready`
+/// with the viewer once it listens (to print the URL and open a browser).
+pub fn serve(
+    session: Session,
+    config: &ViewerConfig,
+    stop: radiosity::CancelToken,
+    ready: impl FnOnce(&Viewer),
+) -> Result<(), ViewerError> {
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -127,8 +132,10 @@ pub fn serve(session: Session, config: &ViewerConfig, ready: impl FnOnce(&Viewer
         let viewer = Viewer::bind(session, config).await?;
         ready(&viewer);
         viewer
-            .run(async {
-                let _ = tokio::signal::ctrl_c().await;
+            .run(async move {
+                while !stop.is_cancelled() {
+                    tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+                }
             })
             .await
     })

@@ -48,6 +48,12 @@ pub enum Command {
     Element {
         id: u32,
     },
+    /// Change a material's diffuse reflectance; the solve goes on from the current solution
+    /// (answered by an `edited` message and a `RHO0` frame, or an error).
+    Reflectance {
+        material: String,
+        reflectance: [f32; 3],
+    },
 }
 
 /// A camera as the page and the scene give it (vertical field of view in degrees).
@@ -148,6 +154,18 @@ pub fn mesh_frame(mesh: &Mesh) -> Vec<u8> {
     out.0
 }
 
+/// The reflectances after an edit: vertex-averaged ρ and ρ per element, as in `MESH`.
+pub fn reflectance_frame(mesh: &Mesh) -> Vec<u8> {
+    let rho: Vec<Rgb> = mesh.elements.iter().map(|e| e.reflectance).collect();
+    let rho_vertex = mesh.vertex_average(&rho);
+    let mut out = Frame::with_capacity(b"RHO0", 12 + 12 * (rho.len() + rho_vertex.len()));
+    out.u32(mesh.vertices.len() as u32);
+    out.u32(mesh.elements.len() as u32);
+    rho_vertex.iter().for_each(|c| out.f32s(&c.to_array()));
+    rho.iter().for_each(|c| out.f32s(&c.to_array()));
+    out.0
+}
+
 /// A solution's values for the page: the vertex average of B (no ambient), B per element, the
 /// ambient term, and irradiance H per element in the display unit (W/m², or lux).
 pub fn solution_frame(tag: &[u8; 4], index: u32, mesh: &Mesh, solution: &Solution, photometric: bool) -> Vec<u8> {
@@ -221,6 +239,15 @@ mod tests {
         assert!(parse_command("not json").is_err());
         let big = format!(r#"{{"cmd":"pause","pad":"{}"}}"#, "x".repeat(MAX_MESSAGE_BYTES));
         assert!(parse_command(&big).unwrap_err().contains("exceeds"));
+        assert_eq!(
+            parse_command(r#"{"cmd":"reflectance","material":"red","reflectance":[0.5,0.1,0.1]}"#),
+            Ok(Command::Reflectance {
+                material: "red".into(),
+                reflectance: [0.5, 0.1, 0.1]
+            })
+        );
+        assert!(parse_command(r#"{"cmd":"reflectance","material":"red","reflectance":[0.5,0.1]}"#).is_err());
+        assert!(parse_command(r#"{"cmd":"reflectance","material":"red","reflectance":"white"}"#).is_err());
         assert_eq!(
             parse_command(r#"{"cmd":"restart","element_size":0.1}"#),
             Ok(Command::Restart {

@@ -251,6 +251,13 @@ async fn handle(cmd: Command, app: &App, reply: &mpsc::Sender<Message>) {
             meshing,
             element_size,
         }),
+        Command::Reflectance { material, reflectance } => {
+            // The session checks the values as a scene file's; the name only selects.
+            if material.len() > 256 {
+                return drop(reply.send(error_frame("material name too long")).await);
+            }
+            hub.control(|c| c.edits.push((material, reflectance)));
+        }
         Command::Element { id } => {
             let hub = hub.clone();
             let m = tokio::task::spawn_blocking(move || element(&hub, id as usize)).await;

@@ -40,6 +40,8 @@ pub struct Control {
     pub quit: bool,
     /// Steps a second, when paced.
     pub pace: Option<f32>,
+    /// Reflectance changes to apply, in order: (material, ρ).
+    pub edits: Vec<(String, [f32; 3])>,
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -120,6 +122,7 @@ enum Action {
     Run,
     Step,
     Restart(Restart),
+    Edit(String, [f32; 3]),
     Groups,
 }
 
@@ -141,6 +144,10 @@ pub fn run(hub: Arc<Hub>, mut base: Base) {
                 }
                 if let Some(r) = c.restart.take() {
                     break Action::Restart(r);
+                }
+                if !c.edits.is_empty() {
+                    let (material, rho) = c.edits.remove(0);
+                    break Action::Edit(material, rho);
                 }
                 let unfinished = status != Status::Finished;
                 if unfinished && !c.paused {
@@ -200,6 +207,12 @@ pub fn run(hub: Arc<Hub>, mut base: Base) {
                 publish_mesh(&hub);
                 publish_update(&hub, &clock, &mut interval);
             }
+            Action::Edit(material, rho) => {
+                if edit(&hub, &mut base, &material, rho) {
+                    groups_done = false;
+                    publish_update(&hub, &clock, &mut interval);
+                }
+            }
             Action::Groups => {
                 solve_groups(&hub, &base);
                 groups_done = true;
@@ -234,6 +247,33 @@ fn restart(hub: &Hub, base: &mut Base, r: Restart) -> Result<(), String> {
     Ok(())
 }
 
+/// Changes a material's ρ in the session, which goes on from its current solution; the light
+/// groups are solved again once it converges. Returns whether it changed.
+fn edit(hub: &Hub, base: &mut Base, material: &str, rho: [f32; 3]) -> bool {
+    let mut session = lock(&hub.session);
+    let elements = match session.set_reflectance(material, rho) {
+        Ok(n) => n,
+        Err(e) => {
+            drop(session);
+            error(hub, &format!("reflectance: {e}"));
+            return false;
+        }
+    };
+    base.description = session.description().clone();
+    let (hello, mesh) = hello_and_mesh(hub, &session);
+    let frame = Bytes::from(protocol::reflectance_frame(session.mesh()));
+    drop(session);
+    let mut latest = lock(&hub.latest);
+    latest.hello = hello;
+    latest.mesh = Some(mesh);
+    latest.groups.clear();
+    drop(latest);
+    hub.send(Out::Binary(frame));
+    let text = json!({"type": "edited", "material": material, "reflectance": rho, "elements": elements});
+    hub.send(Out::Text(text.to_string()));
+    true
+}
+
 fn error(hub: &Hub, text: &str) {
     hub.send(Out::Text(json!({"type": "error", "text": text}).to_string()));
 }
@@ -242,10 +282,29 @@ fn error(hub: &Hub, text: &str) {
 /// before the server accepts a connection, so a page never finds them missing).
 pub fn publish_mesh(hub: &Hub) {
     let session = lock(&hub.session);
+    let (hello, frame) = hello_and_mesh(hub, &session);
+    drop(session);
+    let mut latest = lock(&hub.latest);
+    latest.hello = hello.clone();
+    latest.mesh = Some(frame.clone());
+    latest.update = None;
+    drop(latest);
+    hub.send(Out::Text(hello));
+    hub.send(Out::Binary(frame));
+}
+
+/// The hello message and the mesh frame of `session`.
+fn hello_and_mesh(hub: &Hub, session: &Session) -> (String, Bytes) {
     let mesh = session.mesh();
     let settings = session.settings();
     let photometric = session.scene().photometric;
     let groups = lights::groups(session.description());
+    let materials: Vec<_> = session
+        .description()
+        .materials
+        .iter()
+        .map(|m| json!({"name": m.name, "reflectance": m.reflectance, "emitting": m.radiant_emission().iter().any(|&e| e > 0.0)}))
+        .collect();
     let hello = json!({
         "type": "hello",
         "scene": hub.name,
@@ -256,6 +315,7 @@ pub fn publish_mesh(hub: &Hub) {
         "vertices": mesh.vertices.len(),
         "groups": groups.as_ref().ok(),
         "relight_unavailable": groups.as_ref().err(),
+        "materials": materials,
         "settings": {
             "solver": settings.solve.solver,
             "meshing": settings.mesh.meshing,
@@ -267,15 +327,7 @@ pub fn publish_mesh(hub: &Hub) {
         "render_modes": radiosity::RenderMode::names(),
     })
     .to_string();
-    let frame = Bytes::from(protocol::mesh_frame(mesh));
-    drop(session);
-    let mut latest = lock(&hub.latest);
-    latest.hello = hello.clone();
-    latest.mesh = Some(frame.clone());
-    latest.update = None;
-    drop(latest);
-    hub.send(Out::Text(hello));
-    hub.send(Out::Binary(frame));
+    (hello, Bytes::from(protocol::mesh_frame(mesh)))
 }
 
 /// The current solution as an update frame and a progress message, to every page; adapts the

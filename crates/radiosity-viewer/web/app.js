@@ -49,6 +49,7 @@ function onText(msg) {
         `shown in ${state.recolourMs.toFixed(1)} ms, every ≥ ${msg.interval_ms.toFixed(0)} ms`);
       break;
     case 'status': setStatus(msg.text); break;
+    case 'edited': onEdited(msg); break;
     case 'element': state.lastElement = msg; if (pendingElement) { pendingElement(msg); pendingElement = null; } break;
     case 'rendered': $('render-info').textContent = `${msg.mode}, ${msg.seconds.toFixed(2)} s`; break;
     case 'error':
@@ -97,6 +98,35 @@ function onHello(h) {
     });
   }
   state.history = [];
+  fill($('material'), h.materials.map((m) => m.name), h.materials[0] && h.materials[0].name);
+  showMaterial();
+}
+
+// ---- materials: a change of ρ is solved on from the current solution by the server ----
+function showMaterial() {
+  const m = state.hello.materials.find((x) => x.name === $('material').value);
+  document.querySelectorAll('input.rho').forEach((i) => {
+    i.disabled = !m;
+    if (m) { i.value = m.reflectance[i.dataset.c]; i.nextElementSibling.textContent = Number(i.value).toFixed(2); }
+  });
+}
+$('material').onchange = showMaterial;
+document.querySelectorAll('input.rho').forEach((i) => {
+  i.oninput = () => { i.nextElementSibling.textContent = Number(i.value).toFixed(2); };
+  i.onchange = () => setReflectance($('material').value, [...document.querySelectorAll('input.rho')].map((x) => Number(x.value)));
+});
+function setReflectance(material, reflectance) {
+  send({ cmd: 'reflectance', material, reflectance });
+}
+function onEdited(msg) {
+  const m = state.hello.materials.find((x) => x.name === msg.material);
+  if (m) m.reflectance = msg.reflectance;
+  state.edits = (state.edits || 0) + 1;
+  // The light groups were solved with the old ρ: new ones come once the solve converges.
+  state.groups = [];
+  document.querySelectorAll('#lights input').forEach((i) => { i.disabled = true; });
+  $('material-info').textContent = `${msg.material}: ρ ${msg.reflectance.map((x) => x.toFixed(2)).join(', ')} on ${msg.elements} elements; solving on from iteration ${state.iteration}`;
+  if (m && $('material').value === m.name) showMaterial();
 }
 
 function fill(select, names, current) {
@@ -120,6 +150,7 @@ function onBinary(buf) {
       edges: take(Uint32Array, nedges * 2),
     };
     state.live = null;
+    state.meshFrames = (state.meshFrames || 0) + 1;
     buildMesh();
   } else if (tag === 'RAD0' || tag === 'GRP0') {
     const values = decodeValues(buf);
@@ -129,6 +160,12 @@ function onBinary(buf) {
       const loaded = state.hello.groups && state.groups.filter(Boolean).length === state.hello.groups.length;
       document.querySelectorAll('#lights input').forEach((i) => { i.disabled = !loaded; });
     }
+    scheduleRecolour();
+  } else if (tag === 'RHO0') {
+    const [nv, ne] = [u(0), u(1)];
+    if (!state.mesh || nv !== state.mesh.nv || ne !== state.mesh.ne) return;
+    state.mesh.rhoV = new Float32Array(buf, 12, nv * 3);
+    state.mesh.rhoE = new Float32Array(buf, 12 + 12 * nv, ne * 3);
     scheduleRecolour();
   } else if (tag === 'IMG0') {
     const url = URL.createObjectURL(new Blob([new Uint8Array(buf, 8)], { type: 'image/png' }));
@@ -278,6 +315,7 @@ function recolour() {
   colours.needsUpdate = true;
   dirty = true;
   state.recolourMs = performance.now() - t0;
+  state.recolours = (state.recolours || 0) + 1;
 }
 
 // Blue → cyan → green → yellow → red, in linear display values.
@@ -449,6 +487,7 @@ window.viewer = {
   send,
   setCamera,
   setWeight,
+  setReflectance,
   pickAt,
   renderView,
   setSize: (w, h) => { fixedSize = [w, h]; resize(); },

@@ -76,8 +76,10 @@ try {
 
   // 2. Live: the default mesh (about 4k elements) converges in a tenth of a second flat out, so
   // solve it again at 10 shots a second (the page's pace control) to watch it.
+  const recolours = await page.evaluate(() => viewer.state.recolours || 0);
   await page.evaluate(() => { viewer.send({ cmd: 'pace', shots_per_second: 10 }); viewer.send({ cmd: 'restart' }); });
-  await wait(() => viewer.state.status === 'running' && viewer.state.iteration > 2);
+  // Drawn since the restart's new mesh (a recolour waits for the first update after it).
+  await wait((r) => viewer.state.status === 'running' && viewer.state.iteration > 2 && viewer.state.recolours > r, recolours);
   const before = await pixels();
   check(lit(before) > 0.3 * W * H * 3, 'the canvas shows the scene');
   await wait((n) => viewer.state.updates > n + 2, await page.evaluate(() => viewer.state.updates));
@@ -165,6 +167,28 @@ try {
     && Math.abs(pick.area - served.area) <= 1e-6 && Math.abs(pick.h - served.h) <= 1e-5 * Math.max(1, served.h);
   check(Boolean(same), `a click on element ${pick?.element} shows B = [${pick?.b.map((x) => x.toFixed(4))}] W/m², ` +
     `the server's solution has [${served?.b.map((x) => x.toFixed(4))}]`);
+
+  // 6. A reflectance change goes on from the current solution: no new mesh, the iteration count
+  // goes on, and the red wall darkens (its ρ falls to a fifth) while the rest changes less.
+  const red = await page.evaluate(() => viewer.state.hello.materials.find((m) => /red/.test(m.name) && !m.emitting));
+  const beforeEdit = await page.evaluate(() => ({ iteration: viewer.state.iteration, meshes: viewer.state.meshFrames, edits: viewer.state.edits || 0 }));
+  const shown = await pixels();
+  await page.evaluate(([name, rho]) => viewer.setReflectance(name, rho), [red.name, red.reflectance.map((x) => x / 5)]);
+  await wait(() => (viewer.state.edits || 0) > 0, null, 30000);
+  await page.waitForFunction((it) => viewer.state.status === 'finished' && viewer.state.iteration > it, beforeEdit.iteration, { timeout: 120000 });
+  await page.waitForTimeout(500);
+  const afterEdit = await page.evaluate(() => ({ iteration: viewer.state.iteration, meshes: viewer.state.meshFrames }));
+  const darker = await pixels();
+  let redFell = 0, redPixels = 0;
+  for (let i = 0; i < shown.length; i += 4) {
+    if (shown[i] > 40 && shown[i] > 2 * shown[i + 1] && shown[i] > 2 * shown[i + 2]) { // a red-wall pixel
+      redPixels++;
+      if (darker[i] < shown[i]) redFell++;
+    }
+  }
+  check(afterEdit.meshes === beforeEdit.meshes && afterEdit.iteration > beforeEdit.iteration && redPixels > 100 && redFell >= 0.95 * redPixels,
+    `a reflectance change (${red.name}: ρ/5) goes on from iteration ${beforeEdit.iteration} to ${afterEdit.iteration} with no new mesh ` +
+    `(${afterEdit.meshes === beforeEdit.meshes}); ${redFell} of ${redPixels} red-wall pixels darkened`);
 } finally {
   await context.close();
   server.kill('SIGINT');

@@ -305,6 +305,13 @@ class Session:
         self.run(**kwargs)
         return self
 
+    def set_reflectance(self, material: str, reflectance: float | Sequence[float]) -> int:
+        """Changes ``material``'s diffuse reflectance ρ (one value or RGB, each in [0, 1)) and
+        goes on from the current solution: the next :meth:`run` shoots only the difference
+        (negative where ρ fell) instead of solving from zero. Returns the elements changed."""
+        rho = np.broadcast_to(np.asarray(reflectance, dtype=np.float32), (3,))
+        return self._native.set_reflectance(material, tuple(float(x) for x in rho))
+
     def cancel(self) -> None:
         """Stops a solve running on another thread at its next check."""
         self._native.cancel()
