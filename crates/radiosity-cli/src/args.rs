@@ -4,7 +4,9 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
+use radiosity::compare::CompareMask;
 use radiosity::enums::{FormFactorMethod, Meshing, RenderMode, Shading, Solver, VertexRadiosity};
+use radiosity::export::ExportFormat;
 use radiosity::grid::{Region, WorkPlane};
 use radiosity::options::help;
 use radiosity::ray::RayBackend;
@@ -33,8 +35,12 @@ pub(crate) enum Command {
     Render(Box<RenderArgs>),
     /// Solve a scene and save the solution (.radsol) for `render --solution` and `export`.
     Solve(Box<SolveArgs>),
-    /// Bake a solution (a .radsol, or a scene solved now) into a .glb or .ply with vertex colours.
+    /// Bake a solution (a .radsol, or a scene solved now) into a .glb or .ply with vertex colours;
+    /// or write the scene itself as .obj (+ .mtl) or as a Mitsuba 3 scene (.xml + .ply meshes).
     Export(Box<ExportArgs>),
+    /// Compare two images of one view (EXR, HDR or PNG): RMSE, mean relative error and ratio of
+    /// means per channel, optionally without emitters or edges, and a false-colour difference.
+    Compare(Box<CompareArgs>),
     /// Illuminance on a work plane: a CSV of grid points and a false-colour PNG with a legend.
     Grid(Box<GridArgs>),
     /// Watch the solve converge in a browser: a local server streams the mesh and radiosities
@@ -45,6 +51,23 @@ pub(crate) enum Command {
     /// Render the lecture's comparison pictures from the built-in scenes into OUT_DIR, with an
     /// index.html showing them side by side with their settings and timings.
     Gallery(GalleryArgs),
+}
+
+#[derive(Args)]
+pub(crate) struct CompareArgs {
+    /// The image to judge (EXR/HDR linear; PNG decoded from sRGB).
+    pub(crate) a: PathBuf,
+    /// The reference image; the masks are computed from it alone.
+    pub(crate) b: PathBuf,
+    /// Pixels to leave out.
+    #[arg(long, value_enum, default_value = "none")]
+    pub(crate) mask: CompareMask,
+    /// Also write a false-colour PNG of the luminance difference |Y(A) − Y(B)|, with a legend.
+    #[arg(long, value_name = "OUT.png")]
+    pub(crate) diff: Option<PathBuf>,
+    /// Print the figures as one JSON object instead of text.
+    #[arg(long)]
+    pub(crate) json: bool,
 }
 
 #[derive(Args)]
@@ -370,9 +393,26 @@ pub(crate) struct ExportArgs {
     pub(crate) scene: SceneArgs,
 
     /// Output: `.glb` (binary glTF 2.0) or `.ply` (binary PLY), with the solution baked into
-    /// vertex colours; or `.obj` (+ `.mtl`), the scene's surfaces and materials.
+    /// vertex colours; `.obj` (+ `.mtl`), the scene's surfaces and materials; or `.xml`, a
+    /// Mitsuba 3 scene with one `.ply` per material beside it (no solve).
     #[arg(short, long)]
     pub(crate) output: PathBuf,
+
+    /// The format, when not the output's extension: `mitsuba` needs an `.xml` output.
+    #[arg(long, value_enum)]
+    pub(crate) format: Option<ExportFormat>,
+
+    /// Film width of the Mitsuba sensors, pixels.
+    #[arg(long, default_value_t = 512)]
+    pub(crate) width: u32,
+
+    /// Film height of the Mitsuba sensors, pixels.
+    #[arg(long, default_value_t = 512)]
+    pub(crate) height: u32,
+
+    /// Samples per pixel of the Mitsuba sensors.
+    #[arg(long, default_value_t = 256)]
+    pub(crate) spp: u32,
 
     /// `gouraud`: vertex radiosities averaged over the elements around each vertex; `flat`: every
     /// element its own vertices and colour. Defaults to the scene's shading.

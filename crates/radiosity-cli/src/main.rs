@@ -16,6 +16,7 @@ use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use radiosity::enums::{Meshing, Shading, Solver};
+use radiosity::export::ExportFormat;
 use radiosity::grid::WorkPlane;
 use radiosity::output::{self, EXPORT_EXTENSIONS, IMAGE_EXTENSIONS};
 use radiosity::render::Exposure;
@@ -78,6 +79,7 @@ fn run() -> Result<()> {
         Some(Command::Gallery(args)) => gallery(args),
         Some(Command::View(args)) => view(*args),
         Some(Command::Grid(args)) => grid(*args),
+        Some(Command::Compare(args)) => compare(*args),
         None => match Cli::parse_from(["radiosity", "render"]).command {
             Some(Command::Render(args)) => render(*args),
             _ => bail!("internal error: the default `render` command did not parse"),
@@ -631,6 +633,45 @@ fn solve(args: SolveArgs) -> Result<()> {
     Ok(())
 }
 
+fn compare(args: CompareArgs) -> Result<()> {
+    if let Some(diff) = &args.diff {
+        output::check(
+            diff,
+            "a difference image",
+            &["png"],
+            &[args.a.as_path(), args.b.as_path()],
+        )?;
+    }
+    let a = radiosity::compare::read_image(&args.a)?;
+    let b = radiosity::compare::read_image(&args.b)?;
+    let c = radiosity::compare::compare(&a, &b, args.mask)?;
+    if let Some(diff) = &args.diff {
+        radiosity::compare::write_difference(diff, &a, &b, args.mask, &c)?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&c)?);
+        return Ok(());
+    }
+    let rgb = |v: [f32; 3]| format!("{:.6} {:.6} {:.6}", v[0], v[1], v[2]);
+    println!(
+        "pixels:        {} compared, {} masked ({})",
+        c.pixels, c.masked, args.mask
+    );
+    println!("mean A:        {}", rgb(c.mean_a));
+    println!("mean B:        {}", rgb(c.mean_b));
+    println!("A/B of means:  {}", rgb(c.ratio_of_means));
+    println!("RMSE:          {}", rgb(c.rmse));
+    println!(
+        "mean rel. err: {:.4} (luminance, where B > {})",
+        c.mean_relative_error,
+        radiosity::compare::RELATIVE_FLOOR
+    );
+    if let Some(diff) = &args.diff {
+        println!("difference:    {}", diff.display());
+    }
+    Ok(())
+}
+
 fn export(args: ExportArgs) -> Result<()> {
     let spec = args.scene.scene_spec();
     let inputs = args.scene.inputs();
@@ -640,7 +681,47 @@ fn export(args: ExportArgs) -> Result<()> {
         EXPORT_EXTENSIONS,
         &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
     )?;
-    let obj = args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"));
+    let format = ExportFormat::from_extension(&args.output);
+    if let Some(wanted) = args.format
+        && format != Some(wanted)
+    {
+        bail!(
+            "{}: --format {wanted} writes a .{} file",
+            args.output.display(),
+            wanted.extension()
+        );
+    }
+    if format == Some(ExportFormat::Mitsuba) {
+        if args.width == 0 || args.height == 0 || args.spp == 0 {
+            bail!("--width, --height and --spp must be at least 1 for the Mitsuba sensors");
+        }
+        // Geometry, materials, lights and cameras only: no solve needed.
+        let scene = if is_radsol(spec) {
+            load_solution(Path::new(spec), &args.scene)?.into_solved().0
+        } else {
+            prepare_scene(&args.scene, args.shading)?.scene
+        };
+        let settings = export::mitsuba::MitsubaSettings {
+            width: args.width,
+            height: args.height,
+            spp: args.spp,
+            ..Default::default()
+        };
+        let written = export::mitsuba::write(&args.output, &scene, &settings)?;
+        say!(
+            "export:        {} and {} meshes beside it ({} surfaces, {} cameras, {} point/spot lights)",
+            args.output.display(),
+            written.len() - 1,
+            scene.surfaces.len(),
+            scene.cameras.len(),
+            scene.lights.len()
+        );
+        if scene.materials.iter().any(|m| m.specular > 0.0) {
+            say!("note:          Mitsuba 3 has no Phong lobe: the materials' highlights are left out");
+        }
+        return Ok(());
+    }
+    let obj = format == Some(ExportFormat::Obj);
     if obj {
         output::check(
             &args.output.with_extension("mtl"),

@@ -1059,7 +1059,7 @@ fn patch_size_below_element_size_is_an_error_when_both_are_given_and_a_warning_o
 #[test]
 fn docs_cli_names_every_flag_of_every_command() {
     let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/cli.md")).unwrap();
-    for command in ["render", "solve", "export", "grid", "gallery"] {
+    for command in ["render", "solve", "export", "grid", "gallery", "compare"] {
         let out = radiosity().args([command, "--help"]).output().unwrap();
         assert!(out.status.success());
         let help = String::from_utf8_lossy(&out.stdout);
@@ -1311,5 +1311,91 @@ fn a_grid_outside_the_scene_warns_that_it_sees_nothing() {
     assert!(run.status.success(), "{err}");
     assert!(err.contains("outside the scene"), "{err}");
     assert!(err.contains("every value of the grid is zero"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn exports_a_mitsuba_scene_without_solving_and_refuses_a_format_its_extension_contradicts() {
+    let dir = temp_dir("mitsuba");
+    let xml = dir.join("box.xml");
+    let out = radiosity()
+        .args([
+            "export",
+            "cornell-box",
+            "--format",
+            "mitsuba",
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "-o",
+        ])
+        .arg(&xml)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&xml).unwrap();
+    assert!(text.contains("<scene version=\"3.0.0\">"), "{text}");
+    // Every PLY the XML names was written beside it.
+    let named: Vec<&str> = text
+        .split("name=\"filename\" value=\"")
+        .skip(1)
+        .map(|s| &s[..s.find('"').unwrap()])
+        .collect();
+    assert!(!named.is_empty());
+    for f in named {
+        let bytes = std::fs::read(dir.join(f)).unwrap();
+        assert!(bytes.starts_with(b"ply\nformat binary_little_endian 1.0\n"), "{f}");
+    }
+    let bad = radiosity()
+        .args(["export", "cornell-box", "--format", "mitsuba", "-o"])
+        .arg(dir.join("box.glb"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("box.glb") && err.contains(".xml"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn compare_reports_the_figures_of_two_images_as_json_and_writes_the_difference() {
+    let dir = temp_dir("compare");
+    // A: 0.5 everywhere; B: 0.25 everywhere (linear EXR): ratio of means 2, RMSE 0.25, relative
+    // error 1.
+    let write = |name: &str, v: f32| {
+        let img = image::Rgb32FImage::from_pixel(8, 6, image::Rgb([v, v, v]));
+        let p = dir.join(name);
+        image::DynamicImage::ImageRgb32F(img).save(&p).unwrap();
+        p
+    };
+    let (a, b) = (write("a.exr", 0.5), write("b.exr", 0.25));
+    let diff = dir.join("diff.png");
+    let out = radiosity()
+        .arg("compare")
+        .arg(&a)
+        .arg(&b)
+        .arg("--json")
+        .arg("--diff")
+        .arg(&diff)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for c in 0..3 {
+        assert!((v["ratio_of_means"][c].as_f64().unwrap() - 2.0).abs() < 1e-6);
+        assert!((v["rmse"][c].as_f64().unwrap() - 0.25).abs() < 1e-6);
+    }
+    assert!((v["mean_relative_error"].as_f64().unwrap() - 1.0).abs() < 1e-6);
+    assert_eq!(v["pixels"], 48);
+    assert!(image::open(&diff).is_ok());
+    // Different sizes: an error naming both.
+    let small = dir.join("small.exr");
+    image::DynamicImage::ImageRgb32F(image::Rgb32FImage::new(4, 4))
+        .save(&small)
+        .unwrap();
+    let bad = radiosity().arg("compare").arg(&a).arg(&small).output().unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("8×6 against 4×4"));
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -711,7 +711,7 @@ pub fn heat_map(grid: &IlluminanceGrid) -> image::RgbImage {
     img
 }
 
-fn fill(img: &mut image::RgbImage, x: u32, y: u32, w: u32, h: u32, colour: [u8; 3]) {
+pub(crate) fn fill(img: &mut image::RgbImage, x: u32, y: u32, w: u32, h: u32, colour: [u8; 3]) {
     for yy in y..(y + h).min(img.height()) {
         for xx in x..(x + w).min(img.width()) {
             img.put_pixel(xx, yy, image::Rgb(colour));
@@ -721,7 +721,7 @@ fn fill(img: &mut image::RgbImage, x: u32, y: u32, w: u32, h: u32, colour: [u8; 
 
 /// Writes ASCII text in black with the 8×8 bitmap font, each font pixel `scale` pixels square;
 /// what falls outside the image is cut off.
-fn text(img: &mut image::RgbImage, x: u32, y: u32, scale: u32, s: &str) {
+pub(crate) fn text(img: &mut image::RgbImage, x: u32, y: u32, scale: u32, s: &str) {
     for (i, ch) in s.chars().enumerate() {
         let glyph = font8x8::legacy::BASIC_LEGACY[if ch.is_ascii() { ch as usize } else { b'?' as usize }];
         let gx = x + i as u32 * 8 * scale;

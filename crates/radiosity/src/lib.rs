@@ -10,6 +10,7 @@
 //! See `ARCHITECTURE.md` at the repository root for the module map and the designs we rejected.
 
 pub mod color;
+pub mod compare;
 pub mod enums;
 pub mod error;
 pub mod export;

@@ -201,8 +201,8 @@ pub enum OutputPathError {
 
 /// Image outputs: 8-bit sRGB PNG, linear EXR and HDR.
 pub const IMAGE_EXTENSIONS: &[&str] = &["png", "exr", "hdr"];
-/// Baked exports: binary glTF, PLY, and the scene as OBJ.
-pub const EXPORT_EXTENSIONS: &[&str] = &["glb", "ply", "obj"];
+/// Exports: baked binary glTF and PLY, and the scene as OBJ or as a Mitsuba 3 XML scene.
+pub const EXPORT_EXTENSIONS: &[&str] = &["glb", "ply", "obj", "xml"];
 
 /// Checks that `path` ends in one of `extensions` (any case; empty: any), that its folder
 /// exists, and that it is none of `inputs`.

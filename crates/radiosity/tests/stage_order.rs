@@ -46,7 +46,7 @@ const STAGES: &[(&str, &[&str])] = &[
     ("mesh", &["mesh"]),
     ("form factors", &["form_factor"]),
     ("solve", &["solve"]),
-    ("render/export", &["render", "export", "grid"]),
+    ("render/export", &["render", "export", "grid", "compare"]),
 ];
 
 /// Modules that put the stages together and so may see every one of them (`lib.rs`, which

@@ -7,7 +7,9 @@
 //!   lightmap atlas embedded as an 8-bit sRGB PNG on `TEXCOORD_1`;
 //! - [`gltf_keep`]: the glTF document a scene was imported from, written again with `COLOR_0` and
 //!   `_RADIOSITY` added to its primitives;
-//! - [`ply`]: a binary little-endian PLY with the same vertices, float radiosity and 8-bit sRGB.
+//! - [`ply`]: a binary little-endian PLY with the same vertices, float radiosity and 8-bit sRGB;
+//! - [`mitsuba`]: the prepared scene (not a solution) as a Mitsuba 3 scene, XML with PLY meshes,
+//!   to render the same scene with another renderer.
 //!
 //! Both baked formats come from one [`BakedMesh`]: what is baked is the *displayed* radiosity
 //! B (W/m², with the ambient term if asked) of each vertex, as the Gouraud display computes it
@@ -20,6 +22,7 @@
 pub mod gltf;
 pub mod gltf_keep;
 pub mod lightmap;
+pub mod mitsuba;
 pub mod obj;
 pub mod ply;
 pub mod solution;
@@ -34,6 +37,43 @@ use crate::render::{Exposure, LinearImage};
 use crate::solve::Solution;
 
 pub use solution::{SavedSolution, SolutionFileError};
+
+crate::enums::named_enum! {
+    /// What `export` writes.
+    pub enum ExportFormat {
+        /// Binary glTF 2.0 with the baked solution.
+        Glb => ("glb", "binary glTF 2.0 with the solution in vertex colours"),
+        /// Binary PLY with the baked solution.
+        Ply => ("ply", "binary PLY with the solution in vertex colours and float radiosity"),
+        /// The scene as OBJ and MTL.
+        Obj => ("obj", "the scene's surfaces and materials as OBJ + MTL (no solve)"),
+        /// The scene as a Mitsuba 3 XML scene with PLY meshes.
+        Mitsuba => ("mitsuba", "the scene as a Mitsuba 3 scene: .xml with one .ply per material (no solve)"),
+    }
+}
+
+impl ExportFormat {
+    /// The format an output extension names (any case), if any.
+    pub fn from_extension(path: &Path) -> Option<Self> {
+        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+            "glb" => Some(ExportFormat::Glb),
+            "ply" => Some(ExportFormat::Ply),
+            "obj" => Some(ExportFormat::Obj),
+            "xml" => Some(ExportFormat::Mitsuba),
+            _ => None,
+        }
+    }
+
+    /// The output extension the format writes.
+    pub fn extension(self) -> &'static str {
+        match self {
+            ExportFormat::Glb => "glb",
+            ExportFormat::Ply => "ply",
+            ExportFormat::Obj => "obj",
+            ExportFormat::Mitsuba => "xml",
+        }
+    }
+}
 
 /// How a solution is baked into vertices.
 #[derive(Clone, Copy, Debug, PartialEq)]
