@@ -55,9 +55,10 @@ if [ -z "${DRJIT_LIBLLVM_PATH:-}" ]; then
     [ -e "$lib" ] && export DRJIT_LIBLLVM_PATH="$lib"
   done
 fi
-# (A libLLVM that Dr.Jit cannot use aborts the probe; the subshell keeps bash's report quiet.)
+# The probe runs in a child of Python: a libLLVM that Dr.Jit cannot use aborts it, quietly.
+probe='import mitsuba as mi; mi.set_variant("llvm_ad_rgb"); mi.render(mi.load_dict(mi.cornell_box()), spp=1)'
 if [ -n "${DRJIT_LIBLLVM_PATH:-}" ] &&
-  ("$venv/bin/python" -c 'import mitsuba as mi; mi.set_variant("llvm_ad_rgb"); mi.render(mi.load_dict(mi.cornell_box()), spp=1)') >/dev/null 2>&1; then
+  "$venv/bin/python" -c 'import subprocess, sys; sys.exit(subprocess.run([sys.executable, "-c", sys.argv[1]], capture_output=True).returncode)' "$probe"; then
   variant=llvm_ad_rgb
 fi
 
