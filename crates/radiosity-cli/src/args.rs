@@ -42,6 +42,10 @@ pub(crate) enum Command {
     View(Box<ViewArgs>),
     /// List the built-in scenes.
     Scenes,
+    /// Run the built-in suite of cases with known answers (closed forms, exact small systems,
+    /// energy identities) over the solvers, form-factor methods and meshings each applies to;
+    /// prints a table and exits 1 if any row fails.
+    Validate(ValidateArgs),
     /// Render the lecture's comparison pictures from the built-in scenes into OUT_DIR, with an
     /// index.html showing them side by side with their settings and timings.
     Gallery(GalleryArgs),
@@ -107,6 +111,22 @@ pub(crate) struct ViewArgs {
     /// Do not open the page in a browser.
     #[arg(long)]
     pub(crate) no_open: bool,
+}
+
+#[derive(Args)]
+pub(crate) struct ValidateArgs {
+    /// Coarse meshes and the main solvers only (well under a minute).
+    #[arg(long)]
+    pub(crate) quick: bool,
+    /// Print the report as JSON instead of a table.
+    #[arg(long)]
+    pub(crate) json: bool,
+    /// Run only these cases (repeatable; `radiosity validate --list` names them).
+    #[arg(long = "case", value_name = "NAME")]
+    pub(crate) cases: Vec<String>,
+    /// List the cases and what each checks, and exit.
+    #[arg(long)]
+    pub(crate) list: bool,
 }
 
 #[derive(Args)]

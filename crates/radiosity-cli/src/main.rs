@@ -76,6 +76,7 @@ fn run() -> Result<()> {
         Some(Command::Solve(args)) => solve(*args),
         Some(Command::Export(args)) => export(*args),
         Some(Command::Gallery(args)) => gallery(args),
+        Some(Command::Validate(args)) => validate(args),
         Some(Command::View(args)) => view(*args),
         Some(Command::Grid(args)) => grid(*args),
         None => match Cli::parse_from(["radiosity", "render"]).command {
@@ -844,6 +845,27 @@ fn gallery(args: GalleryArgs) -> Result<()> {
         args.out_dir.display(),
         t.elapsed().as_secs_f64()
     );
+    Ok(())
+}
+
+fn validate(args: ValidateArgs) -> Result<()> {
+    use radiosity::validate::{self, Level};
+    if args.list {
+        for case in validate::CASES {
+            say!("{:22} {}", case.name, case.about);
+        }
+        return Ok(());
+    }
+    let level = if args.quick { Level::Quick } else { Level::Full };
+    let report = validate::run(level, &args.cases)?;
+    if args.json {
+        say!("{}", report.to_json());
+    } else {
+        say!("{}", report.table().trim_end());
+    }
+    if !report.passed() {
+        bail!("{} of {} validation rows failed", report.failures(), report.rows.len());
+    }
     Ok(())
 }
 

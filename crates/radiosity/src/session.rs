@@ -516,6 +516,8 @@ impl Driver {
                 discontinuity::mesh(scene, &mesh.discontinuity)?.0
             }
         };
+        // Faces pressed against each other neither shoot nor receive (see `mesh::hidden`).
+        let (start_mesh, _) = crate::mesh::hidden::cull(scene, start_mesh, &Default::default());
         if start_mesh.elements.is_empty() {
             return Err(SolveError::EmptyMesh);
         }

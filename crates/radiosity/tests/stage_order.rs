@@ -51,7 +51,7 @@ const STAGES: &[(&str, &[&str])] = &[
 
 /// Modules that put the stages together and so may see every one of them (`lib.rs`, which
 /// declares and re-exports the modules, is skipped too).
-const SEES_EVERYTHING: &[&str] = &["pipeline", "session", "gallery", "testing"];
+const SEES_EVERYTHING: &[&str] = &["pipeline", "session", "gallery", "testing", "validate"];
 
 /// Names re-exported at the crate root (`crate::Rgb`) and the module that defines them.
 const ROOT_REEXPORTS: &[(&str, &str)] = &[

@@ -4,6 +4,7 @@
 
 pub mod adaptive;
 pub mod discontinuity;
+pub mod hidden;
 pub mod quadratic;
 pub mod uniform;
 
