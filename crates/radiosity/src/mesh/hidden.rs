@@ -13,12 +13,19 @@
 //! - gives each patch the area of the elements it keeps and, where it lost some, the centre of
 //!   its kept element nearest their centroid (the hemicube's eye must be in the open).
 //!
+//! The same holds inside a solid whose bottom is left open (the Cornell box's blocks are five
+//! polygons on the floor): a point of the floor there sees only back faces. Such points are
+//! found by rays (a ray along the normal, then a few cosine-distributed ones, all hitting back
+//! faces); an element is removed when its centre and its corners (pulled 1 % toward the centre)
+//! are all enclosed, and a straddling one receives at the mean of its open sample points.
+//!
 //! Discontinuity meshing cuts elements along contact lines, so there the culled region is exact;
 //! on a uniform lattice the straddling elements keep their covered part.
 
 use std::collections::HashMap;
 
 use glam::Vec3;
+use rayon::prelude::*;
 
 use super::{Mesh, PatchId, VertexId};
 use crate::geometry;
@@ -32,6 +39,8 @@ pub struct HiddenSettings {
     pub contact_tolerance: f32,
     /// Covered share of an element's area above which it is removed.
     pub cull_fraction: f32,
+    /// Rays per sample point for the enclosed test (after the one along the normal).
+    pub enclosure_rays: u32,
 }
 
 impl Default for HiddenSettings {
@@ -41,6 +50,9 @@ impl Default for HiddenSettings {
             contact_tolerance: 1e-4,
             // Sliver parts under 0.1 % of an element are clipping noise along the contact line.
             cull_fraction: 0.999,
+            // One ray along the normal settles almost every open point; 16 more (4 × 4 strata)
+            // make a point that sees any front face through a gap of a few degrees open.
+            enclosure_rays: 16,
         }
     }
 }
@@ -54,6 +66,8 @@ pub struct HiddenStats {
     pub culled_patches: usize,
     /// Elements kept with a covered part (their centre moved).
     pub partly_covered: usize,
+    /// Elements removed because they lie inside a solid (every ray meets a back face).
+    pub enclosed_elements: usize,
     /// m² removed.
     pub culled_area: f64,
 }
@@ -127,16 +141,74 @@ pub fn covered_part(polygon: &[Vec3], cover: &[Vec3], cover_normal: Vec3) -> (f3
     (geometry::area(&part), geometry::centroid(&part))
 }
 
+/// Whether a point (on a surface of normal `normal`) sees only back faces: a ray along the
+/// normal, then `rays` cosine-distributed ones on a stratified grid, all hit a surface from
+/// behind. A ray that escapes or meets a front face makes it open.
+pub fn enclosed(scene: &PreparedScene, point: Vec3, normal: Vec3, rays: u32) -> bool {
+    let origin = point + normal * scene.ray_offset();
+    let reach = 2.0 * scene.scale();
+    let behind = |d: Vec3| {
+        scene.caster.closest_hit(origin, d, reach).is_some_and(|hit| {
+            let s = scene.triangle_surface[hit.triangle as usize];
+            scene.surfaces[s.0 as usize].normal.dot(d) > 0.0
+        })
+    };
+    if !behind(normal) {
+        return false;
+    }
+    let side = (rays as f32).sqrt().ceil().max(1.0) as u32;
+    (0..side * side).all(|k| {
+        let (a, b) = (k / side, k % side);
+        let u1 = (a as f32 + 0.5) / side as f32;
+        let u2 = (b as f32 + 0.5) / side as f32;
+        behind(geometry::cosine_hemisphere(normal, u1, u2))
+    })
+}
+
 /// Removes the elements pressed against another surface and moves the centres of those partly
 /// covered (see the [module docs](self)). A mesh with no contacts comes back unchanged.
 pub fn cull(scene: &PreparedScene, mut mesh: Mesh, settings: &HiddenSettings) -> (Mesh, HiddenStats) {
     let pairs = facing_pairs(scene, settings.contact_tolerance * scene.scale());
     let mut stats = HiddenStats::default();
-    if pairs.iter().all(Vec::is_empty) {
-        return (mesh, stats);
-    }
     let mut keep = vec![true; mesh.elements.len()];
+    // Enclosed points first (rays, in parallel): per element, its open sample points' mean, or
+    // None when all are enclosed.
+    let open_points: Vec<Option<Option<Vec3>>> = mesh
+        .elements
+        .par_iter()
+        .map(|e| {
+            let c = e.center;
+            let mut points = vec![c];
+            points.extend(e.corner_ids().iter().map(|v| c + (mesh.vertices[v.0 as usize] - c) * 0.99));
+            let open: Vec<Vec3> = points
+                .iter()
+                .copied()
+                .filter(|&p| !enclosed(scene, p, e.normal, settings.enclosure_rays))
+                .collect();
+            if open.len() == points.len() {
+                None
+            } else if open.is_empty() {
+                Some(None)
+            } else {
+                Some(Some(open.iter().copied().sum::<Vec3>() / open.len() as f32))
+            }
+        })
+        .collect();
     for (i, e) in mesh.elements.iter_mut().enumerate() {
+        match open_points[i] {
+            None => {}
+            Some(None) => {
+                keep[i] = false;
+                stats.enclosed_elements += 1;
+                stats.culled_elements += 1;
+                stats.culled_area += e.area as f64;
+                continue;
+            }
+            Some(Some(p)) => {
+                e.center = p;
+                stats.partly_covered += 1;
+            }
+        }
         let covers = &pairs[e.surface.0 as usize];
         if covers.is_empty() {
             continue;
@@ -204,7 +276,7 @@ pub fn cull(scene: &PreparedScene, mut mesh: Mesh, settings: &HiddenSettings) ->
             element.patch = pid;
             mesh.elements.push(element);
             if let Some(h) = old_hanging.get(e as usize) {
-                let mapped = h.map(|m| m.map(|v| map_vertex(v, &mut mesh.vertices)));
+                let mapped = (*h).map(|m| m.map(|v| map_vertex(v, &mut mesh.vertices)));
                 mesh.hanging.push(mapped);
             }
         }
@@ -277,6 +349,26 @@ mod tests {
             // centroid of a convex cell minus a corner or a strip of it).
             assert!(c.x.abs() >= 0.2 - 1e-5 || c.z.abs() >= 0.2 - 1e-5, "{c}");
         }
+    }
+
+    #[test]
+    fn the_floor_inside_an_open_bottomed_block_is_enclosed_and_removed() {
+        // `closed_room`: a 1 m room, a block over [0.2, 0.5] × [0.3, 0.6] without its bottom,
+        // and a lamp 1 mm under the ceiling. On the 0.1 m lattice the block's footprint is
+        // exactly 9 floor elements, each seeing only the block's inner (back) faces.
+        let scene = testing::prepare(&testing::closed_room(0.5));
+        let mesh = testing::mesh(&scene, 0.1, 0.1);
+        let (culled, stats) = cull(&scene, mesh, &HiddenSettings::default());
+        culled.validate().unwrap();
+        let floor: Vec<_> = culled.elements.iter().filter(|e| e.normal.y > 0.999 && e.center.y < 1e-6).collect();
+        assert_eq!(floor.len(), 100 - 9, "{stats:?}");
+        for e in floor {
+            let c = e.center;
+            assert!(!(c.x > 0.2 && c.x < 0.5 && c.z > 0.3 && c.z < 0.6), "{c}");
+        }
+        // The ceiling over the lamp (0.3 × 0.3 m, 1 mm above its back) is enclosed as well:
+        // 9 more whole elements at most, straddlers kept.
+        assert!(stats.enclosed_elements >= 9 && stats.enclosed_elements <= 18, "{stats:?}");
     }
 
     #[test]
