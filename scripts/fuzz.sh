@@ -13,7 +13,7 @@ seconds="${1:-60}"
 shift || true
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
-    targets=(scene_toml scene_json import_obj import_gltf radsol cli_args)
+    targets=(scene_toml scene_json import_obj import_gltf radsol cli_args ies)
 fi
 
 if ! rustup toolchain list | grep -q '^nightly'; then
@@ -42,6 +42,7 @@ mkdir -p fuzz/corpus/radsol
 if [ ! -e fuzz/corpus/radsol/cornell.radsol ]; then
     cargo run -q -p radiosity-cli -- solve cornell-box --element-size 0.3 --quiet -o fuzz/corpus/radsol/cornell.radsol >/dev/null
 fi
+seed ies isotropic.ies $'IESNA:LM-63-2002\n[TEST] seed\nTILT=INCLUDE\n1\n2\n0 90\n1 0.5\n1 -1 1 3 2 1 2 0.1 0.2 0\n1 1 50\n0 45 90\n0 90\n100 80 0\n100 70 0\n'
 # Command lines: arguments separated by NUL bytes (written with `tr`, as shell strings hold none).
 seed_argv() {
     mkdir -p fuzz/corpus/cli_args

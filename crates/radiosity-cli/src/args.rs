@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
-use radiosity::enums::{FormFactorMethod, Meshing, RenderMode, Shading, Solver, VertexRadiosity};
+use radiosity::enums::{FormFactorMethod, Meshing, PixelFilter, RenderMode, Shading, Solver, VertexRadiosity};
 use radiosity::grid::{Region, WorkPlane};
 use radiosity::options::help;
 use radiosity::ray::RayBackend;
@@ -180,6 +180,16 @@ pub(crate) struct SceneArgs {
     pub(crate) hierarchical_tolerance: Option<f32>,
     #[arg(long, help = help("hierarchical_final_gather"))]
     pub(crate) hierarchical_final_gather: Option<bool>,
+    #[arg(long, value_enum, help = help("filter"))]
+    pub(crate) filter: Option<PixelFilter>,
+    #[arg(long, help = help("filter_radius"))]
+    pub(crate) filter_radius: Option<f32>,
+    #[arg(long, help = help("filter_stddev"))]
+    pub(crate) filter_stddev: Option<f32>,
+    #[arg(long, help = help("filter_b"))]
+    pub(crate) filter_b: Option<f32>,
+    #[arg(long, help = help("filter_c"))]
+    pub(crate) filter_c: Option<f32>,
 
     /// Largest full form-factor matrix to allocate, in GiB (matrix solvers) [default: 8].
     #[arg(long)]
@@ -252,8 +262,29 @@ impl SceneArgs {
             hierarchical_epsilon,
             hierarchical_min_area,
             hierarchical_tolerance,
-            hierarchical_final_gather
+            hierarchical_final_gather,
+            filter,
+            filter_radius,
+            filter_stddev,
+            filter_b,
+            filter_c
         );
+    }
+
+    /// `f` with the given filter flags: a new kind or standard deviation without a radius
+    /// takes the filter's default radius.
+    pub(crate) fn filter_over(&self, f: radiosity::render::filter::Filter) -> radiosity::render::filter::Filter {
+        let kind = self.filter.unwrap_or(f.kind);
+        let stddev = self.filter_stddev.unwrap_or(f.stddev);
+        let default_radius = kind != f.kind || stddev != f.stddev;
+        let radius = self.filter_radius.unwrap_or(if default_radius { 0.0 } else { f.radius });
+        radiosity::render::filter::Filter::with(
+            kind,
+            radius,
+            stddev,
+            self.filter_b.unwrap_or(f.b),
+            self.filter_c.unwrap_or(f.c),
+        )
     }
 
     pub(crate) fn scene_spec(&self) -> &str {

@@ -523,7 +523,9 @@ fn render(args: RenderArgs) -> Result<()> {
     if let Some(shading) = args.shading {
         display.shading = shading;
     }
+    display.filter = args.scene.filter_over(display.filter);
     image_settings = image_settings.with_display(&display);
+    image_settings.validate()?;
     let scene = match &source {
         Source::Solved(session) => session.scene(),
         Source::Scene(scene, _) => scene,

@@ -50,6 +50,7 @@ fn choices() -> Vec<(&'static str, Vec<&'static str>)> {
         ("form_factors", FormFactorMethod::names()),
         ("shading", Shading::names()),
         ("vertex_radiosity", VertexRadiosity::names()),
+        ("filter", PixelFilter::names()),
         ("mode", RenderMode::names()),
     ]
 }

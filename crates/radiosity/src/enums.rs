@@ -147,6 +147,21 @@ named_enum! {
     }
 }
 
+named_enum! {
+    /// How the samples of a pixel's neighbourhood are weighted into it (its reconstruction filter;
+    /// the names are Mitsuba 3's `rfilter` plugins).
+    pub enum PixelFilter {
+        /// Equal weights within the radius (0.5 px: each pixel averages its own samples).
+        Box => ("box", "equal weights within the radius (default radius 0.5 px: each pixel averages its own samples)"),
+        /// Weights falling linearly to zero at the radius.
+        Tent => ("tent", "weights falling linearly to zero at the radius (default 1 px)"),
+        /// Truncated Gaussian, shifted to zero at the radius (Mitsuba 3, pbrt).
+        Gaussian => ("gaussian", "Gaussian of standard deviation filter_stddev, shifted to reach zero at the radius (default 4 stddev, Mitsuba's; pbrt-v4 uses 1.5 px)"),
+        /// Mitchell–Netravali cubic with parameters B, C (Mitchell & Netravali 1988).
+        Mitchell => ("mitchell", "Mitchell-Netravali cubic with filter_b, filter_c (default 1/3, 1/3; radius 2 px), negative lobes included (Mitchell & Netravali 1988)"),
+    }
+}
+
 impl RenderMode {
     /// Whether the mode reads a radiosity solution (the others trace the scene alone).
     pub fn needs_solution(self) -> bool {

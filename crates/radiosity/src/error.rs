@@ -150,6 +150,13 @@ pub enum SceneError {
     /// the error; [`SceneError::warnings`] gives the warnings, to print first.
     #[error(transparent)]
     AfterWarnings(Box<Warned>),
+    /// A light's IES file that cannot be read or is malformed (the source says where).
+    #[error("light \"{light}\": bad IES file")]
+    Ies {
+        light: String,
+        #[source]
+        source: crate::photometry::ies::IesError,
+    },
 }
 
 /// An error with the warnings issued before it (see [`SceneError::AfterWarnings`]).

@@ -151,6 +151,7 @@ impl Gallery<'_> {
             gather_rays: self.settings.gather_rays,
             seed: 1,
             show_mesh: false,
+            filter: crate::render::filter::Filter::default(),
         }
     }
 
@@ -477,6 +478,7 @@ fn bounces(g: &mut Gallery, solved: &Solved) -> Result<(), GalleryError> {
         height: g.settings.height,
         supersampling: 2,
         shading: Shading::Gouraud,
+        filter: crate::render::filter::Filter::default(),
     };
     let converged = DisplayMesh::new(&solved.mesh, &solved.solution, false).render(camera, &display);
     let ev = Exposure::Ev(converged.exposure_scale(Exposure::Auto).log2());

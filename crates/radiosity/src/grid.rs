@@ -950,6 +950,10 @@ mod tests {
             lumens: None,
             candela: Some(1000.0),
             color: Some([1.0, 0.8, 0.6]),
+            ies: None,
+            look_at: None,
+            rotation_deg: None,
+            ies_data: None,
         };
         let (scene, mesh, solution) = solved(&testing::floor_scene(floor, 3.0, vec![], vec![], vec![light]));
         assert!(scene.photometric);

@@ -36,7 +36,7 @@ pub mod solve;
 pub mod testing;
 
 pub use color::Rgb;
-pub use enums::{FormFactorMethod, Meshing, RenderMode, Shading, Solver, VertexRadiosity};
+pub use enums::{FormFactorMethod, Meshing, PixelFilter, RenderMode, Shading, Solver, VertexRadiosity};
 pub use error::{Location, SceneError, SolveError};
 pub use mesh::{Mesh, MeshSettings};
 pub use pipeline::{ImageSettings, RenderError, StageSettings};

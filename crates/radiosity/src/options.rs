@@ -85,6 +85,16 @@ options! {
         "how element radiosities are shown: flat, gouraud or quadratic (quadratic also makes adaptive meshing judge the quadratic interpolation)";
     "vertex_radiosity", Display, Rule::Any,
         "Gouraud vertex values (and the adaptive criterion's): average of the elements around each vertex, or gather at the vertex from lights and the solution";
+    "filter", Display, Rule::Any,
+        "pixel reconstruction filter of every render mode (Mitsuba 3's rfilter names): box, tent, gaussian or mitchell; each sample weighs f(dx)f(dy) into every pixel within the radius";
+    "filter_radius", Display, Rule::Range("in [0, 8] px", |v| (0.0..=8.0).contains(&v)),
+        "filter radius, px; 0: the filter's default (box 0.5, tent 1, gaussian 4 stddev as Mitsuba, mitchell 2; pbrt-v4's gaussian is 1.5)";
+    "filter_stddev", Display, Rule::Range("in [0.05, 4] px", |v| (0.05..=4.0).contains(&v)),
+        "gaussian filter: standard deviation, px (Mitsuba's stddev, pbrt's sigma)";
+    "filter_b", Display, Rule::Range("in [0, 1]", |v| (0.0..=1.0).contains(&v)),
+        "mitchell filter: B of Mitchell-Netravali (1/3 recommended; B = 1, C = 0 is the cubic B-spline)";
+    "filter_c", Display, Rule::Range("in [0, 1]", |v| (0.0..=1.0).contains(&v)),
+        "mitchell filter: C of Mitchell-Netravali (1/3 recommended; B = 0, C = 0.5 is Catmull-Rom)";
 }
 
 /// The option named `key`.

@@ -18,6 +18,8 @@
 //! spectra, so the convention only makes the numbers a lighting designer types in (and reads
 //! back) consistent with each other: lumens in, lux out, whatever K is.
 
+pub mod ies;
+
 use glam::Vec3;
 
 use crate::color::{Rgb, luminance};
@@ -137,6 +139,10 @@ mod tests {
             lumens,
             candela,
             color,
+            ies: None,
+            look_at: None,
+            rotation_deg: None,
+            ies_data: None,
         }
     }
 

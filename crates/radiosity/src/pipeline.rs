@@ -99,6 +99,7 @@ pub fn shading_settings(s: &Settings) -> ShadingSettings {
         shading: s.shading,
         vertex_radiosity: s.vertex_radiosity,
         seed: s.seed,
+        filter: crate::render::filter::Filter::with(s.filter, s.filter_radius, s.filter_stddev, s.filter_b, s.filter_c),
     }
 }
 
@@ -127,6 +128,11 @@ pub fn write_stage_settings(file: &mut Settings, st: &StageSettings) {
     file.hierarchical_final_gather = s.hierarchical.final_gather.is_some();
     file.shading = d.shading;
     file.vertex_radiosity = d.vertex_radiosity;
+    file.filter = d.filter.kind;
+    file.filter_radius = d.filter.radius;
+    file.filter_stddev = d.filter.stddev;
+    file.filter_b = d.filter.b;
+    file.filter_c = d.filter.c;
 }
 
 /// Sets the uniform element and patch edges for about `target` elements, the patch edge
@@ -464,6 +470,8 @@ pub struct ImageSettings {
     pub seed: u64,
     /// Draw the element edges over the image (when a mesh is given).
     pub show_mesh: bool,
+    /// Pixel reconstruction filter of every mode.
+    pub filter: crate::render::filter::Filter,
 }
 
 /// Largest image side, pixels.
@@ -484,6 +492,7 @@ impl Default for ImageSettings {
             gather_rays: 64,
             seed: 1,
             show_mesh: false,
+            filter: crate::render::filter::Filter::default(),
         }
     }
 }
@@ -495,6 +504,7 @@ impl ImageSettings {
             shading: display.shading,
             vertex_radiosity: display.vertex_radiosity,
             seed: display.seed,
+            filter: display.filter,
             ..self
         }
     }
@@ -505,6 +515,7 @@ impl ImageSettings {
             shading: self.shading,
             vertex_radiosity: self.vertex_radiosity,
             seed: self.seed,
+            filter: self.filter,
         }
     }
 
@@ -544,7 +555,27 @@ impl ImageSettings {
         check("height", self.height, MAX_IMAGE_SIDE)?;
         check("supersampling", self.supersampling, 16)?;
         check("path samples per pixel", self.path_samples, 1 << 20)?;
-        check("gather rays", self.gather_rays, 1 << 16)
+        check("gather rays", self.gather_rays, 1 << 16)?;
+        let f = &self.filter;
+        for (key, value) in [
+            ("filter_radius", f.radius),
+            ("filter_stddev", f.stddev),
+            ("filter_b", f.b),
+            ("filter_c", f.c),
+        ] {
+            crate::options::check_setting(key, value as f64)?;
+        }
+        if f.radius <= 0.0 {
+            return Err(RenderError::Setting(crate::options::SettingError {
+                key: "filter_radius",
+                kind: crate::error::Invalid::OutOfRange {
+                    what: "filter_radius",
+                    requirement: "> 0 px",
+                    value: f.radius as f64,
+                },
+            }));
+        }
+        Ok(())
     }
 }
 
@@ -599,6 +630,7 @@ fn render_modes(
         shading: s.shading,
         ambient: s.ambient,
         seed: s.seed,
+        filter: s.filter,
         ..Default::default()
     };
     let need = || solved.ok_or(RenderError::NeedsSolution(s.mode));
@@ -617,6 +649,7 @@ fn render_modes(
                     height: s.height,
                     supersampling: s.supersampling.max(1),
                     shading: s.shading,
+                    filter: s.filter,
                 },
             );
             (image, None)
@@ -635,6 +668,7 @@ fn render_modes(
                 use_ambient: s.ambient,
                 supersampling: s.supersampling.max(1),
                 seed: s.seed,
+                filter: s.filter,
                 ..WhittedSettings::for_scene(scene)
             };
             (
@@ -647,6 +681,7 @@ fn render_modes(
             let settings = PathSettings {
                 samples_per_pixel: s.path_samples.max(1),
                 seed: s.seed,
+                filter: s.filter,
                 ..Default::default()
             };
             estimate(PathTracer::new(scene).render(camera, s.width, s.height, &settings))
@@ -663,6 +698,8 @@ pub enum RenderError {
     NoCamera { name: String, cameras: String },
     #[error("{what} {value} is out of range: 1 to {max}")]
     OutOfRange { what: &'static str, value: u32, max: u32 },
+    #[error(transparent)]
+    Setting(#[from] crate::options::SettingError),
     #[error(
         "a {width}×{height} image needs about {bytes} bytes ({gib:.1} GiB) to render and encode, more than the {available} bytes available now",
         gib = crate::memory::gib(*.bytes)

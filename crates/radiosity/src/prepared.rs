@@ -57,14 +57,38 @@ pub struct PointLight {
     /// Radiant intensity on the axis (everywhere for a point light), W/sr.
     pub intensity: Rgb,
     pub spot: Option<SpotCone>,
+    /// An IES LM-63 luminaire: `intensity` is then the radiant intensity of one candela of
+    /// its colour, W/sr per cd, and the file's table scales it per direction.
+    pub ies: Option<std::sync::Arc<crate::photometry::ies::IesLight>>,
 }
 
 impl PointLight {
     /// Radiant intensity toward the unit direction `dir` from the light, W/sr.
     pub fn intensity_toward(&self, dir: Vec3) -> Rgb {
-        match &self.spot {
-            None => self.intensity,
-            Some(cone) => self.intensity * cone.profile(dir),
+        self.intensity * self.profile(dir)
+    }
+
+    /// `intensity`'s factor toward the unit direction `dir`: 1 for a point light, the cone's
+    /// profile in [0, 1] for a spot, the table's candela for an IES luminaire.
+    pub fn profile(&self, dir: Vec3) -> f32 {
+        match (&self.spot, &self.ies) {
+            (_, Some(ies)) => ies.candela(dir),
+            (Some(cone), None) => cone.profile(dir),
+            (None, None) => 1.0,
+        }
+    }
+
+    /// An IES luminaire at `position` aimed along `aim`, turned `rotation_deg` about it, of
+    /// colour `color`: power from the table's lumens ([`crate::photometry::ies::IesProfile::lumens`]).
+    pub fn ies(name: &str, position: Vec3, light: crate::photometry::ies::IesLight, color: [f32; 3]) -> Self {
+        let per_candela = crate::photometry::radiometric(1.0, color);
+        PointLight {
+            name: name.to_string(),
+            position,
+            power: per_candela * light.profile.lumens() as f32,
+            intensity: per_candela,
+            spot: None,
+            ies: Some(std::sync::Arc::new(light)),
         }
     }
 }
@@ -179,7 +203,7 @@ impl PreparedScene {
                 fov_deg: c.fov_deg,
             })
             .collect();
-        let lights = desc.lights.iter().map(prepare_light).collect();
+        let lights = desc.lights.iter().map(prepare_light).collect::<Result<_, SceneError>>()?;
         Ok(PreparedScene {
             materials,
             surfaces,
@@ -219,7 +243,45 @@ impl PreparedScene {
     }
 }
 
-fn prepare_light(desc: &LightDesc) -> PointLight {
+fn prepare_light(desc: &LightDesc) -> Result<PointLight, SceneError> {
+    if let LightDesc::Point {
+        name,
+        position,
+        color,
+        ies,
+        look_at,
+        rotation_deg,
+        ies_data,
+        ..
+    } = desc
+        && desc.is_ies()
+    {
+        use crate::photometry::ies;
+        let err = |source| SceneError::Ies {
+            light: name.clone(),
+            source,
+        };
+        // Loaded scenes carry the text; one built in code may name a file (relative to the
+        // working directory).
+        let profile = match (ies_data, ies) {
+            (Some(text), _) => {
+                let label = std::path::PathBuf::from(ies.as_deref().unwrap_or("ies_data"));
+                let no_files = |p: &std::path::Path| {
+                    Err(std::io::Error::other(format!(
+                        "{}: `ies_data` must include its tilt data (TILT=INCLUDE)",
+                        p.display()
+                    )))
+                };
+                ies::parse(text, &label, &no_files).map_err(err)?
+            }
+            (None, Some(file)) => ies::load(std::path::Path::new(file)).map_err(err)?,
+            (None, None) => unreachable!("is_ies"),
+        };
+        let position = Vec3::from(*position);
+        let aim = look_at.map_or(-Vec3::Y, |t| Vec3::from(t) - position);
+        let placed = ies::IesLight::new(profile, aim, rotation_deg.unwrap_or(0.0));
+        return Ok(PointLight::ies(name, position, placed, color.unwrap_or(crate::photometry::WHITE)));
+    }
     // Power and on-axis intensity are related by the solid angle the light fills (weighted by
     // its profile): 4π sr for a point light.
     let (position, spot) = match desc {
@@ -244,13 +306,14 @@ fn prepare_light(desc: &LightDesc) -> PointLight {
         LightOutput::Power(p) => (Rgb::from(p), Rgb::from(p) / solid_angle),
         LightOutput::Intensity(i) => (Rgb::from(i) * solid_angle, Rgb::from(i)),
     };
-    PointLight {
+    Ok(PointLight {
         name: desc.name().to_string(),
         position: (*position).into(),
         power,
         intensity,
         spot,
-    }
+        ies: None,
+    })
 }
 
 /// Errors preparing a scene: a bad scene, or a ray backend that cannot be built.

@@ -290,6 +290,10 @@ pub fn import(
                         lumens: None,
                         candela: None,
                         color: None,
+                        ies: None,
+                        look_at: None,
+                        rotation_deg: None,
+                        ies_data: None,
                     });
                 }
                 Kind::Spot {

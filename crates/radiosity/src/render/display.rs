@@ -4,9 +4,9 @@
 //! surface of radiosity B has radiance B/π.
 
 use glam::Vec3;
-use rayon::prelude::*;
 
 use super::camera::CameraRays;
+use super::filter::Filter;
 use super::image::LinearImage;
 use crate::color::Rgb;
 use crate::enums::Shading;
@@ -25,6 +25,8 @@ pub struct DisplaySettings {
     /// Samples per pixel along each axis (n² stratified samples per pixel).
     pub supersampling: u32,
     pub shading: Shading,
+    /// Pixel reconstruction filter of the stratified samples.
+    pub filter: Filter,
 }
 
 /// The mesh triangulated for rays, with a value per element (usually the displayed radiosity,
@@ -235,23 +237,19 @@ impl<'a> DisplayMesh<'a> {
     pub fn render(&self, camera: &Camera, settings: &DisplaySettings) -> LinearImage {
         let rays = CameraRays::new(camera, settings.width, settings.height);
         let n = settings.supersampling.max(1);
-        let mut image = LinearImage::new(settings.width, settings.height);
-        let width = settings.width as usize;
-        image.pixels.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
-            for (x, pixel) in row.iter_mut().enumerate() {
-                let mut sum = Rgb::ZERO;
-                for sy in 0..n {
-                    for sx in 0..n {
-                        let px = x as f32 + (sx as f32 + 0.5) / n as f32;
-                        let py = y as f32 + (sy as f32 + 0.5) / n as f32;
-                        let (o, d) = rays.ray(px, py);
-                        sum += self.radiosity_along(o, d, settings.shading).unwrap_or(Rgb::ZERO);
-                    }
+        // Stratum centres, splatted through the filter like the ray-traced modes' samples.
+        super::pixels::splat(settings.width, settings.height, &settings.filter, |x, y, emit| {
+            for sy in 0..n {
+                for sx in 0..n {
+                    let px = x as f32 + (sx as f32 + 0.5) / n as f32;
+                    let py = y as f32 + (sy as f32 + 0.5) / n as f32;
+                    let (o, d) = rays.ray(px, py);
+                    let b = self.radiosity_along(o, d, settings.shading).unwrap_or(Rgb::ZERO);
+                    emit(px, py, b / std::f32::consts::PI);
                 }
-                *pixel = sum / (n * n) as f32 / std::f32::consts::PI;
             }
-        });
-        image
+        })
+        .image
     }
 }
 
@@ -339,6 +337,7 @@ mod tests {
                 height: 24,
                 supersampling: 2,
                 shading,
+                filter: Filter::default(),
             };
             let ia = DisplayMesh::from_values(&mesh, a.clone()).render(&camera, &settings);
             let ib = DisplayMesh::from_values(&mesh, b.clone()).render(&camera, &settings);

@@ -3,6 +3,7 @@
 
 pub mod camera;
 pub mod display;
+pub mod filter;
 pub mod gather;
 pub mod image;
 pub mod indirect;
@@ -21,13 +22,15 @@ pub use image::{Exposure, LinearImage, ToneMap};
 
 /// How element radiosities become displayed values: the display stage's settings of a solve,
 /// used by images, exports and lightmaps alike.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShadingSettings {
     pub shading: crate::enums::Shading,
     /// Gouraud vertex values: averaged from the elements, or gathered at each vertex.
     pub vertex_radiosity: crate::enums::VertexRadiosity,
     /// Seed of the vertex gather's shadow rays and of pixel jitter.
     pub seed: u64,
+    /// Pixel reconstruction filter of every render mode.
+    pub filter: filter::Filter,
 }
 
 impl Default for ShadingSettings {
@@ -37,6 +40,7 @@ impl Default for ShadingSettings {
             shading: crate::enums::Shading::Gouraud,
             vertex_radiosity: crate::enums::VertexRadiosity::Average,
             seed: 1,
+            filter: filter::Filter::default(),
         }
     }
 }

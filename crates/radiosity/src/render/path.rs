@@ -64,6 +64,8 @@ pub struct PathSettings {
     pub max_depth: u32,
     /// Seed of every random choice; same seed, same image (independent of thread count).
     pub seed: u64,
+    /// Pixel reconstruction filter of the jittered samples.
+    pub filter: crate::render::filter::Filter,
 }
 
 impl Default for PathSettings {
@@ -72,6 +74,7 @@ impl Default for PathSettings {
             samples_per_pixel: 64,
             max_depth: 16,
             seed: 1,
+            filter: crate::render::filter::Filter::pixel_box(),
         }
     }
 }
@@ -128,6 +131,7 @@ impl<'a> PathTracer<'a> {
             height,
             settings.samples_per_pixel,
             settings.seed,
+            &settings.filter,
             |o, d, rng| self.radiance_to_depth(o, d, depth, rng),
         )
     }

@@ -8,6 +8,7 @@ use rayon::prelude::*;
 
 use super::camera::CameraRays;
 use super::image::LinearImage;
+use super::filter::Filter;
 use crate::color::Rgb;
 use crate::form_factor::ray_cast::pair_rng;
 use crate::prepared::Camera;
@@ -39,46 +40,335 @@ impl Estimate {
 }
 
 /// Renders `samples` (rounded up to a square) jittered samples per pixel of `radiance(origin,
-/// direction, rng)`, returning the mean and its standard error per pixel.
-pub fn render<F>(camera: &Camera, width: u32, height: u32, samples: u32, seed: u64, radiance: F) -> Estimate
+/// direction, rng)`, each splatted through `filter` ([`splat`]), returning the mean and its
+/// standard error per pixel.
+pub fn render<F>(
+    camera: &Camera,
+    width: u32,
+    height: u32,
+    samples: u32,
+    seed: u64,
+    filter: &Filter,
+    radiance: F,
+) -> Estimate
 where
     F: Fn(Vec3, Vec3, &mut Pcg32) -> Rgb + Sync,
 {
     let rays = CameraRays::new(camera, width, height);
     let k = (samples.max(1) as f32).sqrt().ceil() as u32;
     let n = k * k;
-    let mut image = LinearImage::new(width, height);
-    let mut std_error = vec![Rgb::ZERO; (width * height) as usize];
-    image
-        .pixels
-        .par_chunks_mut(width as usize)
-        .zip(std_error.par_chunks_mut(width as usize))
-        .enumerate()
-        .for_each(|(y, (row, err_row))| {
-            for (x, (pixel, err)) in row.iter_mut().zip(err_row.iter_mut()).enumerate() {
-                let mut rng = pair_rng(seed, 7, y as u64, x as u64);
-                let (mut sum, mut sum2) = (Rgb::ZERO, Rgb::ZERO);
-                for s in 0..n {
-                    let (sx, sy) = (s % k, s / k);
-                    let px = x as f32 + (sx as f32 + rng.random::<f32>()) / k as f32;
-                    let py = y as f32 + (sy as f32 + rng.random::<f32>()) / k as f32;
-                    let (o, d) = rays.ray(px, py);
-                    let l = radiance(o, d, &mut rng);
-                    let l = if l.is_finite() { l } else { Rgb::ZERO };
-                    sum += l;
-                    sum2 += l * l;
+    let mut estimate = splat(width, height, filter, |x, y, emit| {
+        let mut rng = pair_rng(seed, 7, y as u64, x as u64);
+        for s in 0..n {
+            let (sx, sy) = (s % k, s / k);
+            let px = x as f32 + (sx as f32 + rng.random::<f32>()) / k as f32;
+            let py = y as f32 + (sy as f32 + rng.random::<f32>()) / k as f32;
+            let (o, d) = rays.ray(px, py);
+            let l = radiance(o, d, &mut rng);
+            emit(px, py, if l.is_finite() { l } else { Rgb::ZERO });
+        }
+    });
+    estimate.samples_per_pixel = n;
+    estimate
+}
+
+/// Weighted sums of the samples splatted into one pixel.
+#[derive(Clone, Copy, Default)]
+struct Sums {
+    /// Σ w L.
+    wl: Rgb,
+    /// Σ w.
+    w: f32,
+    /// Σ w², Σ w² L, Σ w² L²: the variance of the weighted mean.
+    w2: f32,
+    w2l: Rgb,
+    w2l2: Rgb,
+}
+
+impl Sums {
+    fn add(&mut self, w: f32, l: Rgb) {
+        self.wl += w * l;
+        self.w += w;
+        let w2 = w * w;
+        self.w2 += w2;
+        self.w2l += w2 * l;
+        self.w2l2 += w2 * l * l;
+    }
+
+    fn merge(&mut self, o: &Sums) {
+        self.wl += o.wl;
+        self.w += o.w;
+        self.w2 += o.w2;
+        self.w2l += o.w2l;
+        self.w2l2 += o.w2l2;
+    }
+
+    /// The weighted mean and its standard error: Σ w²(L − m)² / (Σ w)² (the delta-method
+    /// variance of a ratio estimator), scaled by n/(n − 1) with Kish's effective sample count
+    /// n = (Σ w)² / Σ w², so equal weights give the usual unbiased sample variance over n.
+    fn mean_and_error(&self) -> (Rgb, Rgb) {
+        if self.w <= 0.0 {
+            return (Rgb::ZERO, Rgb::ZERO);
+        }
+        let mean = self.wl / self.w;
+        let n = self.w * self.w / self.w2;
+        if n <= 1.0 + 1e-6 {
+            return (mean, Rgb::ZERO);
+        }
+        let ss = (self.w2l2 - 2.0 * mean * self.w2l + mean * mean * self.w2).max(Rgb::ZERO);
+        let var = ss / (self.w * self.w) * (n / (n - 1.0));
+        (mean, var.map(f32::sqrt))
+    }
+}
+
+/// Reconstructs an image from samples: `sample_pixel(x, y, emit)` makes pixel (x, y)'s samples,
+/// calling `emit(px, py, radiance)` with image positions in pixels (pixel (x, y) covers
+/// [x, x+1) × [y, y+1)); each sample is added to every pixel whose centre lies within the
+/// filter's radius with weight f(dx)·f(dy), and each pixel is Σ f L / Σ f (zero where the
+/// weights sum to ≤ 0, which Mitchell's negative lobes allow only for degenerate samples).
+///
+/// Rows are sampled in parallel into per-row buffers covering the rows they reach, which are
+/// then summed in row order, so the image does not depend on the thread count. With the box of
+/// radius 0.5 each pixel is exactly the plain mean of its own samples. `samples_per_pixel` of
+/// the result is 0: the caller knows it.
+pub fn splat<S>(width: u32, height: u32, filter: &Filter, sample_pixel: S) -> Estimate
+where
+    S: Fn(u32, u32, &mut dyn FnMut(f32, f32, Rgb)) + Sync,
+{
+    let (w, h) = (width as usize, height as usize);
+    let reach = filter.reach() as usize;
+    let band = 2 * reach + 1;
+    let mut sums = vec![Sums::default(); w * h];
+    // Rows per parallel batch: about 64 MiB of row buffers at most.
+    let batch = ((64usize << 20) / (std::mem::size_of::<Sums>() * band * w.max(1))).clamp(1, 1024);
+    let mut y0 = 0;
+    while y0 < h {
+        let y1 = (y0 + batch).min(h);
+        let buffers: Vec<(usize, Vec<Sums>)> = (y0..y1)
+            .into_par_iter()
+            .map(|y| {
+                let first = y.saturating_sub(reach);
+                let last = (y + reach).min(h - 1);
+                let mut buf = vec![Sums::default(); (last - first + 1) * w];
+                for x in 0..w {
+                    sample_pixel(x as u32, y as u32, &mut |px, py, l| {
+                        let xs = span(px, filter.radius, x, reach, w);
+                        let ys = span(py, filter.radius, y, reach, h);
+                        for ty in ys {
+                            let fy = filter.weight(py - (ty as f32 + 0.5));
+                            if fy == 0.0 {
+                                continue;
+                            }
+                            let row = &mut buf[(ty - first) * w..(ty - first + 1) * w];
+                            for tx in xs.clone() {
+                                let fx = filter.weight(px - (tx as f32 + 0.5));
+                                if fx != 0.0 {
+                                    row[tx].add(fx * fy, l);
+                                }
+                            }
+                        }
+                    });
                 }
-                let mean = sum / n as f32;
-                *pixel = mean;
-                if n > 1 {
-                    let var = ((sum2 / n as f32 - mean * mean) * (n as f32 / (n - 1) as f32)).max(Rgb::ZERO);
-                    *err = (var / n as f32).map(f32::sqrt);
-                }
+                (first, buf)
+            })
+            .collect();
+        for (first, buf) in buffers {
+            for (dst, src) in sums[first * w..first * w + buf.len()].iter_mut().zip(&buf) {
+                dst.merge(src);
             }
-        });
+        }
+        y0 = y1;
+    }
+    let mut image = LinearImage::new(width, height);
+    let mut std_error = vec![Rgb::ZERO; w * h];
+    if std::env::var("DEBUG_SPLAT").is_ok() {
+        eprintln!("sums0 w {} wl {} mean {}", sums[0].w, sums[0].wl, sums[0].wl / sums[0].w);
+    }
+    for ((s, p), e) in sums.iter().zip(image.pixels.iter_mut()).zip(std_error.iter_mut()) {
+        (*p, *e) = s.mean_and_error();
+    }
     Estimate {
         image,
         std_error,
-        samples_per_pixel: n,
+        samples_per_pixel: 0,
+    }
+}
+
+/// Pixels along one axis whose centres may lie within `radius` of position `p`, for a sample of
+/// pixel `own`: at most `reach` away from it and inside [0, size).
+fn span(p: f32, radius: f32, own: usize, reach: usize, size: usize) -> std::ops::Range<usize> {
+    let lo = ((p - 0.5 - radius).floor().max(0.0) as usize).max(own.saturating_sub(reach));
+    let hi = (((p - 0.5 + radius).ceil().max(0.0) as usize) + 1).min(own + reach + 1).min(size);
+    lo..hi.max(lo)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::enums::PixelFilter;
+
+    fn camera() -> Camera {
+        Camera {
+            name: "c".into(),
+            position: Vec3::ZERO,
+            look_at: Vec3::new(0.0, 0.0, -1.0),
+            up: Vec3::Y,
+            fov_deg: 60.0,
+        }
+    }
+
+    /// A noisy radiance with structure, so pixels and their errors differ.
+    fn noisy(_o: Vec3, d: Vec3, rng: &mut Pcg32) -> Rgb {
+        Rgb::new(d.x.abs() * 3.0, rng.random::<f32>(), if d.y > 0.1 { 2.0 } else { 0.5 })
+    }
+
+    fn filters() -> Vec<Filter> {
+        let mut all: Vec<Filter> = PixelFilter::ALL.iter().map(|(k, _, _)| Filter::new(*k)).collect();
+        all.push(Filter::with(PixelFilter::Gaussian, 1.5, 0.5, 0.0, 0.0));
+        all.push(Filter::with(PixelFilter::Mitchell, 2.0, 0.0, 0.5, 0.0));
+        all
+    }
+
+    #[test]
+    fn the_half_pixel_box_is_the_plain_per_pixel_mean() {
+        // The loop this module had before filters: each pixel the mean of its own samples, with
+        // the unbiased sample variance over n as its squared standard error.
+        let (w, h, spp, seed) = (13u32, 9u32, 9u32, 5u64);
+        let cam = camera();
+        let rays = CameraRays::new(&cam, w, h);
+        let got = render(&cam, w, h, spp, seed, &Filter::pixel_box(), noisy);
+        for y in 0..h {
+            for x in 0..w {
+                let mut rng = pair_rng(seed, 7, y as u64, x as u64);
+                let (mut sum, mut sum2) = (Rgb::ZERO, Rgb::ZERO);
+                for s in 0..spp {
+                    let px = x as f32 + ((s % 3) as f32 + rng.random::<f32>()) / 3.0;
+                    let py = y as f32 + ((s / 3) as f32 + rng.random::<f32>()) / 3.0;
+                    let (o, d) = rays.ray(px, py);
+                    let l = noisy(o, d, &mut rng);
+                    sum += l;
+                    sum2 += l * l;
+                }
+                let mean = sum / spp as f32;
+                let i = (y * w + x) as usize;
+                if got.image.pixels[i] != mean {
+                    let seen = std::sync::Mutex::new(Vec::new());
+                    splat(w, h, &Filter::pixel_box(), |sx, sy, emit| {
+                        let mut rng = pair_rng(seed, 7, sy as u64, sx as u64);
+                        for s in 0..spp {
+                            let px = sx as f32 + ((s % 3) as f32 + rng.random::<f32>()) / 3.0;
+                            let py = sy as f32 + ((s / 3) as f32 + rng.random::<f32>()) / 3.0;
+                            let (o, d) = rays.ray(px, py);
+                            let l = noisy(o, d, &mut rng);
+                            if sx == x && sy == y { seen.lock().unwrap().push((px, py, l)); }
+                            emit(px, py, l);
+                        }
+                    });
+                    let seen = seen.into_inner().unwrap();
+                    let mut acc = Rgb::ZERO;
+                    for (_, _, l) in &seen { acc += 1.0 * *l; }
+                    eprintln!("{seen:?} acc {} mean {}", acc / 9.0, mean);
+                }
+                assert_eq!(got.image.pixels[i], mean, "pixel ({x}, {y}) bit for bit");
+                let var = (sum2 / spp as f32 - mean * mean) * (spp as f32 / (spp - 1) as f32);
+                let err = (var.max(Rgb::ZERO) / spp as f32).map(f32::sqrt);
+                // Same estimator, summed in another order: equal to f32 rounding of the sums.
+                assert!((got.std_error[i] - err).abs().max_element() < 1e-5 * (1.0 + err.max_element()));
+            }
+        }
+    }
+
+    #[test]
+    fn a_constant_image_stays_constant() {
+        // Σ f L / Σ f with L = c is c whatever the weights (Mitchell's negative ones included),
+        // up to f32 rounding of the sums.
+        for f in filters() {
+            let est = splat(11, 7, &f, |x, y, emit| {
+                let mut rng = pair_rng(3, 1, y as u64, x as u64);
+                for _ in 0..5 {
+                    emit(x as f32 + rng.random::<f32>(), y as f32 + rng.random::<f32>(), Rgb::new(0.25, 1.0, 4.0));
+                }
+            });
+            for p in &est.image.pixels {
+                assert!((*p - Rgb::new(0.25, 1.0, 4.0)).abs().max_element() < 4e-6 * 4.0, "{f:?}: {p}");
+            }
+            assert!(est.std_error.iter().all(|e| e.max_element() < 1e-5), "{f:?}: no spread, no error");
+        }
+    }
+
+    #[test]
+    fn images_do_not_depend_on_the_thread_count() {
+        for f in filters() {
+            let run = |threads: usize| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                pool.install(|| render(&camera(), 17, 12, 4, 9, &f, noisy))
+            };
+            let (one, four) = (run(1), run(4));
+            assert_eq!(one.image.pixels, four.image.pixels, "{f:?}");
+            assert_eq!(one.std_error, four.std_error, "{f:?}");
+        }
+    }
+
+    /// ∫_{-r}^{t} of the normalised filter: the image of a unit step at distance t from a pixel
+    /// centre (closed forms; Mitchell by a fine midpoint rule of the 1D cubic).
+    fn step_response(f: &Filter, t: f64) -> f64 {
+        let r = f.radius as f64;
+        let t = t.clamp(-r, r);
+        match f.kind {
+            PixelFilter::Box => (t + r) / (2.0 * r),
+            PixelFilter::Tent => {
+                if t <= 0.0 {
+                    0.5 * (1.0 + t / r).powi(2)
+                } else {
+                    1.0 - 0.5 * (1.0 - t / r).powi(2)
+                }
+            }
+            PixelFilter::Gaussian => {
+                let s = f.stddev as f64;
+                let erf = |x: f64| libm::erf(x / (s * std::f64::consts::SQRT_2));
+                let g_r = (-r * r / (2.0 * s * s)).exp();
+                let part = s * (std::f64::consts::PI / 2.0).sqrt() * (erf(t) + erf(r)) - g_r * (t + r);
+                part / f.integral()
+            }
+            PixelFilter::Mitchell => {
+                let steps = 100_000;
+                let h = (t + r) / steps as f64;
+                (0..steps)
+                    .map(|i| mitchell_norm(f, -r + (i as f64 + 0.5) * h) * h)
+                    .sum()
+            }
+        }
+    }
+
+    fn mitchell_norm(f: &Filter, d: f64) -> f64 {
+        super::super::filter::mitchell((2.0 * d / f.radius as f64) as f32, f.b, f.c) as f64 * 2.0 / f.radius as f64
+    }
+
+    #[test]
+    fn a_half_plane_edge_is_the_step_convolved_with_the_filter() {
+        // Radiance 1 left of x = 9.37 px, 0 right of it, sampled on a 64 × 64 grid of stratum
+        // centres per pixel: each pixel is the filter's step response at the edge's offset from
+        // its centre. The grid sums the filter with spacing 1/64 px; the error is at most about
+        // one spacing times the filter's peak (≤ 1/(σ√2π) ≈ 0.8 /px): under 0.015.
+        let edge = 9.37f32;
+        for f in filters() {
+            let k = 64;
+            let est = splat(20, 3, &f, |x, y, emit| {
+                for j in 0..k {
+                    for i in 0..k {
+                        let px = x as f32 + (i as f32 + 0.5) / k as f32;
+                        let py = y as f32 + (j as f32 + 0.5) / k as f32;
+                        emit(px, py, Rgb::splat(if px < edge { 1.0 } else { 0.0 }));
+                    }
+                }
+            });
+            for y in 0..3 {
+                for x in 0..20 {
+                    let expected = step_response(&f, (edge - (x as f32 + 0.5)) as f64) as f32;
+                    let got = est.image.pixels[y * 20 + x].x;
+                    assert!((got - expected).abs() < 0.015, "{f:?} pixel {x}: {got} vs {expected}");
+                }
+            }
+        }
     }
 }

@@ -34,6 +34,8 @@ pub struct TwoPassSettings {
     /// Add the progressive-refinement ambient term to an unconverged solution's indirect light.
     pub ambient: bool,
     pub seed: u64,
+    /// Pixel reconstruction filter of the jittered samples.
+    pub filter: crate::render::filter::Filter,
 }
 
 impl Default for TwoPassSettings {
@@ -46,6 +48,7 @@ impl Default for TwoPassSettings {
             shading: Shading::Gouraud,
             ambient: true,
             seed: 1,
+            filter: crate::render::filter::Filter::pixel_box(),
         }
     }
 }
@@ -107,6 +110,7 @@ impl<'a> TwoPass<'a> {
             height,
             self.settings.samples_per_pixel,
             self.settings.seed,
+            &self.settings.filter,
             |o, d, rng| self.radiance(o, d, 0, rng),
         )
     }
@@ -305,6 +309,7 @@ mod tests {
                 samples_per_pixel: 2048,
                 max_depth: 32,
                 seed: 9,
+                ..Default::default()
             },
         );
         for (source, bias) in [(IndirectLight::Gathered, 0.03), (IndirectLight::Interpolated, 0.04)] {

@@ -55,10 +55,12 @@ pub struct WhittedSettings {
     pub ambient: Rgb,
     /// Whether to add the constant ambient term at all.
     pub use_ambient: bool,
-    /// Samples per pixel side: `supersampling²` jittered samples per pixel, box-filtered.
+    /// Samples per pixel side: `supersampling²` jittered samples per pixel.
     pub supersampling: u32,
     /// Seed of the sub-pixel jitter; same seed, same image.
     pub seed: u64,
+    /// Pixel reconstruction filter of the jittered samples.
+    pub filter: crate::render::filter::Filter,
 }
 
 impl WhittedSettings {
@@ -70,6 +72,7 @@ impl WhittedSettings {
             use_ambient: true,
             supersampling: 1,
             seed: 1,
+            filter: crate::render::filter::Filter::pixel_box(),
         }
     }
 }
@@ -186,7 +189,7 @@ impl<'a> WhittedTracer<'a> {
     /// Renders the camera's view, `supersampling²` jittered samples per pixel.
     pub fn render(&self, camera: &Camera, width: u32, height: u32) -> LinearImage {
         let k = self.settings.supersampling.max(1);
-        pixels::render(camera, width, height, k * k, self.settings.seed, |o, d, _| {
+        pixels::render(camera, width, height, k * k, self.settings.seed, &self.settings.filter, |o, d, _| {
             self.radiance(o, d)
         })
         .image

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::enums::{FormFactorMethod, Meshing, Shading, Solver, VertexRadiosity};
+use crate::enums::{FormFactorMethod, Meshing, PixelFilter, Shading, Solver, VertexRadiosity};
 
 /// A whole scene: materials, objects, cameras and settings.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -109,6 +109,16 @@ pub struct Settings {
     pub hierarchical_final_gather: bool,
     /// Gouraud vertex values (and the adaptive criterion's): averaged or gathered.
     pub vertex_radiosity: VertexRadiosity,
+    /// Pixel reconstruction filter of every render mode.
+    pub filter: PixelFilter,
+    /// Filter radius, px; 0 takes the filter's default ([`crate::render::filter::Filter::default_radius`]).
+    pub filter_radius: f32,
+    /// Gaussian filter's standard deviation, px.
+    pub filter_stddev: f32,
+    /// Mitchell filter's B.
+    pub filter_b: f32,
+    /// Mitchell filter's C.
+    pub filter_c: f32,
 }
 
 impl Default for Settings {
@@ -134,13 +144,18 @@ impl Default for Settings {
             hierarchical_tolerance: 1e-3,
             hierarchical_final_gather: true,
             vertex_radiosity: VertexRadiosity::Average,
+            filter: crate::render::filter::Filter::default().kind,
+            filter_radius: 0.0,
+            filter_stddev: crate::render::filter::DEFAULT_STDDEV,
+            filter_b: crate::render::filter::DEFAULT_MITCHELL,
+            filter_c: crate::render::filter::DEFAULT_MITCHELL,
         }
     }
 }
 
 impl Settings {
     /// The numeric settings by key, for the rules of [`crate::options`].
-    pub fn numbers(&self) -> [(&'static str, f64); 13] {
+    pub fn numbers(&self) -> [(&'static str, f64); 17] {
         [
             ("element_size", self.element_size as f64),
             ("patch_size", self.patch_size as f64),
@@ -155,6 +170,10 @@ impl Settings {
             ("hierarchical_epsilon", self.hierarchical_epsilon as f64),
             ("hierarchical_min_area", self.hierarchical_min_area as f64),
             ("hierarchical_tolerance", self.hierarchical_tolerance as f64),
+            ("filter_radius", self.filter_radius as f64),
+            ("filter_stddev", self.filter_stddev as f64),
+            ("filter_b", self.filter_b as f64),
+            ("filter_c", self.filter_c as f64),
         ]
     }
 }
@@ -242,7 +261,7 @@ impl MaterialDesc {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum LightDesc {
-    /// Emits uniformly in all directions.
+    /// Emits uniformly in all directions, or as an IES LM-63 file says.
     Point {
         name: String,
         position: [f32; 3],
@@ -254,6 +273,21 @@ pub enum LightDesc {
         candela: Option<f32>,
         #[serde(default, skip_serializing_if = "Option::is_none")]
         color: Option<[f32; 3]>,
+        /// An IES LM-63 file, relative to the scene file: the light's candela per direction and
+        /// its lumens ([`crate::photometry::ies`]); then it takes none of power, lumens, candela.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        ies: Option<String>,
+        /// The point the IES luminaire's nadir (0° vertical) aims at; straight below by default.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        look_at: Option<[f32; 3]>,
+        /// The IES luminaire's turn about its aim, degrees (its 0° horizontal plane starts at
+        /// world +x projected off the aim, or +z for an aim along x).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        rotation_deg: Option<f32>,
+        /// The IES file's text, filled in when the scene file is loaded (so a saved solution
+        /// carries it); may be given instead of `ies`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        ies_data: Option<String>,
     },
     /// Emits into a cone around `look_at`: full intensity within `falloff_deg` of the axis,
     /// fading smoothly to zero at `cone_deg`. `power` and `lumens` count only what leaves
@@ -306,7 +340,32 @@ impl LightDesc {
             lumens: None,
             candela: None,
             color: None,
+            ies: None,
+            look_at: None,
+            rotation_deg: None,
+            ies_data: None,
         }
+    }
+
+    /// An IES luminaire at `position` with the LM-63 text `data`, aimed straight down.
+    pub fn ies(name: &str, position: [f32; 3], data: String) -> Self {
+        LightDesc::Point {
+            name: name.into(),
+            position,
+            power: None,
+            lumens: None,
+            candela: None,
+            color: None,
+            ies: None,
+            look_at: None,
+            rotation_deg: None,
+            ies_data: Some(data),
+        }
+    }
+
+    /// Whether the light is an IES luminaire (`ies` or `ies_data` given).
+    pub fn is_ies(&self) -> bool {
+        matches!(self, LightDesc::Point { ies, ies_data, .. } if ies.is_some() || ies_data.is_some())
     }
 
     pub fn name(&self) -> &str {
@@ -353,10 +412,10 @@ impl LightDesc {
         }
     }
 
-    /// Whether the output is given in photometric units (`lumens` or `candela`).
+    /// Whether the output is given in photometric units (`lumens`, `candela` or an IES file).
     pub fn is_photometric(&self) -> bool {
         let k = self.output_keys();
-        k.lumens.is_some() || k.candela.is_some()
+        k.lumens.is_some() || k.candela.is_some() || self.is_ies()
     }
 }
 

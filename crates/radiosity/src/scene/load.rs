@@ -229,9 +229,13 @@ fn resolve(
             desc.objects.push(o);
         }
         let point = |p: [f32; 3]| world.transform_point3(p.into()).to_array();
+        let point = &point;
         for mut light in imported.lights {
             match &mut light {
-                super::LightDesc::Point { position, .. } => *position = point(*position),
+                super::LightDesc::Point { position, look_at, .. } => {
+                    *position = point(*position);
+                    *look_at = look_at.map(point);
+                }
                 super::LightDesc::Spot { position, look_at, .. } => {
                     *position = point(*position);
                     *look_at = point(*look_at);
@@ -246,6 +250,22 @@ fn resolve(
             desc.cameras.push(camera);
         }
         desc.materials.extend(imported.materials);
+    }
+    // IES files: read relative to the scene file, checked, and kept as text in the description.
+    for light in &mut desc.lights {
+        if let super::LightDesc::Point {
+            name,
+            ies: Some(file),
+            ies_data: data @ None,
+            ..
+        } = light
+        {
+            let text = crate::photometry::ies::load_self_contained(&dir.join(&*file)).map_err(|source| SceneError::Ies {
+                light: name.clone(),
+                source,
+            })?;
+            *data = Some(text);
+        }
     }
     Ok(())
 }

@@ -513,12 +513,69 @@ fn check_color(c: &Checker, path: ValuePath, color: [f32; 3]) -> Result<()> {
     Ok(())
 }
 
+/// An IES luminaire: its output comes from the file, so no power, lumens or candela.
+fn check_ies_light(
+    c: &Checker,
+    light: &LightDesc,
+    path: &ValuePath,
+    position: &[f32; 3],
+    look_at: Option<[f32; 3]>,
+    rotation_deg: Option<f32>,
+) -> Result<()> {
+    let k = light.output_keys();
+    for (key, given) in [
+        ("power", k.power.is_some()),
+        ("lumens", k.lumens.is_some()),
+        ("candela", k.candela.is_some()),
+    ] {
+        if given {
+            return Err(c.err(
+                path.key(key),
+                Invalid::BadLight {
+                    reason: format!("an IES luminaire takes its output from the file, not `{key}`"),
+                },
+            ));
+        }
+    }
+    if let Some(color) = k.color {
+        check_color(c, path.key("color"), color)?;
+    }
+    if let Some(look_at) = look_at {
+        c.finite(&path.key("look_at"), "light look_at", &look_at)?;
+        if (Vec3::from(look_at) - Vec3::from(*position)).length() < 1e-6 {
+            return Err(c.err(
+                path.key("look_at"),
+                Invalid::BadLight {
+                    reason: "look_at equals position".into(),
+                },
+            ));
+        }
+    }
+    if let Some(r) = rotation_deg {
+        c.finite(&path.key("rotation_deg"), "rotation_deg", &[r])?;
+    }
+    Ok(())
+}
+
 fn check_light(c: &Checker, light: &LightDesc, path: &ValuePath) -> Result<()> {
     let bad = |key: &'static str, reason: String| Err(c.err(path.key(key), Invalid::BadLight { reason }));
     let position = match light {
         LightDesc::Point { position, .. } | LightDesc::Spot { position, .. } => position,
     };
     c.finite(&path.key("position"), "light position", position)?;
+    if let LightDesc::Point {
+        look_at, rotation_deg, ..
+    } = light
+    {
+        if light.is_ies() {
+            return check_ies_light(c, light, path, position, *look_at, *rotation_deg);
+        }
+        for (key, given) in [("look_at", look_at.is_some()), ("rotation_deg", rotation_deg.is_some())] {
+            if given {
+                return Err(c.err(path.key(key), Invalid::KeyWithout { key, needs: "ies" }));
+            }
+        }
+    }
     // Exactly one of power, lumens, candela; `color` only with the photometric two.
     const ALLOWED: &str = "power (W), lumens (lm) or candela (cd)";
     let OutputKeys {

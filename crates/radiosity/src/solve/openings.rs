@@ -78,7 +78,7 @@ impl Openings {
                         let r = (1.0 - z * z).max(0.0).sqrt();
                         let phi = std::f32::consts::TAU * v;
                         let d = Vec3::new(r * phi.cos(), z, r * phi.sin());
-                        let w = light.spot.as_ref().map_or(1.0, |cone| cone.profile(d)) as f64;
+                        let w = light.profile(d) as f64;
                         if w == 0.0 {
                             continue;
                         }

@@ -49,8 +49,7 @@ impl Source {
             Some(s) => (x - self.position).dot(scene.surfaces[s.0 as usize].normal) > 0.0,
             None => {
                 let l = &scene.lights[self.light];
-                l.spot
-                    .is_none_or(|c| c.profile((x - l.position).normalize_or_zero()) > 0.0)
+                l.profile((x - l.position).normalize_or_zero()) > 0.0
             }
         }
     }
