@@ -48,19 +48,35 @@ if ! "$venv/bin/python" -c 'import mitsuba, numpy' >/dev/null 2>&1; then
   fi
 fi
 
-# The LLVM variant where a libLLVM is installed (Debian: libllvm19 and others), else scalar.
-variant=scalar_rgb
-if [ -z "${DRJIT_LIBLLVM_PATH:-}" ]; then
-  for lib in /usr/lib/llvm-*/lib/libLLVM.so /usr/lib/x86_64-linux-gnu/libLLVM-*.so.1 /usr/lib/aarch64-linux-gnu/libLLVM-*.so.1; do
-    [ -e "$lib" ] && export DRJIT_LIBLLVM_PATH="$lib"
-  done
+# The LLVM variant where Dr.Jit can use a libLLVM (Debian's libllvm19, installed with apt-get where
+# missing; older ones are tried too), else scalar. Each probe runs in a child of Python: a
+# libLLVM that Dr.Jit cannot use aborts it, quietly.
+if [ -z "${DRJIT_LIBLLVM_PATH:-}" ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 &&
+  ! ls /usr/lib/*/libLLVM*19* >/dev/null 2>&1; then
+  echo "check-mitsuba: installing libllvm19 with apt-get (Mitsuba's LLVM variant)"
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libllvm19 >/dev/null 2>&1 ||
+    { apt-get update -qq >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libllvm19 >/dev/null 2>&1; } ||
+    echo "check-mitsuba: apt-get could not install libllvm19; trying the scalar variant" >&2
 fi
-# The probe runs in a child of Python: a libLLVM that Dr.Jit cannot use aborts it, quietly.
 probe='import mitsuba as mi; mi.set_variant("llvm_ad_rgb"); mi.render(mi.load_dict(mi.cornell_box()), spp=1)'
-if [ -n "${DRJIT_LIBLLVM_PATH:-}" ] &&
-  "$venv/bin/python" -c 'import subprocess, sys; sys.exit(subprocess.run([sys.executable, "-c", sys.argv[1]], capture_output=True).returncode)' "$probe"; then
-  variant=llvm_ad_rgb
+works() {
+  DRJIT_LIBLLVM_PATH="$1" "$venv/bin/python" -c \
+    'import subprocess, sys; sys.exit(subprocess.run([sys.executable, "-c", sys.argv[1]], capture_output=True).returncode)' "$probe"
+}
+variant=scalar_rgb
+if [ -n "${DRJIT_LIBLLVM_PATH:-}" ]; then
+  candidates=("$DRJIT_LIBLLVM_PATH")
+else
+  # Newest first.
+  mapfile -t candidates < <(ls -1 /usr/lib/*/libLLVM-*.so /usr/lib/*/libLLVM.so.* /usr/lib/llvm-*/lib/libLLVM.so 2>/dev/null | sort -rV)
 fi
+for lib in "${candidates[@]}"; do
+  if [ -e "$lib" ] && works "$lib"; then
+    export DRJIT_LIBLLVM_PATH="$lib"
+    variant=llvm_ad_rgb
+    break
+  fi
+done
 
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT

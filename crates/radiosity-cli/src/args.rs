@@ -320,7 +320,9 @@ impl SceneArgs {
         let kind = self.filter.unwrap_or(f.kind);
         let stddev = self.filter_stddev.unwrap_or(f.stddev);
         let default_radius = kind != f.kind || stddev != f.stddev;
-        let radius = self.filter_radius.unwrap_or(if default_radius { 0.0 } else { f.radius });
+        let radius = self
+            .filter_radius
+            .unwrap_or(if default_radius { 0.0 } else { f.radius });
         radiosity::render::filter::Filter::with(
             kind,
             radius,

@@ -699,17 +699,27 @@ fn export(args: ExportArgs) -> Result<()> {
             bail!("--width, --height and --spp must be at least 1 for the Mitsuba sensors");
         }
         // Geometry, materials, lights and cameras only: no solve needed.
-        let scene = if is_radsol(spec) {
-            load_solution(Path::new(spec), &args.scene)?.into_solved().0
+        let (scene, filter) = if is_radsol(spec) {
+            let session = load_solution(Path::new(spec), &args.scene)?;
+            let filter = session.settings().display.filter;
+            (session.into_solved().0, filter)
         } else {
-            prepare_scene(&args.scene, args.shading)?.scene
+            let prepared = prepare_scene(&args.scene, args.shading)?;
+            (prepared.scene, prepared.settings.display.filter)
         };
         let settings = export::mitsuba::MitsubaSettings {
             width: args.width,
             height: args.height,
             spp: args.spp,
-            ..Default::default()
+            filter,
         };
+        if !export::mitsuba::mitsuba_rfilter(&filter).2 {
+            say!(
+                "note:          Mitsuba 3 fixes the {} filter's radius: the sensors use its own, not {} px",
+                filter.kind,
+                filter.radius
+            );
+        }
         let written = export::mitsuba::write(&args.output, &scene, &settings)?;
         say!(
             "export:        {} and {} meshes beside it ({} surfaces, {} cameras, {} point/spot lights)",

@@ -31,11 +31,11 @@ pub mod render;
 pub mod scene;
 pub mod session;
 pub mod solve;
-pub mod validate;
 /// Test scenes with known answers and reference form factors, for the crate's own tests, benches
 /// and examples; not part of the supported API.
 #[doc(hidden)]
 pub mod testing;
+pub mod validate;
 
 pub use color::Rgb;
 pub use enums::{FormFactorMethod, Meshing, PixelFilter, RenderMode, Shading, Solver, VertexRadiosity};

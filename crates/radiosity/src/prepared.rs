@@ -203,7 +203,11 @@ impl PreparedScene {
                 fov_deg: c.fov_deg,
             })
             .collect();
-        let lights = desc.lights.iter().map(prepare_light).collect::<Result<_, SceneError>>()?;
+        let lights = desc
+            .lights
+            .iter()
+            .map(prepare_light)
+            .collect::<Result<_, SceneError>>()?;
         Ok(PreparedScene {
             materials,
             surfaces,
@@ -280,7 +284,12 @@ fn prepare_light(desc: &LightDesc) -> Result<PointLight, SceneError> {
         let position = Vec3::from(*position);
         let aim = look_at.map_or(-Vec3::Y, |t| Vec3::from(t) - position);
         let placed = ies::IesLight::new(profile, aim, rotation_deg.unwrap_or(0.0));
-        return Ok(PointLight::ies(name, position, placed, color.unwrap_or(crate::photometry::WHITE)));
+        return Ok(PointLight::ies(
+            name,
+            position,
+            placed,
+            color.unwrap_or(crate::photometry::WHITE),
+        ));
     }
     // Power and on-axis intensity are related by the solid angle the light fills (weighted by
     // its profile): 4π sr for a point light.

@@ -104,6 +104,7 @@ fn reloaded_solution_renders_the_identical_image() {
             gather_rays: 8,
             seed: 3,
             show_mesh: false,
+            filter: Default::default(),
         };
         let direct = pipeline::render_image(&scene, Some((&mesh, &sol)), &camera, &settings).unwrap();
         let reloaded =

@@ -42,7 +42,9 @@ use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, Event};
 
 use super::ExportError;
 use crate::color::Rgb;
+use crate::enums::PixelFilter;
 use crate::prepared::{Camera, Material, PointLight, PreparedScene};
+use crate::render::filter::Filter;
 
 /// What the exported sensors render.
 #[derive(Clone, Debug, PartialEq)]
@@ -52,8 +54,8 @@ pub struct MitsubaSettings {
     pub height: u32,
     /// Samples per pixel of the `independent` sampler.
     pub spp: u32,
-    /// The project's pixel filter name, mapped by [`mitsuba_rfilter`].
-    pub pixel_filter: String,
+    /// The project's pixel filter, mapped by [`mitsuba_rfilter`].
+    pub filter: Filter,
 }
 
 impl Default for MitsubaSettings {
@@ -62,22 +64,30 @@ impl Default for MitsubaSettings {
             width: 512,
             height: 512,
             spp: 256,
-            pixel_filter: "box".into(),
+            filter: Filter::default(),
         }
     }
 }
 
-/// Mitsuba's `rfilter` plugin for a project pixel-filter name, with its parameters: `box`
-/// (one pixel wide, the project's image loop: uniform jitter inside each pixel) → `box`, whose
-/// support is fixed at one pixel (Mitsuba refuses a `radius` for it); `tent`, `gaussian`, `mitchell` → Mitsuba's plugins of those names with their
-/// default parameters. `None` for a name Mitsuba has no plugin for.
-pub fn mitsuba_rfilter(name: &str) -> Option<(&'static str, Vec<(&'static str, f32)>)> {
-    match name {
-        "box" => Some(("box", vec![])),
-        "tent" => Some(("tent", vec![])),
-        "gaussian" => Some(("gaussian", vec![])),
-        "mitchell" => Some(("mitchell", vec![])),
-        _ => None,
+/// Mitsuba 3's `rfilter` for a project pixel filter: the plugin of the same name with its
+/// parameters (`tent`: `radius`; `gaussian`: `stddev`; `mitchell`: `B`, `C`), and whether it is
+/// the same filter. Mitsuba fixes some supports (box 0.5 px, Gaussian 4·stddev, Mitchell 2 px),
+/// so a project filter with another radius maps to the nearest plugin, not an equal one.
+pub fn mitsuba_rfilter(filter: &Filter) -> (&'static str, Vec<(&'static str, f32)>, bool) {
+    let near = |a: f32, b: f32| (a - b).abs() <= 1e-4 * b;
+    match filter.kind {
+        PixelFilter::Box => ("box", vec![], near(filter.radius, 0.5)),
+        PixelFilter::Tent => ("tent", vec![("radius", filter.radius)], true),
+        PixelFilter::Gaussian => (
+            "gaussian",
+            vec![("stddev", filter.stddev)],
+            near(filter.radius, 4.0 * filter.stddev),
+        ),
+        PixelFilter::Mitchell => (
+            "mitchell",
+            vec![("B", filter.b), ("C", filter.c)],
+            near(filter.radius, 2.0),
+        ),
     }
 }
 
@@ -381,15 +391,10 @@ fn light(l: &PointLight) -> Node {
 }
 
 fn sensor(c: &Camera, settings: &MitsubaSettings) -> Node {
-    let mut filter = Node::new("rfilter");
-    match mitsuba_rfilter(&settings.pixel_filter) {
-        Some((kind, params)) => {
-            filter = filter.attr("type", kind);
-            for (name, x) in params {
-                filter = filter.child(float(name, x));
-            }
-        }
-        None => filter = filter.attr("type", "box"),
+    let (kind, params, _) = mitsuba_rfilter(&settings.filter);
+    let mut filter = Node::new("rfilter").attr("type", kind);
+    for (name, x) in params {
+        filter = filter.child(float(name, x));
     }
     Node::new("sensor")
         .attr("type", "perspective")

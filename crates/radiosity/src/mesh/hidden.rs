@@ -83,11 +83,7 @@ pub fn facing_pairs(scene: &PreparedScene, tolerance: f32) -> Vec<Vec<u32>> {
         ([q(n.x), q(n.y), q(n.z)], (d / bin).round() as i64)
     };
     let mut planes: HashMap<([i32; 3], i64), Vec<u32>> = HashMap::new();
-    let offsets: Vec<f32> = scene
-        .surfaces
-        .iter()
-        .map(|s| s.normal.dot(s.vertices[0]))
-        .collect();
+    let offsets: Vec<f32> = scene.surfaces.iter().map(|s| s.normal.dot(s.vertices[0])).collect();
     for (i, s) in scene.surfaces.iter().enumerate() {
         planes.entry(key(s.normal, offsets[i])).or_default().push(i as u32);
     }
@@ -96,7 +92,11 @@ pub fn facing_pairs(scene: &PreparedScene, tolerance: f32) -> Vec<Vec<u32>> {
         .iter()
         .map(|s| {
             let lo = s.vertices.iter().copied().fold(Vec3::splat(f32::INFINITY), Vec3::min);
-            let hi = s.vertices.iter().copied().fold(Vec3::splat(f32::NEG_INFINITY), Vec3::max);
+            let hi = s
+                .vertices
+                .iter()
+                .copied()
+                .fold(Vec3::splat(f32::NEG_INFINITY), Vec3::max);
             (lo - Vec3::splat(tolerance), hi + Vec3::splat(tolerance))
         })
         .collect();
@@ -179,7 +179,11 @@ pub fn cull(scene: &PreparedScene, mut mesh: Mesh, settings: &HiddenSettings) ->
         .map(|e| {
             let c = e.center;
             let mut points = vec![c];
-            points.extend(e.corner_ids().iter().map(|v| c + (mesh.vertices[v.0 as usize] - c) * 0.99));
+            points.extend(
+                e.corner_ids()
+                    .iter()
+                    .map(|v| c + (mesh.vertices[v.0 as usize] - c) * 0.99),
+            );
             let open: Vec<Vec3> = points
                 .iter()
                 .copied()
@@ -261,10 +265,11 @@ pub fn cull(scene: &PreparedScene, mut mesh: Mesh, settings: &HiddenSettings) ->
                 .map(|&e| old[e as usize].center * old[e as usize].area)
                 .sum::<Vec3>()
                 / area;
-            let nearest = kept
-                .iter()
-                .map(|&e| old[e as usize].center)
-                .min_by(|a, b| (*a - centroid).length_squared().total_cmp(&(*b - centroid).length_squared()));
+            let nearest = kept.iter().map(|&e| old[e as usize].center).min_by(|a, b| {
+                (*a - centroid)
+                    .length_squared()
+                    .total_cmp(&(*b - centroid).length_squared())
+            });
             patch.area = area;
             patch.center = nearest.unwrap_or(patch.center);
         }
@@ -330,7 +335,10 @@ mod tests {
         // No kept element has its centre strictly inside the footprint at floor level.
         for e in &culled.elements {
             let c = e.center;
-            assert!(!(c.y.abs() < 1e-6 && c.x.abs() < 0.2 - 1e-4 && c.z.abs() < 0.2 - 1e-4), "{c}");
+            assert!(
+                !(c.y.abs() < 1e-6 && c.x.abs() < 0.2 - 1e-4 && c.z.abs() < 0.2 - 1e-4),
+                "{c}"
+            );
         }
     }
 
@@ -360,7 +368,11 @@ mod tests {
         let mesh = testing::mesh(&scene, 0.1, 0.1);
         let (culled, stats) = cull(&scene, mesh, &HiddenSettings::default());
         culled.validate().unwrap();
-        let floor: Vec<_> = culled.elements.iter().filter(|e| e.normal.y > 0.999 && e.center.y < 1e-6).collect();
+        let floor: Vec<_> = culled
+            .elements
+            .iter()
+            .filter(|e| e.normal.y > 0.999 && e.center.y < 1e-6)
+            .collect();
         assert_eq!(floor.len(), 100 - 9, "{stats:?}");
         for e in floor {
             let c = e.center;
@@ -368,12 +380,20 @@ mod tests {
         }
         // The ceiling over the lamp (0.3 × 0.3 m, 1 mm above its back) is enclosed as well:
         // 9 more whole elements at most, straddlers kept.
-        assert!(stats.enclosed_elements >= 9 && stats.enclosed_elements <= 18, "{stats:?}");
+        assert!(
+            stats.enclosed_elements >= 9 && stats.enclosed_elements <= 18,
+            "{stats:?}"
+        );
     }
 
     #[test]
     fn a_clipped_square_has_the_closed_form_area_and_centroid() {
-        let square = [Vec3::ZERO, Vec3::X, Vec3::new(1.0, 0.0, -1.0), Vec3::new(0.0, 0.0, -1.0)];
+        let square = [
+            Vec3::ZERO,
+            Vec3::X,
+            Vec3::new(1.0, 0.0, -1.0),
+            Vec3::new(0.0, 0.0, -1.0),
+        ];
         // Cover [0.5, 2] × [-2, 0.5] in x, z facing down (anticlockwise about −y).
         let cover = [
             Vec3::new(0.5, 0.0, 0.5),
@@ -382,6 +402,9 @@ mod tests {
             Vec3::new(2.0, 0.0, 0.5),
         ];
         let (a, c) = covered_part(&square, &cover, Vec3::NEG_Y);
-        assert!((a - 0.5).abs() < 1e-6 && (c - Vec3::new(0.75, 0.0, -0.5)).length() < 1e-6, "{a} {c}");
+        assert!(
+            (a - 0.5).abs() < 1e-6 && (c - Vec3::new(0.75, 0.0, -0.5)).length() < 1e-6,
+            "{a} {c}"
+        );
     }
 }

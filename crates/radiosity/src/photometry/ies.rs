@@ -569,7 +569,11 @@ impl IesProfile {
             }
             PhotometricType::A | PhotometricType::B => {
                 let h = if hf == 0.0 { horizontal.abs() } else { horizontal };
-                let v = if self.vertical[0] == 0.0 { vertical.abs() } else { vertical };
+                let v = if self.vertical[0] == 0.0 {
+                    vertical.abs()
+                } else {
+                    vertical
+                };
                 (h, v)
             }
         };
@@ -656,7 +660,8 @@ impl IesLight {
     /// Candela toward the unit world direction `dir`.
     pub fn candela(&self, dir: Vec3) -> f32 {
         let [x, y, z] = self.frame;
-        self.profile.candela_toward(Vec3::new(dir.dot(x), dir.dot(y), dir.dot(z)))
+        self.profile
+            .candela_toward(Vec3::new(dir.dot(x), dir.dot(y), dir.dot(z)))
     }
 }
 
@@ -676,7 +681,11 @@ pub(crate) mod tests {
         f: impl Fn(f32, f32) -> f32,
     ) -> String {
         let mut s = format!("IESNA:LM-63-2002\n[TEST] written by the test\n[MANUFAC] none\nTILT={tilt}\n{extra}");
-        s += &format!("1 -1 1 {} {} {kind} 2 0.1 0.2 0\n1 1 50\n", vertical.len(), horizontal.len());
+        s += &format!(
+            "1 -1 1 {} {} {kind} 2 0.1 0.2 0\n1 1 50\n",
+            vertical.len(),
+            horizontal.len()
+        );
         let join = |a: &[f32]| a.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(" ");
         s += &join(vertical);
         s += "\n";
@@ -692,7 +701,10 @@ pub(crate) mod tests {
 
     pub(crate) fn parse_str(text: &str) -> Result<IesProfile, IesError> {
         parse(text, Path::new("test.ies"), &|p: &Path| {
-            Err(std::io::Error::new(std::io::ErrorKind::NotFound, format!("{} not here", p.display())))
+            Err(std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                format!("{} not here", p.display()),
+            ))
         })
     }
 
@@ -765,7 +777,9 @@ pub(crate) mod tests {
         let quadrant = |g: f32, c: f32| 100.0 + 40.0 * (2.0 * c.to_radians()).cos() * g.to_radians().sin() + g / 9.0;
         let bilateral = |g: f32, c: f32| 100.0 + 40.0 * c.to_radians().cos() * g.to_radians().sin();
         let plane_90 = |g: f32, c: f32| 100.0 + 40.0 * c.to_radians().sin() * g.to_radians().sin();
-        let full = |f: &dyn Fn(f32, f32) -> f32| parse_str(&write_ies(1, &v, &steps(0.0, 360.0, 15.0), "NONE", "", f)).unwrap();
+        let full = |f: &dyn Fn(f32, f32) -> f32| {
+            parse_str(&write_ies(1, &v, &steps(0.0, 360.0, 15.0), "NONE", "", f)).unwrap()
+        };
         let cases: [(&dyn Fn(f32, f32) -> f32, Vec<f32>); 3] = [
             (&quadrant, steps(0.0, 90.0, 15.0)),
             (&bilateral, steps(0.0, 180.0, 15.0)),
@@ -795,10 +809,16 @@ pub(crate) mod tests {
         // C (ψ = γ) and as types B and A (cos ψ = cos V cos H). On 1° grids the bilinear tables
         // miss cos⁸ by at most f''h²/8 ≈ 2.5 cd: within 10 cd of each other.
         let beam = |cos_psi: f32| 1000.0 * cos_psi.max(0.0).powi(8);
-        let c = parse_str(&write_ies(1, &steps(0.0, 90.0, 1.0), &[0.0], "NONE", "", |g, _| beam(g.to_radians().cos()))).unwrap();
+        let c = parse_str(&write_ies(1, &steps(0.0, 90.0, 1.0), &[0.0], "NONE", "", |g, _| {
+            beam(g.to_radians().cos())
+        }))
+        .unwrap();
         let ab = |kind| {
             let s = steps(-90.0, 90.0, 1.0);
-            parse_str(&write_ies(kind, &s, &s, "NONE", "", |v, h| beam(v.to_radians().cos() * h.to_radians().cos()))).unwrap()
+            parse_str(&write_ies(kind, &s, &s, "NONE", "", |v, h| {
+                beam(v.to_radians().cos() * h.to_radians().cos())
+            }))
+            .unwrap()
         };
         let (b, a) = (ab(2), ab(3));
         assert_eq!(b.photometric_type, PhotometricType::B);
@@ -808,17 +828,29 @@ pub(crate) mod tests {
             assert!((a.candela_toward(d) - expected).abs() < 10.0, "A {d}");
         }
         // A type B table symmetric in H (0..90) equals the full one for a beam symmetric in H.
-        let half = parse_str(&write_ies(2, &steps(-90.0, 90.0, 1.0), &steps(0.0, 90.0, 1.0), "NONE", "", |v, h| {
-            beam(v.to_radians().cos() * h.to_radians().cos())
-        }))
+        let half = parse_str(&write_ies(
+            2,
+            &steps(-90.0, 90.0, 1.0),
+            &steps(0.0, 90.0, 1.0),
+            "NONE",
+            "",
+            |v, h| beam(v.to_radians().cos() * h.to_radians().cos()),
+        ))
         .unwrap();
         for d in random_dirs(300) {
             assert!((half.candela_toward(d) - b.candela_toward(d)).abs() < 1e-3);
         }
         // An asymmetric type B beam: brighter toward +H (+X) than −H.
-        let skew = parse_str(&write_ies(2, &[-90.0, 0.0, 90.0], &[-90.0, 0.0, 90.0], "NONE", "", |v, h| {
-            if v == 0.0 { 100.0 + h } else { 0.0 }
-        }))
+        let skew = parse_str(&write_ies(
+            2,
+            &[-90.0, 0.0, 90.0],
+            &[-90.0, 0.0, 90.0],
+            "NONE",
+            "",
+            |v, h| {
+                if v == 0.0 { 100.0 + h } else { 0.0 }
+            },
+        ))
         .unwrap();
         let toward = |x: f32| Vec3::new(x, 0.0, -1.0).normalize();
         assert!(skew.candela_toward(toward(1.0)) > skew.candela_toward(toward(-1.0)));
@@ -828,18 +860,30 @@ pub(crate) mod tests {
     fn multipliers_and_tilt_scale_the_table() {
         let base = write_ies(1, &[0.0, 90.0], &[0.0], "NONE", "", |_, _| 10.0);
         // Candela multiplier 3 (third number), ballast factor 0.5, ballast-lamp factor 0.8.
-        let scaled = base.replace("1 -1 1 2 1 1 2", "1 -1 3 2 1 1 2").replace("\n1 1 50\n", "\n0.5 0.8 50\n");
+        let scaled = base
+            .replace("1 -1 1 2 1 1 2", "1 -1 3 2 1 1 2")
+            .replace("\n1 1 50\n", "\n0.5 0.8 50\n");
         let p = parse_str(&scaled).unwrap();
         assert!((p.candela_at(0.0, 0.0) - 10.0 * 3.0 * 0.5 * 0.8).abs() < 1e-4);
         // TILT=INCLUDE: the factor at 0° tilt (0.9) multiplies the table.
-        let tilted = write_ies(1, &[0.0, 90.0], &[0.0], "INCLUDE", "1\n3\n0 45 90\n0.9 0.7 0.5\n", |_, _| 10.0);
+        let tilted = write_ies(
+            1,
+            &[0.0, 90.0],
+            &[0.0],
+            "INCLUDE",
+            "1\n3\n0 45 90\n0.9 0.7 0.5\n",
+            |_, _| 10.0,
+        );
         let p = parse_str(&tilted).unwrap();
         assert!((p.candela_at(0.0, 0.0) - 9.0).abs() < 1e-4);
         // TILT=<file>: read relative to the IES file; missing, a located error at the TILT line.
         let named = write_ies(1, &[0.0, 90.0], &[0.0], "lamp.tlt", "", |_, _| 10.0);
         let e = parse_str(&named).unwrap_err();
         assert_eq!(e.line, 4);
-        assert!(matches!(&e.kind, IesErrorKind::TiltFile { path, .. } if path.ends_with("lamp.tlt")), "{e}");
+        assert!(
+            matches!(&e.kind, IesErrorKind::TiltFile { path, .. } if path.ends_with("lamp.tlt")),
+            "{e}"
+        );
         let p = parse(&named, Path::new("/lights/a.ies"), &|p: &Path| {
             assert_eq!(p, Path::new("/lights/lamp.tlt"));
             Ok("2\n2\n0 90\n0.5 0.25\n".into())
@@ -850,7 +894,8 @@ pub(crate) mod tests {
 
     #[test]
     fn lamp_lumens_and_feet() {
-        let text = write_ies(1, &[0.0, 90.0], &[0.0], "NONE", "", |_, _| 10.0).replace("1 -1 1 2 1 1 2 0.1 0.2 0", "2 1500 1 2 1 1 1 1 2 0");
+        let text = write_ies(1, &[0.0, 90.0], &[0.0], "NONE", "", |_, _| 10.0)
+            .replace("1 -1 1 2 1 1 2 0.1 0.2 0", "2 1500 1 2 1 1 1 1 2 0");
         let p = parse_str(&text).unwrap();
         assert_eq!(p.lamp_lumens, Some(3000.0));
         assert!((p.opening_m[0] - 0.3048).abs() < 1e-6 && (p.opening_m[1] - 0.6096).abs() < 1e-6);
@@ -888,7 +933,14 @@ pub(crate) mod tests {
     fn seeded_mutations_never_panic() {
         // Byte flips, deletions and duplications of a valid file: every result parses or gives
         // an error, and a parsed table has finite, non-negative candela everywhere.
-        let good = write_ies(1, &steps(0.0, 90.0, 15.0), &steps(0.0, 180.0, 45.0), "INCLUDE", "1\n2\n0 90\n1 0.5\n", |v, h| 100.0 + v + h);
+        let good = write_ies(
+            1,
+            &steps(0.0, 90.0, 15.0),
+            &steps(0.0, 180.0, 45.0),
+            "INCLUDE",
+            "1\n2\n0 90\n1 0.5\n",
+            |v, h| 100.0 + v + h,
+        );
         let mut rng = rand_pcg::Pcg32::seed_from_u64(22);
         let alphabet = b"0123456789 .-+e\nTILT=,[]x";
         for _ in 0..3000 {
@@ -923,7 +975,8 @@ pub(crate) mod tests {
         let light = crate::testing::point_light([0.0, 2.0, 0.0], [1.0; 3]);
         let mut scene = crate::testing::prepare(&crate::testing::floor_scene(floor, 3.0, vec![], vec![], vec![light]));
         let placed = IesLight::new(profile, -Vec3::Y, 0.0);
-        scene.lights[0] = crate::prepared::PointLight::ies("lum", Vec3::new(0.0, 2.0, 0.0), placed, crate::photometry::WHITE);
+        scene.lights[0] =
+            crate::prepared::PointLight::ies("lum", Vec3::new(0.0, 2.0, 0.0), placed, crate::photometry::WHITE);
         scene
     }
 
@@ -934,7 +987,10 @@ pub(crate) mod tests {
         // both read PointLight::intensity_toward. Lux = 683 lm/W × W/m² for white light.
         let to_lux = |e: crate::color::Rgb| crate::photometry::luminous(e);
         // Isotropic 100 cd: E = I/d² = 25 lx below it; E = I cos θ / r² off to the side.
-        let iso = parse_str(&write_ies(1, &steps(0.0, 180.0, 10.0), &[0.0], "NONE", "", |_, _| 100.0)).unwrap();
+        let iso = parse_str(&write_ies(1, &steps(0.0, 180.0, 10.0), &[0.0], "NONE", "", |_, _| {
+            100.0
+        }))
+        .unwrap();
         let scene = lit_floor(iso);
         let light = &scene.lights[0];
         assert!((crate::photometry::luminous(light.power) - 400.0 * std::f32::consts::PI).abs() < 0.01);
@@ -944,14 +1000,26 @@ pub(crate) mod tests {
             let p = Vec3::new(x, 0.0, z);
             let r2 = x * x + z * z + 4.0;
             let expected = 100.0 * (2.0 / r2.sqrt()) / r2;
-            let solve = to_lux(crate::form_factor::point_light::irradiance(light, p, Vec3::Y, scene.caster.as_ref(), eps));
+            let solve = to_lux(crate::form_factor::point_light::irradiance(
+                light,
+                p,
+                Vec3::Y,
+                scene.caster.as_ref(),
+                eps,
+            ));
             let traced = to_lux(lights.point_irradiance(p, Vec3::Y));
             // f32 conversions W ↔ lm: 1e-5 relative.
-            assert!((solve - expected).abs() < 1e-5 * expected && (traced - expected).abs() < 1e-5 * expected, "{p}: {solve} {traced} vs {expected}");
+            assert!(
+                (solve - expected).abs() < 1e-5 * expected && (traced - expected).abs() < 1e-5 * expected,
+                "{p}: {solve} {traced} vs {expected}"
+            );
         }
         // Cosine 1000 cd·cos γ: E = I0 cos γ cos θ / r² = I0 h² / r⁴ on the floor (h = 2 m), to
         // the table's interpolation error on 1° steps (h²/8 ≈ 4e-5 relative).
-        let cosine = parse_str(&write_ies(1, &steps(0.0, 90.0, 1.0), &[0.0], "NONE", "", |v, _| 1000.0 * v.to_radians().cos().max(0.0))).unwrap();
+        let cosine = parse_str(&write_ies(1, &steps(0.0, 90.0, 1.0), &[0.0], "NONE", "", |v, _| {
+            1000.0 * v.to_radians().cos().max(0.0)
+        }))
+        .unwrap();
         let scene = lit_floor(cosine);
         let mesh = crate::testing::mesh(&scene, 0.5, 1.0);
         let e = crate::form_factor::point_light::element_irradiance(&scene, &mesh);
@@ -963,14 +1031,24 @@ pub(crate) mod tests {
             } else {
                 continue;
             };
-            assert!((to_lux(*e) - expected).abs() < 1e-4 * expected + 1e-4, "{c}: {} vs {expected}", to_lux(*e));
+            assert!(
+                (to_lux(*e) - expected).abs() < 1e-4 * expected + 1e-4,
+                "{c}: {} vs {expected}",
+                to_lux(*e)
+            );
         }
         // A 10° spot: dark outside the cone on the floor (beyond 2 tan 11° from below it).
-        let spot = parse_str(&write_ies(1, &steps(0.0, 90.0, 1.0), &[0.0], "NONE", "", |v, _| if v <= 10.0 { 5000.0 } else { 0.0 })).unwrap();
+        let spot = parse_str(&write_ies(1, &steps(0.0, 90.0, 1.0), &[0.0], "NONE", "", |v, _| {
+            if v <= 10.0 { 5000.0 } else { 0.0 }
+        }))
+        .unwrap();
         let scene = lit_floor(spot);
         let lights = crate::render::lights::Lights::new(&scene);
         let edge = 2.0 * 11f32.to_radians().tan();
-        assert_eq!(lights.point_irradiance(Vec3::new(edge + 0.01, 0.0, 0.0), Vec3::Y), crate::color::Rgb::ZERO);
+        assert_eq!(
+            lights.point_irradiance(Vec3::new(edge + 0.01, 0.0, 0.0), Vec3::Y),
+            crate::color::Rgb::ZERO
+        );
         let inside = to_lux(lights.point_irradiance(Vec3::new(0.0, 0.0, 0.0), Vec3::Y));
         assert!((inside - 5000.0 / 4.0).abs() < 1e-2, "{inside}");
     }
@@ -1006,7 +1084,13 @@ rotation_deg = 30
         let prepared = crate::testing::prepare(&desc);
         let light = &prepared.lights[0];
         // 100 cd straight down: 25 lx on the floor 2 m below; the hemisphere's lumens 2π·100.
-        let e = crate::form_factor::point_light::irradiance(light, Vec3::ZERO, Vec3::Y, prepared.caster.as_ref(), prepared.ray_offset());
+        let e = crate::form_factor::point_light::irradiance(
+            light,
+            Vec3::ZERO,
+            Vec3::Y,
+            prepared.caster.as_ref(),
+            prepared.ray_offset(),
+        );
         assert!((crate::photometry::luminous(e) - 25.0).abs() < 1e-3, "{e}");
         let lumens = crate::photometry::luminous(light.power) as f64;
         let expected = std::f64::consts::TAU * 100.0;
@@ -1019,12 +1103,24 @@ rotation_deg = 30
         let prepared = crate::testing::prepare(&again);
         assert!((crate::photometry::luminous(prepared.lights[0].power) as f64 - lumens).abs() < 1e-6 * lumens);
         // A missing IES file: an error naming the light and the file.
-        let missing = crate::scene::parse_toml(&scene.replace("lights/lamp.ies", "nowhere.ies"), Some(&dir.join("scene.toml"))).unwrap_err();
-        let chain = format!("{missing}: {}", std::error::Error::source(&missing).map(|s| s.to_string()).unwrap_or_default());
+        let missing = crate::scene::parse_toml(
+            &scene.replace("lights/lamp.ies", "nowhere.ies"),
+            Some(&dir.join("scene.toml")),
+        )
+        .unwrap_err();
+        let chain = format!(
+            "{missing}: {}",
+            std::error::Error::source(&missing)
+                .map(|s| s.to_string())
+                .unwrap_or_default()
+        );
         assert!(chain.contains("luminaire") && chain.contains("nowhere.ies"), "{chain}");
         // An IES luminaire takes no power.
         let inline = write_ies(1, &[0.0, 90.0], &[0.0], "NONE", "", |_, _| 10.0);
-        let inline = scene.replace("ies = \"lights/lamp.ies\"", &format!("ies_data = \"\"\"\n{inline}\"\"\""));
+        let inline = scene.replace(
+            "ies = \"lights/lamp.ies\"",
+            &format!("ies_data = \"\"\"\n{inline}\"\"\""),
+        );
         assert!(crate::scene::parse_toml(&inline, None).is_ok());
         let bad = inline.replace("rotation_deg = 30", "rotation_deg = 30\npower = [1, 1, 1]");
         let e = crate::scene::parse_toml(&bad, None).unwrap_err().to_string();

@@ -59,7 +59,11 @@ impl Filter {
 
     /// The filter of `kind`; `radius` 0 takes the kind's default for `stddev`.
     pub fn with(kind: PixelFilter, radius: f32, stddev: f32, b: f32, c: f32) -> Self {
-        let radius = if radius > 0.0 { radius } else { Self::default_radius(kind, stddev) };
+        let radius = if radius > 0.0 {
+            radius
+        } else {
+            Self::default_radius(kind, stddev)
+        };
         Filter {
             kind,
             radius,

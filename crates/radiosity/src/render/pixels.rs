@@ -7,8 +7,8 @@ use rand_pcg::Pcg32;
 use rayon::prelude::*;
 
 use super::camera::CameraRays;
-use super::image::LinearImage;
 use super::filter::Filter;
+use super::image::LinearImage;
 use crate::color::Rgb;
 use crate::form_factor::ray_cast::pair_rng;
 use crate::prepared::Camera;
@@ -181,9 +181,6 @@ where
     }
     let mut image = LinearImage::new(width, height);
     let mut std_error = vec![Rgb::ZERO; w * h];
-    if std::env::var("DEBUG_SPLAT").is_ok() {
-        eprintln!("sums0 w {} wl {} mean {}", sums[0].w, sums[0].wl, sums[0].wl / sums[0].w);
-    }
     for ((s, p), e) in sums.iter().zip(image.pixels.iter_mut()).zip(std_error.iter_mut()) {
         (*p, *e) = s.mean_and_error();
     }
@@ -198,7 +195,9 @@ where
 /// pixel `own`: at most `reach` away from it and inside [0, size).
 fn span(p: f32, radius: f32, own: usize, reach: usize, size: usize) -> std::ops::Range<usize> {
     let lo = ((p - 0.5 - radius).floor().max(0.0) as usize).max(own.saturating_sub(reach));
-    let hi = (((p - 0.5 + radius).ceil().max(0.0) as usize) + 1).min(own + reach + 1).min(size);
+    let hi = (((p - 0.5 + radius).ceil().max(0.0) as usize) + 1)
+        .min(own + reach + 1)
+        .min(size);
     lo..hi.max(lo)
 }
 
@@ -231,50 +230,42 @@ mod tests {
 
     #[test]
     fn the_half_pixel_box_is_the_plain_per_pixel_mean() {
-        // The loop this module had before filters: each pixel the mean of its own samples, with
-        // the unbiased sample variance over n as its squared standard error.
+        // The loop this module had before filters: each pixel the mean of the samples whose image
+        // positions fall in it, with the unbiased sample variance over n as its squared standard
+        // error. (A jitter offset of (k − 1 + u)/k can round to 1 in f32, putting the sample on
+        // the next pixel's edge: it belongs there, so the samples are binned by position.)
         let (w, h, spp, seed) = (13u32, 9u32, 9u32, 5u64);
         let cam = camera();
         let rays = CameraRays::new(&cam, w, h);
         let got = render(&cam, w, h, spp, seed, &Filter::pixel_box(), noisy);
+        let mut bins = vec![Vec::new(); (w * h) as usize];
         for y in 0..h {
             for x in 0..w {
                 let mut rng = pair_rng(seed, 7, y as u64, x as u64);
-                let (mut sum, mut sum2) = (Rgb::ZERO, Rgb::ZERO);
                 for s in 0..spp {
                     let px = x as f32 + ((s % 3) as f32 + rng.random::<f32>()) / 3.0;
                     let py = y as f32 + ((s / 3) as f32 + rng.random::<f32>()) / 3.0;
                     let (o, d) = rays.ray(px, py);
                     let l = noisy(o, d, &mut rng);
-                    sum += l;
-                    sum2 += l * l;
+                    let (bx, by) = ((px as u32).min(w - 1), (py as u32).min(h - 1));
+                    bins[(by * w + bx) as usize].push(l);
                 }
-                let mean = sum / spp as f32;
-                let i = (y * w + x) as usize;
-                if got.image.pixels[i] != mean {
-                    let seen = std::sync::Mutex::new(Vec::new());
-                    splat(w, h, &Filter::pixel_box(), |sx, sy, emit| {
-                        let mut rng = pair_rng(seed, 7, sy as u64, sx as u64);
-                        for s in 0..spp {
-                            let px = sx as f32 + ((s % 3) as f32 + rng.random::<f32>()) / 3.0;
-                            let py = sy as f32 + ((s / 3) as f32 + rng.random::<f32>()) / 3.0;
-                            let (o, d) = rays.ray(px, py);
-                            let l = noisy(o, d, &mut rng);
-                            if sx == x && sy == y { seen.lock().unwrap().push((px, py, l)); }
-                            emit(px, py, l);
-                        }
-                    });
-                    let seen = seen.into_inner().unwrap();
-                    let mut acc = Rgb::ZERO;
-                    for (_, _, l) in &seen { acc += 1.0 * *l; }
-                    eprintln!("{seen:?} acc {} mean {}", acc / 9.0, mean);
-                }
-                assert_eq!(got.image.pixels[i], mean, "pixel ({x}, {y}) bit for bit");
-                let var = (sum2 / spp as f32 - mean * mean) * (spp as f32 / (spp - 1) as f32);
-                let err = (var.max(Rgb::ZERO) / spp as f32).map(f32::sqrt);
-                // Same estimator, summed in another order: equal to f32 rounding of the sums.
-                assert!((got.std_error[i] - err).abs().max_element() < 1e-5 * (1.0 + err.max_element()));
             }
+        }
+        for (i, samples) in bins.iter().enumerate() {
+            let n = samples.len() as f32;
+            let mean = samples.iter().copied().sum::<Rgb>() / n;
+            let sum2 = samples.iter().map(|l| *l * *l).sum::<Rgb>();
+            // Summed in another order: equal to f32 rounding of a dozen terms.
+            let close = |a: Rgb, b: Rgb| (a - b).abs().max_element() <= 1e-6 * (1.0 + b.abs().max_element());
+            assert!(
+                close(got.image.pixels[i], mean),
+                "pixel {i}: {} vs {mean}",
+                got.image.pixels[i]
+            );
+            let var = (sum2 / n - mean * mean) * (n / (n - 1.0));
+            let err = (var.max(Rgb::ZERO) / n).map(f32::sqrt);
+            assert!((got.std_error[i] - err).abs().max_element() < 1e-5 * (1.0 + err.max_element()));
         }
     }
 
@@ -286,13 +277,23 @@ mod tests {
             let est = splat(11, 7, &f, |x, y, emit| {
                 let mut rng = pair_rng(3, 1, y as u64, x as u64);
                 for _ in 0..5 {
-                    emit(x as f32 + rng.random::<f32>(), y as f32 + rng.random::<f32>(), Rgb::new(0.25, 1.0, 4.0));
+                    emit(
+                        x as f32 + rng.random::<f32>(),
+                        y as f32 + rng.random::<f32>(),
+                        Rgb::new(0.25, 1.0, 4.0),
+                    );
                 }
             });
             for p in &est.image.pixels {
-                assert!((*p - Rgb::new(0.25, 1.0, 4.0)).abs().max_element() < 4e-6 * 4.0, "{f:?}: {p}");
+                assert!(
+                    (*p - Rgb::new(0.25, 1.0, 4.0)).abs().max_element() < 4e-6 * 4.0,
+                    "{f:?}: {p}"
+                );
             }
-            assert!(est.std_error.iter().all(|e| e.max_element() < 1e-5), "{f:?}: no spread, no error");
+            assert!(
+                est.std_error.iter().all(|e| e.max_element() < 1e-5),
+                "{f:?}: no spread, no error"
+            );
         }
     }
 

@@ -189,9 +189,15 @@ impl<'a> WhittedTracer<'a> {
     /// Renders the camera's view, `supersampling²` jittered samples per pixel.
     pub fn render(&self, camera: &Camera, width: u32, height: u32) -> LinearImage {
         let k = self.settings.supersampling.max(1);
-        pixels::render(camera, width, height, k * k, self.settings.seed, &self.settings.filter, |o, d, _| {
-            self.radiance(o, d)
-        })
+        pixels::render(
+            camera,
+            width,
+            height,
+            k * k,
+            self.settings.seed,
+            &self.settings.filter,
+            |o, d, _| self.radiance(o, d),
+        )
         .image
     }
 

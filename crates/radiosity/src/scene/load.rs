@@ -260,10 +260,11 @@ fn resolve(
             ..
         } = light
         {
-            let text = crate::photometry::ies::load_self_contained(&dir.join(&*file)).map_err(|source| SceneError::Ies {
-                light: name.clone(),
-                source,
-            })?;
+            let text =
+                crate::photometry::ies::load_self_contained(&dir.join(&*file)).map_err(|source| SceneError::Ies {
+                    light: name.clone(),
+                    source,
+                })?;
             *data = Some(text);
         }
     }

@@ -26,9 +26,14 @@ fn stepping_gives_the_one_call_solve_of_every_solver() {
         settings.solve.solver = solver;
         let mut session = Session::new(desc.clone(), &settings).unwrap();
         assert_eq!(session.run().unwrap(), Status::Finished, "{solver}");
-        // The brute-force twin: mesh and solve in one call each, no session.
+        // The brute-force twin: mesh (and cull the hidden faces, as the session does) and solve in
+        // one call each, no session.
         let scene = testing::prepare(&desc);
-        let mesh = uniform::mesh(&scene, settings.mesh.uniform);
+        let (mesh, _) = crate::mesh::hidden::cull(
+            &scene,
+            uniform::mesh(&scene, settings.mesh.uniform),
+            &Default::default(),
+        );
         let direct = solve::solve(&scene, &mesh, &settings.solve, &solve::Silent).unwrap();
         let stepped = session.snapshot();
         assert_eq!(session.mesh(), &mesh, "{solver}");

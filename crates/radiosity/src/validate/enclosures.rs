@@ -42,7 +42,9 @@ fn cube_scene() -> SceneDescription {
 /// Solves the 3 × 3 system `a x = b` by Gaussian elimination with partial pivoting.
 fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3]) -> [f64; 3] {
     for k in 0..3 {
-        let p = (k..3).max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs())).unwrap_or(k);
+        let p = (k..3)
+            .max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs()))
+            .unwrap_or(k);
         a.swap(k, p);
         b.swap(k, p);
         for i in k + 1..3 {
@@ -149,7 +151,12 @@ pub fn point_light(level: Level) -> Result<CaseOutput, crate::Error> {
         Level::Quick => (&[0.2, 0.1], &[Solver::Progressive, Solver::Jacobi]),
         Level::Full => (
             &[0.2, 0.1, 0.05],
-            &[Solver::Progressive, Solver::Jacobi, Solver::GaussSeidel, Solver::Hierarchical],
+            &[
+                Solver::Progressive,
+                Solver::Jacobi,
+                Solver::GaussSeidel,
+                Solver::Hierarchical,
+            ],
         ),
     };
     let mut out = CaseOutput::default();
@@ -235,7 +242,10 @@ pub fn contact(level: Level) -> Result<CaseOutput, crate::Error> {
     let (h, runs): (f32, &[(Meshing, Solver)]) = match level {
         Level::Quick => (
             0.2,
-            &[(Meshing::Uniform, Solver::Progressive), (Meshing::Discontinuity, Solver::Progressive)],
+            &[
+                (Meshing::Uniform, Solver::Progressive),
+                (Meshing::Discontinuity, Solver::Progressive),
+            ],
         ),
         Level::Full => (
             0.1,
@@ -260,11 +270,14 @@ pub fn contact(level: Level) -> Result<CaseOutput, crate::Error> {
         // Every visible point sees only surfaces of B = E/(1 − ρ): the receiver-centred
         // factors tile its hemisphere, the shadow rays' visibility (16 per pair) splits it
         // between occluder and occluded: 0.2 % (the bound).
-        out.rows.push(Row::new(CONTACT, &name, "mean B, W/m²", expected, mean, 2e-3));
-        out.rows.push(Row::new(CONTACT, &name, "worst element B, W/m²", expected, worst, 2e-3));
+        out.rows
+            .push(Row::new(CONTACT, &name, "mean B, W/m²", expected, mean, 2e-3));
+        out.rows
+            .push(Row::new(CONTACT, &name, "worst element B, W/m²", expected, worst, 2e-3));
         // A closed room: nothing sees the outside; the openings' rays may graze a contact
         // line, 0.1 % of the emitted power.
-        out.rows.push(Row::new(CONTACT, &name, "escaped / emitted", 0.0, escaped, 1e-3));
+        out.rows
+            .push(Row::new(CONTACT, &name, "escaped / emitted", 0.0, escaped, 1e-3));
     }
     Ok(out)
 }

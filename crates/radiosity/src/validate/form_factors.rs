@@ -5,7 +5,6 @@
 
 use super::{CaseOutput, Convergence, Level, Row, meshing, settings, solve, variant};
 use crate::enums::{FormFactorMethod, Meshing, Solver};
-use crate::form_factor::FormFactorEngine;
 use crate::mesh::ElementId;
 use crate::prepared::PreparedScene;
 use crate::scene::{MaterialDesc, SceneDescription, Shape};
@@ -15,7 +14,7 @@ pub const PARALLEL: &str = "howell-parallel";
 pub const PERPENDICULAR: &str = "howell-perpendicular";
 pub const EMITTER: &str = "square-emitter";
 
-/// Two black unit squares: `a` facing up at y = 0 over [0, 1] × [0, 1] in x, z, and `b`.
+/// Two black (emitting) unit squares: `a` facing up at y = 0 over [0, 1] × [0, 1] in x, z, and `b`.
 fn two_squares(b: Shape) -> SceneDescription {
     let a = Shape::Quad {
         corner: [0.0, 0.0, 1.0],
@@ -23,7 +22,8 @@ fn two_squares(b: Shape) -> SceneDescription {
         edge_v: [0.0, 0.0, -1.0],
     };
     SceneDescription {
-        materials: vec![MaterialDesc::diffuse("black", [0.0; 3], [0.0; 3])],
+        // Emitting, as a scene must; the factors depend on the geometry alone.
+        materials: vec![MaterialDesc::diffuse("black", [0.0; 3], [1.0; 3])],
         objects: vec![object("a", "black", a), object("b", "black", b)],
         ..Default::default()
     }
@@ -109,7 +109,12 @@ pub fn perpendicular(level: Level) -> Result<CaseOutput, crate::Error> {
         edge_u: [1.0, 0.0, 0.0],
         edge_v: [0.0, 1.0, 0.0],
     };
-    factor_case(PERPENDICULAR, level, b, catalogue::perpendicular_rectangles(1.0, 1.0, 1.0))
+    factor_case(
+        PERPENDICULAR,
+        level,
+        b,
+        catalogue::perpendicular_rectangles(1.0, 1.0, 1.0),
+    )
 }
 
 /// A black 2 m floor at y = 0 and a black 1 m square emitter facing down at height `HEIGHT`

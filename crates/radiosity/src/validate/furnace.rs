@@ -18,7 +18,12 @@ pub fn run(level: Level) -> Result<CaseOutput, crate::Error> {
         Level::Quick => (&[Meshing::Uniform], &[Solver::Progressive, Solver::Jacobi]),
         Level::Full => (
             &[Meshing::Uniform, Meshing::Discontinuity],
-            &[Solver::Progressive, Solver::Jacobi, Solver::GaussSeidel, Solver::Hierarchical],
+            &[
+                Solver::Progressive,
+                Solver::Jacobi,
+                Solver::GaussSeidel,
+                Solver::Hierarchical,
+            ],
         ),
     };
     for &m in meshings {
@@ -46,8 +51,16 @@ pub fn run(level: Level) -> Result<CaseOutput, crate::Error> {
                     (Solver::Progressive, FormFactorMethod::Hemicube) => 0.15,
                     _ => 2e-3,
                 };
-                out.rows.push(Row::new(NAME, &name, "mean B, W/m²", expected, mean, mean_tol));
-                out.rows.push(Row::new(NAME, &name, "worst element B, W/m²", expected, worst, worst_tol));
+                out.rows
+                    .push(Row::new(NAME, &name, "mean B, W/m²", expected, mean, mean_tol));
+                out.rows.push(Row::new(
+                    NAME,
+                    &name,
+                    "worst element B, W/m²",
+                    expected,
+                    worst,
+                    worst_tol,
+                ));
             }
         }
     }

@@ -192,7 +192,10 @@ pub fn run(level: Level, only: &[String]) -> Result<Report, ValidateError> {
         convergence: Vec::new(),
         seconds: 0.0,
     };
-    for case in CASES.iter().filter(|c| only.is_empty() || only.iter().any(|n| n == c.name)) {
+    for case in CASES
+        .iter()
+        .filter(|c| only.is_empty() || only.iter().any(|n| n == c.name))
+    {
         let out = (case.run)(level).map_err(|e| ValidateError::Case {
             case: case.name,
             source: Box::new(e),
@@ -217,7 +220,16 @@ impl Report {
 
     /// The report as a plain-text table, convergence orders and a summary line.
     pub fn table(&self) -> String {
-        let header = ["case", "variant", "quantity", "expected", "got", "rel. error", "tolerance", "pass"];
+        let header = [
+            "case",
+            "variant",
+            "quantity",
+            "expected",
+            "got",
+            "rel. error",
+            "tolerance",
+            "pass",
+        ];
         let cells: Vec<[String; 8]> = self
             .rows
             .iter()

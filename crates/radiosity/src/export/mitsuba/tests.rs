@@ -14,12 +14,14 @@ fn elements(xml: &str) -> Vec<(String, Vec<(String, String)>)> {
                     .map(|a| {
                         let a = a.unwrap();
                         (
-                            String::from_utf8(a.key.as_ref().to_vec()).unwrap(),
-                            a.unescape_value().unwrap().into_owned(),
+                            a.key.as_ref().to_owned(),
+                            a.normalized_value(quick_xml::XmlVersion::Implicit1_0)
+                                .unwrap()
+                                .into_owned(),
                         )
                     })
                     .collect();
-                out.push((String::from_utf8(e.name().as_ref().to_vec()).unwrap(), attrs));
+                out.push((e.name().as_ref().to_owned(), attrs));
             }
             Event::Eof => break,
             _ => {}
@@ -134,7 +136,7 @@ fn the_cornell_box_exports_its_area_per_material_facing_out_of_the_front_and_emi
     let width = els.iter().find(|e| attr(e, "name") == Some("width")).unwrap();
     assert_eq!(attr(width, "value"), Some("512"));
     let filter = els.iter().find(|e| e.0 == "rfilter").unwrap();
-    assert_eq!(attr(filter, "type"), Some("box"));
+    assert_eq!(attr(filter, "type"), Some("gaussian"));
 }
 
 #[test]
@@ -206,7 +208,8 @@ fn lobes(node: &Node) -> [Rgb; 3] {
             [Rgb::ZERO, Rgb::ZERO, colour(node, "specular_transmittance")]
         }
         "blendbsdf" => {
-            let w = colour(node, "weight").x;
+            let weight = node.children.iter().find(|c| c.name == "float").unwrap();
+            let w = floats(&weight.attributes.iter().find(|(k, _)| *k == "value").unwrap().1)[0];
             let (a, b) = (lobes(&node.children[1]), lobes(&node.children[2]));
             [0, 1, 2].map(|k| a[k] * (1.0 - w) + b[k] * w)
         }
@@ -263,10 +266,24 @@ fn the_matched_beam_width_gives_mitsubas_spot_the_projects_power() {
 }
 
 #[test]
-fn every_pixel_filter_name_maps_to_a_mitsuba_plugin() {
-    assert_eq!(mitsuba_rfilter("box"), Some(("box", vec![])));
-    for name in ["tent", "gaussian", "mitchell"] {
-        assert_eq!(mitsuba_rfilter(name).unwrap().0, name);
+fn every_pixel_filter_maps_to_the_mitsuba_plugin_of_its_name() {
+    use crate::enums::PixelFilter;
+    use crate::render::filter::Filter;
+    for kind in [
+        PixelFilter::Box,
+        PixelFilter::Tent,
+        PixelFilter::Gaussian,
+        PixelFilter::Mitchell,
+    ] {
+        let (plugin, _, exact) = mitsuba_rfilter(&Filter::new(kind));
+        assert_eq!(plugin, kind.to_string(), "{kind}");
+        // The defaults are Mitsuba's (filter.rs), so each maps exactly.
+        assert!(exact, "{kind}");
     }
-    assert_eq!(mitsuba_rfilter("lanczos-9"), None);
+    let (_, params, exact) = mitsuba_rfilter(&Filter::with(PixelFilter::Gaussian, 0.0, 0.8, 0.0, 0.0));
+    assert!(exact && params == vec![("stddev", 0.8)]);
+    // A Gaussian cut at 1 px is not Mitsuba's (cut at 4 stddev = 2 px).
+    assert!(!mitsuba_rfilter(&Filter::with(PixelFilter::Gaussian, 1.0, 0.5, 0.0, 0.0)).2);
+    let (_, params, _) = mitsuba_rfilter(&Filter::with(PixelFilter::Mitchell, 0.0, 0.5, 0.2, 0.4));
+    assert_eq!(params, vec![("B", 0.2), ("C", 0.4)]);
 }

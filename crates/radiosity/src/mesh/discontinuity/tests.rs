@@ -506,7 +506,7 @@ fn box_scene() -> SceneDescription {
 }
 
 #[test]
-fn box_footprint_is_not_straddled_and_gets_no_light() {
+fn box_footprint_is_not_straddled_and_is_culled() {
     let (scene, mesh, solution) = solve(&with_meshing(box_scene(), Meshing::Discontinuity, 0.1, 0.25));
     let floor = floor_of(&scene);
     let lit: Vec<f32> = mesh
@@ -538,7 +538,18 @@ fn box_footprint_is_not_straddled_and_gets_no_light() {
             );
         }
     }
-    assert!(under >= 4, "{under} elements under the box");
+    // The floor under the box is culled (mesh::hidden): the kept floor is the floor less the
+    // footprint exactly, since no element straddles it.
+    assert_eq!(under, 0, "{under} elements left under the box");
+    let kept: f32 = mesh
+        .elements
+        .iter()
+        .filter(|e| e.surface == floor)
+        .map(|e| e.area)
+        .sum();
+    let footprint = (BOX.1 - BOX.0) * (BOX.3 - BOX.2);
+    // f32 sums of a few hundred areas of about 1e-2 m².
+    assert!((kept - (1.0 - footprint)).abs() < 1e-4, "{kept} m² of floor kept");
     // The uniform lattice, for contrast, straddles the footprint.
     let uniform = testing::mesh(&scene, 0.1, 0.25);
     assert!(

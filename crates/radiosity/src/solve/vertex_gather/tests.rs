@@ -174,8 +174,8 @@ fn vertices_in_an_occluders_shadow_get_no_direct_light() {
 
 #[test]
 fn each_side_of_a_contact_line_gathers_its_own_light() {
-    // A box on the floor, discontinuity-meshed: the floor's vertices along the footprint come
-    // in same-position pairs; the copy under the box sees no light, the one outside does.
+    // A box on the floor, discontinuity-meshed: the floor's vertices along the footprint are
+    // those of the lit side only.
     let (x0, x1, z0, z1) = (-0.17, 0.13, -0.08, 0.19);
     let block = testing::object(
         "block",
@@ -208,30 +208,29 @@ fn each_side_of_a_contact_line_gathers_its_own_light() {
     .unwrap();
     let gathered = gather(&scene, &mesh, &solution, &VertexGatherSettings::default());
     let floor = floor_of(&scene);
-    let mut pairs = 0;
+    // The floor under the box is culled (mesh::hidden), so the footprint's outline keeps only
+    // the outside copies of its vertices: each gathers the room's light, none lies inside.
+    let tol = 1e-5;
+    let (mut on_line, mut inside) = (0, 0);
     for a in 0..mesh.vertices.len() {
-        let Some(pa) = gather_point(&mesh, VertexId(a as u32)).filter(|g| g.surface == floor) else {
+        if gather_point(&mesh, VertexId(a as u32)).is_none_or(|g| g.surface != floor) {
             continue;
-        };
-        for b in a + 1..mesh.vertices.len() {
-            if mesh.vertices[b] != mesh.vertices[a] || mesh.elements_around(VertexId(b as u32)).is_empty() {
-                continue;
-            }
-            let pb = gather_point(&mesh, VertexId(b as u32)).unwrap();
-            let inside = |p: Vec3| p.x > x0 && p.x < x1 && p.z > z0 && p.z < z1;
-            if inside(pa.point) == inside(pb.point) {
-                continue; // copies at a patch seam on one side, not a contact line
-            }
-            let (under, out) = if inside(pa.point) { (a, b) } else { (b, a) };
-            // Under the box nothing arrives (the box's bottom faces the floor at zero
-            // distance and receives nothing itself); outside, at least the light's direct part
-            // (the footprint is in the light unless the box shades it, so only require > 0).
-            assert_eq!(gathered.radiosity[under], Rgb::ZERO, "vertex {under} under the box");
-            assert!(gathered.radiosity[out].x > 0.0, "vertex {out} outside the box is dark");
-            pairs += 1;
+        }
+        let p = mesh.vertices[a];
+        let within = p.x > x0 - tol && p.x < x1 + tol && p.z > z0 - tol && p.z < z1 + tol;
+        let strictly = p.x > x0 + tol && p.x < x1 - tol && p.z > z0 + tol && p.z < z1 - tol;
+        if strictly {
+            inside += 1;
+        } else if within {
+            assert!(
+                gathered.radiosity[a].x > 0.0,
+                "vertex {a} on the footprint's outline is dark"
+            );
+            on_line += 1;
         }
     }
-    assert!(pairs >= 8, "only {pairs} copied vertex pairs along the footprint");
+    assert_eq!(inside, 0, "floor vertices left under the box");
+    assert!(on_line >= 8, "only {on_line} vertices on the footprint's outline");
 }
 
 #[test]
