@@ -10,8 +10,9 @@
 //!   they neither shoot nor receive and are out of the energy report;
 //! - moves the centre of a partly covered element (one straddling a contact line) to the
 //!   centroid of its uncovered part, so it receives at a point that sees the room;
-//! - gives each patch the area of the elements it keeps and, where it lost some, the centre of
-//!   its kept element nearest their centroid (the hemicube's eye must be in the open).
+//! - splits a patch that lost some elements into one patch per kept element, so that no
+//!   shooting polygon includes a covered part (its factors would be sampled through the
+//!   occluder, and a hemicube's eye could sit under it).
 //!
 //! The same holds inside a solid whose bottom is left open (the Cornell box's blocks are five
 //! polygons on the floor): a point of the floor there sees only back faces. Such points are
@@ -64,6 +65,8 @@ pub struct HiddenStats {
     pub culled_elements: usize,
     /// Patches removed (all their elements covered).
     pub culled_patches: usize,
+    /// Patches that lost some elements, split into one patch per kept element.
+    pub split_patches: usize,
     /// Elements kept with a covered part (their centre moved).
     pub partly_covered: usize,
     /// Elements removed because they lie inside a solid (every ray meets a back face).
@@ -250,43 +253,46 @@ pub fn cull(scene: &PreparedScene, mut mesh: Mesh, settings: &HiddenSettings) ->
             VertexId(vertices.len() as u32 - 1)
         })
     };
-    for mut patch in old_patches {
+    for patch in old_patches {
         let kept: Vec<u32> = patch.elements.clone().filter(|&e| keep[e as usize]).collect();
         if kept.is_empty() {
             stats.culled_patches += 1;
             continue;
         }
-        let pid = PatchId(mesh.patches.len() as u32);
-        let start = mesh.elements.len() as u32;
-        if kept.len() < patch.elements.len() {
-            let area: f32 = kept.iter().map(|&e| old[e as usize].area).sum();
-            let centroid = kept
-                .iter()
-                .map(|&e| old[e as usize].center * old[e as usize].area)
-                .sum::<Vec3>()
-                / area;
-            let nearest = kept.iter().map(|&e| old[e as usize].center).min_by(|a, b| {
-                (*a - centroid)
-                    .length_squared()
-                    .total_cmp(&(*b - centroid).length_squared())
-            });
-            patch.area = area;
-            patch.center = nearest.unwrap_or(patch.center);
-        }
-        for &e in &kept {
-            let mut element = old[e as usize].clone();
-            for k in 0..element.corner_count as usize {
-                element.corners[k] = map_vertex(element.corners[k], &mut mesh.vertices);
+        // A patch that lost elements would shoot through its whole polygon, covered part
+        // included: its kept elements become patches of their own, so every shooting polygon
+        // is open to the room.
+        let groups: Vec<Vec<u32>> = if kept.len() < patch.elements.len() {
+            stats.split_patches += 1;
+            kept.iter().map(|&e| vec![e]).collect()
+        } else {
+            vec![kept]
+        };
+        for group in groups {
+            let pid = PatchId(mesh.patches.len() as u32);
+            let start = mesh.elements.len() as u32;
+            let mut piece = patch.clone();
+            if group.len() < patch.elements.len() {
+                let e = &old[group[0] as usize];
+                piece.polygon = e.corner_ids().iter().map(|v| old_vertices[v.0 as usize]).collect();
+                piece.area = e.area;
+                piece.center = e.center;
             }
-            element.patch = pid;
-            mesh.elements.push(element);
-            if let Some(h) = old_hanging.get(e as usize) {
-                let mapped = (*h).map(|m| m.map(|v| map_vertex(v, &mut mesh.vertices)));
-                mesh.hanging.push(mapped);
+            for &e in &group {
+                let mut element = old[e as usize].clone();
+                for k in 0..element.corner_count as usize {
+                    element.corners[k] = map_vertex(element.corners[k], &mut mesh.vertices);
+                }
+                element.patch = pid;
+                mesh.elements.push(element);
+                if let Some(h) = old_hanging.get(e as usize) {
+                    let mapped = (*h).map(|m| m.map(|v| map_vertex(v, &mut mesh.vertices)));
+                    mesh.hanging.push(mapped);
+                }
             }
+            piece.elements = start..mesh.elements.len() as u32;
+            mesh.patches.push(piece);
         }
-        patch.elements = start..mesh.elements.len() as u32;
-        mesh.patches.push(patch);
     }
     mesh.build_adjacency();
     (mesh, stats)

@@ -90,7 +90,11 @@ pub fn cube(level: Level) -> Result<CaseOutput, crate::Error> {
     };
     for &solver in solvers {
         let mesh_settings = meshing(Meshing::Uniform, 1.0, 1.0);
-        let s = settings(solver, FormFactorMethod::RayCast);
+        let mut s = settings(solver, FormFactorMethod::RayCast);
+        // The leak under test is systematic and sits along the contact lines; the shadow rays'
+        // sampling error is random and anywhere (±0.7 % per element at 16 rays per pair, of
+        // either sign, falling as 1/√rays: 0.04 % at 256). 256 rays keep it under the bound.
+        s.form_factors.shadow_rays = 256;
         let (_, mesh, sol) = solve(&desc, &mesh_settings, &s)?;
         let name = variant(solver, FormFactorMethod::RayCast, &mesh_settings);
         for (label, k, pick) in [
@@ -261,15 +265,22 @@ pub fn contact(level: Level) -> Result<CaseOutput, crate::Error> {
     let mut out = CaseOutput::default();
     for &(m, solver) in runs {
         let mesh_settings = meshing(m, h, 2.0 * h);
-        let s = settings(solver, FormFactorMethod::RayCast);
+        let mut s = settings(solver, FormFactorMethod::RayCast);
+        // The leak under test is systematic and sits along the contact lines; the shadow rays'
+        // sampling error is random and anywhere (±0.7 % per element at 16 rays per pair, of
+        // either sign, falling as 1/√rays: 0.04 % at 256). 256 rays keep it under the bound.
+        s.form_factors.shadow_rays = 256;
         let (scene, mesh, sol) = solve(&desc, &mesh_settings, &s)?;
-        let name = variant(solver, FormFactorMethod::RayCast, &mesh_settings);
+        let name = format!(
+            "{} rays=256",
+            variant(solver, FormFactorMethod::RayCast, &mesh_settings)
+        );
         let (mean, worst) = mean_and_worst(&mesh, &sol.radiosity, expected, |_| true);
         let balance = EnergyBalance::of(&scene, &mesh, &sol);
         let escaped = (balance.escaped.x / balance.emitted.x) as f64;
         // Every visible point sees only surfaces of B = E/(1 − ρ): the receiver-centred
-        // factors tile its hemisphere, the shadow rays' visibility (16 per pair) splits it
-        // between occluder and occluded: 0.2 % (the bound).
+        // factors tile its hemisphere, the shadow rays' visibility splits it between occluder
+        // and occluded: 0.2 % (the bound).
         out.rows
             .push(Row::new(CONTACT, &name, "mean B, W/m²", expected, mean, 2e-3));
         out.rows
