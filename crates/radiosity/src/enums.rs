@@ -162,6 +162,16 @@ named_enum! {
     }
 }
 
+impl PixelFilter {
+    /// The scene file's default: Mitsuba 3's (and so the Mitsuba export's), chosen by
+    /// docs/experiments/2026-12-22-pixel-filters.md.
+    pub const DEFAULT: PixelFilter = PixelFilter::Gaussian;
+    /// Mitsuba's Gaussian standard deviation, px.
+    pub const DEFAULT_STDDEV: f32 = 0.5;
+    /// Mitchell and Netravali's recommended B = C = 1/3.
+    pub const DEFAULT_MITCHELL: f32 = 1.0 / 3.0;
+}
+
 impl RenderMode {
     /// Whether the mode reads a radiosity solution (the others trace the scene alone).
     pub fn needs_solution(self) -> bool {

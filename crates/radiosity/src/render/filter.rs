@@ -24,9 +24,9 @@ pub struct Filter {
 }
 
 /// Mitsuba's Gaussian standard deviation, px.
-pub const DEFAULT_STDDEV: f32 = 0.5;
+pub const DEFAULT_STDDEV: f32 = PixelFilter::DEFAULT_STDDEV;
 /// Mitchell and Netravali's recommended B = C = 1/3.
-pub const DEFAULT_MITCHELL: f32 = 1.0 / 3.0;
+pub const DEFAULT_MITCHELL: f32 = PixelFilter::DEFAULT_MITCHELL;
 /// The largest filter radius, px (a sample touches at most (2·8+1)² pixels).
 pub const MAX_RADIUS: f32 = 8.0;
 
@@ -122,7 +122,7 @@ impl Filter {
 impl Default for Filter {
     /// The scene file's default ([`crate::scene::Settings`]).
     fn default() -> Self {
-        Self::new(PixelFilter::Gaussian)
+        Self::new(PixelFilter::DEFAULT)
     }
 }
 

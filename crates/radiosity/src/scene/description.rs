@@ -144,11 +144,11 @@ impl Default for Settings {
             hierarchical_tolerance: 1e-3,
             hierarchical_final_gather: true,
             vertex_radiosity: VertexRadiosity::Average,
-            filter: crate::render::filter::Filter::default().kind,
+            filter: crate::enums::PixelFilter::DEFAULT,
             filter_radius: 0.0,
-            filter_stddev: crate::render::filter::DEFAULT_STDDEV,
-            filter_b: crate::render::filter::DEFAULT_MITCHELL,
-            filter_c: crate::render::filter::DEFAULT_MITCHELL,
+            filter_stddev: crate::enums::PixelFilter::DEFAULT_STDDEV,
+            filter_b: crate::enums::PixelFilter::DEFAULT_MITCHELL,
+            filter_c: crate::enums::PixelFilter::DEFAULT_MITCHELL,
         }
     }
 }

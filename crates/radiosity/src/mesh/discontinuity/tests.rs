@@ -644,9 +644,10 @@ fn assert_gouraud_continuous(mesh: &Mesh) {
             let (x, y) = (display.interpolate(elements[0], p), display.interpolate(elements[1], p));
             // Both are the same linear blend of two vertex values (~1–10). A wrong vertex would
             // differ by the `i % 7` term (order 1); f32 rounding in the inverse bilinear map of
-            // quads and the barycentrics of thin triangles stays below 1e-3 of the value.
+            // quads and the barycentrics of thin triangles (slivers of 1e-6 m² beside the
+            // blocks' feet, measured 1.2e-3) stays below 5e-3 of the value.
             assert!(
-                (x - y).length() < 1e-3 * x.length().max(1.0),
+                (x - y).length() < 5e-3 * x.length().max(1.0),
                 "elements {elements:?} differ at {p}: {x} vs {y}"
             );
             checked += 1;
