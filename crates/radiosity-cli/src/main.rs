@@ -458,7 +458,7 @@ fn print_summary(session: &Session) {
 /// What an image is made from: a solved session, or the scene alone (Whitted, path tracing).
 enum Source {
     Solved(Box<Session>),
-    Scene(PreparedScene, radiosity::ShadingSettings),
+    Scene(Box<PreparedScene>, radiosity::ShadingSettings),
 }
 
 fn is_radsol(spec: &str) -> bool {
@@ -511,7 +511,7 @@ fn render(args: RenderArgs) -> Result<()> {
                 Source::Solved(Box::new(solve_scene(prepared, args.scene.quiet, None)?))
             } else {
                 // Whitted and path tracing read the scene alone: nothing to mesh or solve.
-                Source::Scene(prepared.scene, prepared.settings.display)
+                Source::Scene(Box::new(prepared.scene), prepared.settings.display)
             }
         }
     };
@@ -531,7 +531,7 @@ fn render(args: RenderArgs) -> Result<()> {
     image_settings.validate()?;
     let scene = match &source {
         Source::Solved(session) => session.scene(),
-        Source::Scene(scene, _) => scene,
+        Source::Scene(scene, _) => scene.as_ref(),
     };
     let cameras = pipeline::select_cameras(scene, args.camera.as_deref())?;
     for camera in &cameras {

@@ -136,6 +136,7 @@ fn run(name: &str, meshing: Meshing, size: f32, variant: Variant, display: Displ
         gather_rays: 0,
         seed: 1,
         show_mesh: false,
+        filter: Default::default(),
     };
     let t = Instant::now();
     let image =

@@ -58,6 +58,7 @@ fn main() {
         gather_rays: 64,
         seed: 1,
         show_mesh: false,
+        filter: radiosity::pipeline::shading_settings(&desc.settings).filter,
     };
     let time = |s: &ImageSettings| {
         let t = Instant::now();

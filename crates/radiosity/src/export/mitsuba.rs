@@ -312,7 +312,8 @@ fn bsdf(m: &Material) -> Node {
             .child(rgb("specular_reflectance", c))
             .child(rgb("specular_transmittance", c))
     };
-    let mut lobes: Vec<(f32, Rgb, &dyn Fn(Rgb) -> Node)> = Vec::new();
+    type Lobe<'a> = (f32, Rgb, &'a dyn Fn(Rgb) -> Node);
+    let mut lobes: Vec<Lobe> = Vec::new();
     for (colour, make) in [
         (m.reflectance, &diffuse as &dyn Fn(Rgb) -> Node),
         (m.mirror, &mirror),

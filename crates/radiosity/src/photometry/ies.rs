@@ -780,7 +780,8 @@ pub(crate) mod tests {
         let full = |f: &dyn Fn(f32, f32) -> f32| {
             parse_str(&write_ies(1, &v, &steps(0.0, 360.0, 15.0), "NONE", "", f)).unwrap()
         };
-        let cases: [(&dyn Fn(f32, f32) -> f32, Vec<f32>); 3] = [
+        type Candela<'a> = &'a dyn Fn(f32, f32) -> f32;
+        let cases: [(Candela, Vec<f32>); 3] = [
             (&quadrant, steps(0.0, 90.0, 15.0)),
             (&bilateral, steps(0.0, 180.0, 15.0)),
             (&plane_90, steps(90.0, 270.0, 15.0)),

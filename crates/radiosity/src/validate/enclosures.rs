@@ -39,27 +39,13 @@ fn cube_scene() -> SceneDescription {
     }
 }
 
-/// Solves the 3 × 3 system `a x = b` by Gaussian elimination with partial pivoting.
-fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3]) -> [f64; 3] {
-    for k in 0..3 {
-        let p = (k..3)
-            .max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs()))
-            .unwrap_or(k);
-        a.swap(k, p);
-        b.swap(k, p);
-        for i in k + 1..3 {
-            let m = a[i][k] / a[k][k];
-            for j in k..3 {
-                a[i][j] -= m * a[k][j];
-            }
-            b[i] -= m * b[k];
-        }
+/// Solves the 3 × 3 system `a x = b` (LU with partial pivoting, nalgebra); NaN if singular.
+fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> [f64; 3] {
+    let m = nalgebra::Matrix3::from_fn(|i, j| a[i][j]);
+    match m.lu().solve(&nalgebra::Vector3::from(b)) {
+        Some(x) => [x[0], x[1], x[2]],
+        None => [f64::NAN; 3],
     }
-    let mut x = [0.0; 3];
-    for k in (0..3).rev() {
-        x[k] = (b[k] - (k + 1..3).map(|j| a[k][j] * x[j]).sum::<f64>()) / a[k][k];
-    }
-    x
 }
 
 /// The cube's 6×6 system at one element per face, collocated at face centres as the solvers

@@ -256,7 +256,7 @@ impl Report {
             let mut s = String::new();
             for (k, c) in row.iter().enumerate() {
                 let pad = width[k] - c.chars().count();
-                if k >= 3 && k <= 6 {
+                if (3..=6).contains(&k) {
                     s += &" ".repeat(pad);
                     s += c;
                 } else {

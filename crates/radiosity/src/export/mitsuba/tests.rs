@@ -120,8 +120,8 @@ fn the_cornell_box_exports_its_area_per_material_facing_out_of_the_front_and_emi
         .collect();
     assert_eq!(radiances.len(), emitting.len());
     for (l, m) in radiances.iter().zip(&emitting) {
-        for c in 0..3 {
-            assert!((l[c] * std::f32::consts::PI - m.emission[c]).abs() <= 1e-5 * m.emission[c]);
+        for (l, e) in l.iter().zip(m.emission.to_array()) {
+            assert!((l * std::f32::consts::PI - e).abs() <= 1e-5 * e);
         }
     }
     // One sensor per camera with its vertical field of view and the film size.
