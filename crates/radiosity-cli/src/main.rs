@@ -998,6 +998,8 @@ fn view(args: ViewArgs) -> Result<()> {
         }
         say!("               Ctrl-C stops the server");
     })?;
+    // Ctrl-C is how a server is meant to stop: not an interruption (exit status 0, not 130).
+    INTERRUPTS.store(0, Ordering::SeqCst);
     Ok(())
 }
 

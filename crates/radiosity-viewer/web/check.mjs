@@ -76,12 +76,20 @@ try {
 
   // 2. Live: the default mesh (about 4k elements) converges in a tenth of a second flat out, so
   // solve it again at 10 shots a second (the page's pace control) to watch it.
-  const recolours = await page.evaluate(() => viewer.state.recolours || 0);
+  const meshes = await page.evaluate(() => viewer.state.meshFrames || 0);
   await page.evaluate(() => { viewer.send({ cmd: 'pace', shots_per_second: 10 }); viewer.send({ cmd: 'restart' }); });
-  // Drawn since the restart's new mesh (a recolour waits for the first update after it).
-  await wait((r) => viewer.state.status === 'running' && viewer.state.iteration > 2 && viewer.state.recolours > r, recolours);
+  // The restart's new mesh arrives black (no radiosity yet) and is recoloured by the updates
+  // that follow: wait for it, then for the first shots to light the canvas.
+  await wait((m) => (viewer.state.meshFrames || 0) > m && viewer.state.status === 'running', meshes);
+  const threshold = 0.3 * W * H * 3;
+  const shows = await wait((t) => {
+    const d = viewer.pixels().data;
+    let n = 0;
+    for (let i = 0; i < d.length; i++) if (i % 4 !== 3 && d[i] > 0) n++;
+    return n > t;
+  }, threshold, 30000).then(() => true, () => false);
   const before = await pixels();
-  check(lit(before) > 0.3 * W * H * 3, 'the canvas shows the scene');
+  check(shows && lit(before) > threshold, 'the canvas shows the scene');
   await wait((n) => viewer.state.updates > n + 2, await page.evaluate(() => viewer.state.updates));
   const during = await pixels();
   check(differ(before, during) > 100, `pixels change while the solve runs (${differ(before, during)} values changed)`);
