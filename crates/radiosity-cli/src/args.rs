@@ -199,6 +199,8 @@ pub(crate) struct SceneArgs {
     pub(crate) max_iterations: Option<usize>,
     #[arg(long, help = help("shadow_rays"))]
     pub(crate) shadow_rays: Option<u32>,
+    #[arg(long, help = help("adaptive_shadow_rays"))]
+    pub(crate) adaptive_shadow_rays: Option<bool>,
     #[arg(long, help = help("hemicube_resolution"))]
     pub(crate) hemicube_resolution: Option<u32>,
     #[arg(long, help = help("seed"))]
@@ -296,6 +298,7 @@ impl SceneArgs {
             threshold,
             max_iterations,
             shadow_rays,
+            adaptive_shadow_rays,
             hemicube_resolution,
             seed,
             adaptive_threshold,

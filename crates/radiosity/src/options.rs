@@ -69,6 +69,8 @@ options! {
         "most shots (progressive) or sweeps (matrix solvers)";
     "shadow_rays", Solve, Rule::Range("between 1 and 1024", |v| (1.0..=1024.0).contains(&v)),
         "shadow rays per element–patch pair for ray-cast visibility (rounded to a square)";
+    "adaptive_shadow_rays", Solve, Rule::Any,
+        "ray-cast visibility: cast a quarter of the shadow rays first (one per 2×2 block of strata) and the rest only for pairs they find partly visible (an even square root of shadow_rays, at least 4)";
     "hemicube_resolution", Solve, Rule::Range("between 8 and 4096", |v| (8.0..=4096.0).contains(&v)),
         "hemicube top-face resolution, pixels";
     "seed", Solve, Rule::Any,

@@ -77,6 +77,7 @@ pub fn solve_settings(s: &Settings) -> SolveSettings {
         form_factors: FormFactorSettings {
             method: s.form_factors,
             shadow_rays: s.shadow_rays,
+            adaptive_shadow_rays: s.adaptive_shadow_rays,
             hemicube_resolution: s.hemicube_resolution,
             seed: s.seed,
         },
@@ -118,6 +119,7 @@ pub fn write_stage_settings(file: &mut Settings, st: &StageSettings) {
     file.solver = s.solver;
     file.form_factors = s.form_factors.method;
     file.shadow_rays = s.form_factors.shadow_rays;
+    file.adaptive_shadow_rays = s.form_factors.adaptive_shadow_rays;
     file.hemicube_resolution = s.form_factors.hemicube_resolution;
     file.seed = s.form_factors.seed;
     file.threshold = s.threshold;

@@ -10,6 +10,7 @@ SolverName = Literal['progressive', 'jacobi', 'gauss-seidel', 'hierarchical']
 FormFactorsName = Literal['ray-cast', 'hemicube']
 ShadingName = Literal['flat', 'gouraud', 'quadratic']
 VertexRadiosityName = Literal['average', 'gather']
+FilterName = Literal['box', 'tent', 'gaussian', 'mitchell']
 
 
 class Settings(TypedDict, total=False):
@@ -59,6 +60,11 @@ class Settings(TypedDict, total=False):
     """shadow rays per element–patch pair for ray-cast visibility (rounded to a square) (solve
     stage; default 16)"""
 
+    adaptive_shadow_rays: bool
+    """ray-cast visibility: cast a quarter of the shadow rays first (one per 2×2 block of
+    strata) and the rest only for pairs they find partly visible (an even square root of
+    shadow_rays, at least 4) (solve stage; default True)"""
+
     hemicube_resolution: int
     """hemicube top-face resolution, pixels (solve stage; default 128)"""
 
@@ -92,6 +98,27 @@ class Settings(TypedDict, total=False):
     """Gouraud vertex values (and the adaptive criterion's): average of the elements around
     each vertex, or gather at the vertex from lights and the solution (display stage;
     default 'average')"""
+
+    filter: Literal['box', 'tent', 'gaussian', 'mitchell']
+    """pixel reconstruction filter of every render mode (Mitsuba 3's rfilter names): box, tent,
+    gaussian or mitchell; each sample weighs f(dx)f(dy) into every pixel within the radius
+    (display stage; default 'gaussian')"""
+
+    filter_radius: float
+    """filter radius, px; 0: the filter's default (box 0.5, tent 1, gaussian 4 stddev as
+    Mitsuba, mitchell 2; pbrt-v4's gaussian is 1.5) (display stage; default 0.0)"""
+
+    filter_stddev: float
+    """gaussian filter: standard deviation, px (Mitsuba's stddev, pbrt's sigma) (display stage;
+    default 0.5)"""
+
+    filter_b: float
+    """mitchell filter: B of Mitchell-Netravali (1/3 recommended; B = 1, C = 0 is the cubic
+    B-spline) (display stage; default 0.33333334)"""
+
+    filter_c: float
+    """mitchell filter: C of Mitchell-Netravali (1/3 recommended; B = 0, C = 0.5 is Catmull-
+    Rom) (display stage; default 0.33333334)"""
 
     size: int
     """Target element count of the uniform mesh (a generated scene's size)."""

@@ -613,6 +613,7 @@ mod tests {
         FormFactorSettings {
             method: crate::enums::FormFactorMethod::Hemicube,
             shadow_rays: 1,
+            adaptive_shadow_rays: false,
             hemicube_resolution: res,
             seed: 0,
         }

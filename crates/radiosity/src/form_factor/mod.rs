@@ -20,6 +20,9 @@ pub struct FormFactorSettings {
     pub method: FormFactorMethod,
     /// Shadow rays per pair for ray-cast visibility; rounded to the nearest square ≥ 1.
     pub shadow_rays: u32,
+    /// Ray-cast visibility: a pilot of a quarter of the rays first, the rest only for pairs the
+    /// pilot finds partly visible ([`ray_cast::Source::adaptive`]).
+    pub adaptive_shadow_rays: bool,
     /// Hemicube top-face resolution, pixels.
     pub hemicube_resolution: u32,
     pub seed: u64,

@@ -18,6 +18,7 @@ pub struct RayCastEngine<'a> {
     scene: &'a PreparedScene,
     mesh: &'a Mesh,
     strata: u32,
+    adaptive: bool,
     seed: u64,
     /// Ray offset from surfaces, m.
     epsilon: f32,
@@ -29,6 +30,7 @@ impl<'a> RayCastEngine<'a> {
             scene,
             mesh,
             strata: strata_for(settings.shadow_rays),
+            adaptive: settings.adaptive_shadow_rays,
             seed: settings.seed,
             epsilon: scene.ray_offset(),
         }
@@ -39,6 +41,7 @@ impl<'a> RayCastEngine<'a> {
             caster: self.scene.caster.as_ref(),
             strata: self.strata,
             epsilon: self.epsilon,
+            adaptive: self.adaptive,
         }
     }
 }
@@ -117,6 +120,9 @@ pub struct Source<'a> {
     pub strata: u32,
     /// Ray offset, m.
     pub epsilon: f32,
+    /// Adaptive visibility: a pilot of (k/2)² rays first, the rest only where the pilot
+    /// disagrees (even k ≥ 4; otherwise every pair gets k² rays).
+    pub adaptive: bool,
 }
 
 impl Source<'_> {
@@ -163,25 +169,51 @@ impl Source<'_> {
         // estimator that converges to the visible factor, not just the visible area).
         let origin = point + normal * self.epsilon;
         let k = self.strata;
-        let (mut total, mut visible, mut rays) = (0.0f32, 0.0f32, 0u64);
-        for sj in 0..k {
-            for si in 0..k {
-                let u = (si as f32 + rng.random::<f32>()) / k as f32;
-                let v = (sj as f32 + rng.random::<f32>()) / k as f32;
-                let target = geometry::sample_cell(polygon, u, v);
-                let d = target - origin;
-                let r2 = d.length_squared();
-                let w = d.dot(normal).max(0.0) * (-d.dot(polygon_normal)).max(0.0) / (r2 * r2);
-                if w.is_nan() || w <= 0.0 {
-                    continue;
+        let mut tally = Tally::default();
+        let mut cast = |si: u32, sj: u32, tally: &mut Tally| {
+            let u = (si as f32 + rng.random::<f32>()) / k as f32;
+            let v = (sj as f32 + rng.random::<f32>()) / k as f32;
+            let target = geometry::sample_cell(polygon, u, v);
+            let d = target - origin;
+            let r2 = d.length_squared();
+            let w = d.dot(normal).max(0.0) * (-d.dot(polygon_normal)).max(0.0) / (r2 * r2);
+            if w.is_nan() || w <= 0.0 {
+                return;
+            }
+            tally.add(w, self.unblocked(origin, target));
+        };
+        if self.adaptive && k >= 4 && k % 2 == 0 {
+            // The pilot: one ray in one fine cell of every 2×2 block; where all agree, the
+            // pair is wholly visible or wholly hidden and the other rays would change nothing.
+            for bj in 0..k / 2 {
+                for bi in 0..k / 2 {
+                    let (si, sj) = pilot_cell(bi, bj);
+                    cast(si, sj, &mut tally);
                 }
-                total += w;
-                rays += 1;
-                if self.unblocked(origin, target) {
-                    visible += w;
+            }
+            if let Some(all) = tally.unanimous() {
+                return (if all { unoccluded } else { 0.0 }, tally.rays, unoccluded);
+            }
+            for sj in 0..k {
+                for si in 0..k {
+                    if pilot_cell(si / 2, sj / 2) != (si, sj) {
+                        cast(si, sj, &mut tally);
+                    }
+                }
+            }
+        } else {
+            for sj in 0..k {
+                for si in 0..k {
+                    cast(si, sj, &mut tally);
                 }
             }
         }
+        let Tally {
+            total,
+            visible,
+            mut rays,
+            ..
+        } = tally;
         if total <= 0.0 {
             // Only a sliver of the source is above the horizon: one ray to its centroid.
             let target = geometry::centroid(scratch);
@@ -199,5 +231,43 @@ impl Source<'_> {
         let d = target - origin;
         let dist = d.length();
         dist <= self.epsilon || !self.caster.occluded(origin, d / dist, dist - self.epsilon)
+    }
+}
+
+/// The fine cell of 2×2 block (`bi`, `bj`) that holds the pilot ray of adaptive visibility: a
+/// fixed pattern that varies from block to block, so the pilot spreads over the source and the
+/// pilot rays remain part of a jittered k×k stratification.
+fn pilot_cell(bi: u32, bj: u32) -> (u32, u32) {
+    (2 * bi + ((bi + bj) & 1), 2 * bj + (bi & 1))
+}
+
+/// Shadow-ray weights so far: total and unblocked, and how many rays were cast and arrived.
+#[derive(Default)]
+struct Tally {
+    total: f32,
+    visible: f32,
+    rays: u64,
+    arrived: u64,
+}
+
+impl Tally {
+    fn add(&mut self, weight: f32, unblocked: bool) {
+        self.total += weight;
+        self.rays += 1;
+        if unblocked {
+            self.visible += weight;
+            self.arrived += 1;
+        }
+    }
+
+    /// `Some(true)` if every ray arrived, `Some(false)` if none did, `None` if they disagree or
+    /// none was cast.
+    fn unanimous(&self) -> Option<bool> {
+        match self.arrived {
+            _ if self.rays == 0 => None,
+            0 => Some(false),
+            a if a == self.rays => Some(true),
+            _ => None,
+        }
     }
 }

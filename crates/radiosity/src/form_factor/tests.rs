@@ -44,6 +44,7 @@ fn unoccluded_ray_cast_equals_the_analytic_factor() {
         caster: &caster,
         strata: 4,
         epsilon: 1e-5,
+        adaptive: false,
     };
     let p = Vec3::new(0.3, 0.2, 0.0);
     let exact = analytic::point_to_polygon(p, Vec3::Z, &source, &mut Vec::new());
@@ -89,6 +90,7 @@ fn half_blocked_source_converges_to_the_visible_factor() {
             caster: &caster,
             strata,
             epsilon: 1e-5,
+            adaptive: false,
         };
         let seeds = 20;
         (0..seeds)
@@ -220,4 +222,109 @@ fn bvh_visibility_matches_brute_force_visibility() {
         let differing = ca.iter().zip(&cb).filter(|(x, y)| (*x - *y).abs() > 1e-6).count();
         assert!(differing <= n / 1000, "patch {p}: {differing} factors differ");
     }
+}
+
+#[test]
+fn adaptive_visibility_settles_unanimous_pairs_with_the_pilot() {
+    let p = Vec3::new(0.2, 0.1, 0.0);
+    let source = square(Vec3::new(0.0, 0.0, 1.0), 0.5, true);
+    let exact = analytic::point_to_polygon(p, Vec3::Z, &source, &mut Vec::new());
+    let estimate = |blocker: &[Vec3]| {
+        let caster = BruteForce::new(&triangles(blocker));
+        let s = Source {
+            caster: &caster,
+            strata: 4,
+            epsilon: 1e-5,
+            adaptive: true,
+        };
+        s.point_to_polygon(
+            p,
+            Vec3::Z,
+            &source,
+            -Vec3::Z,
+            &mut pair_rng(3, 0, 0, 0),
+            &mut Vec::new(),
+        )
+    };
+    // Wholly visible (the only triangles are far behind the receiver): the pilot's 2 × 2 rays
+    // all arrive, and the factor is the exact unoccluded one.
+    let (f, rays) = estimate(&square(Vec3::new(0.0, 0.0, -5.0), 0.5, false));
+    assert_eq!(rays, 4);
+    assert!((f - exact).abs() < 1e-6, "{f} vs {exact}");
+    // Wholly hidden behind a plate larger than the source's shadow: none arrives.
+    let (f, rays) = estimate(&square(Vec3::new(0.0, 0.0, 0.5), 2.0, true));
+    assert_eq!((f, rays), (0.0, 4));
+    // Half hidden (everything with x < 0): the pilot disagrees and all 4 × 4 rays are cast.
+    let half = [
+        Vec3::new(-0.8, -0.8, 0.99),
+        Vec3::new(0.0, -0.8, 0.99),
+        Vec3::new(0.0, 0.8, 0.99),
+        Vec3::new(-0.8, 0.8, 0.99),
+    ];
+    let (f, rays) = estimate(&half);
+    assert_eq!(rays, 16);
+    assert!(f > 0.2 * exact && f < 0.8 * exact, "{f} of {exact}");
+}
+
+#[test]
+fn adaptive_visibility_matches_full_sampling_with_fewer_rays() {
+    // The brute-force twin: every pair with 16 rays against the adaptive pilot, both measured
+    // against 1024 rays per pair, over columns of a room with boxes (partial visibility).
+    let scene = testing::prepare(&testing::closed_room(0.5));
+    let mesh = testing::mesh(&scene, 0.1, 0.2);
+    let base = testing::solve_settings(
+        crate::enums::Solver::Progressive,
+        crate::enums::FormFactorMethod::RayCast,
+        1e-3,
+    )
+    .form_factors;
+    let engine = |shadow_rays, adaptive_shadow_rays| {
+        RayCastEngine::new(
+            &scene,
+            &mesh,
+            FormFactorSettings {
+                shadow_rays,
+                adaptive_shadow_rays,
+                ..base
+            },
+        )
+    };
+    let (reference, full, coarse, adaptive) = (
+        engine(1024, false),
+        engine(16, false),
+        engine(4, false),
+        engine(16, true),
+    );
+    let n = mesh.elements.len();
+    let mut total = 0.0f64;
+    // Area-weighted absolute error of 16 rays, 4 rays and the adaptive 4-then-16, and rays cast.
+    let mut error = [0.0f64; 3];
+    let mut rays = [0u64; 3];
+    for p in (0..mesh.patches.len()).step_by(5) {
+        let p = crate::mesh::PatchId(p as u32);
+        let mut r = vec![0.0; n];
+        reference.element_to_patch_column(p, &mut r);
+        for (k, e) in [&full, &coarse, &adaptive].into_iter().enumerate() {
+            let mut c = vec![0.0; n];
+            rays[k] += e.element_to_patch_column(p, &mut c);
+            for j in 0..n {
+                let area = mesh.elements[j].area as f64;
+                error[k] += (c[j] - r[j]).abs() as f64 * area;
+                if k == 0 {
+                    total += r[j] as f64 * area;
+                }
+            }
+        }
+    }
+    let [full, coarse, adaptive] = error.map(|e| e / total);
+    eprintln!(
+        "error (rays): 16 {full:.5} ({}), 4 {coarse:.5} ({}), adaptive {adaptive:.5} ({})",
+        rays[0], rays[1], rays[2]
+    );
+    assert!((rays[2] as f64) < 0.6 * rays[0] as f64, "{rays:?}");
+    // Partly visible pairs get the same 4 × 4 stratification either way; the adaptive error
+    // grows only by pairs whose pilot missed a blocker covering under a quarter of the source,
+    // so it lies between the errors of 16 rays and of the pilot's 4 alone.
+    assert!(adaptive < coarse, "adaptive {adaptive} vs 4 rays {coarse}");
+    assert!(adaptive < 2.0 * full, "adaptive {adaptive} vs 16 rays {full}");
 }

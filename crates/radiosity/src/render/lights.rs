@@ -92,6 +92,7 @@ impl<'a> Lights<'a> {
             caster: self.scene.caster.as_ref(),
             strata: strata.max(1),
             epsilon: self.epsilon,
+            adaptive: false,
         };
         let mut scratch = Vec::new();
         let mut sum = Rgb::ZERO;

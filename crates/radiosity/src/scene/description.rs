@@ -91,6 +91,9 @@ pub struct Settings {
     pub max_iterations: usize,
     /// Shadow rays per element–patch pair for ray-cast visibility (rounded to a square).
     pub shadow_rays: u32,
+    /// Ray-cast visibility: a quarter of the shadow rays first, the rest only where they
+    /// disagree.
+    pub adaptive_shadow_rays: bool,
     /// Hemicube top-face resolution in pixels.
     pub hemicube_resolution: u32,
     /// Seed of every random choice (shadow-ray jitter); same seed, same image.
@@ -136,6 +139,7 @@ impl Default for Settings {
             threshold: 0.01,
             max_iterations: 100_000,
             shadow_rays: 16,
+            adaptive_shadow_rays: true,
             hemicube_resolution: 128,
             seed: 1,
             shading: Shading::Gouraud,

@@ -58,6 +58,7 @@ impl Default for SolveSettings {
             form_factors: FormFactorSettings {
                 method: crate::enums::FormFactorMethod::RayCast,
                 shadow_rays: 16,
+                adaptive_shadow_rays: true,
                 hemicube_resolution: 128,
                 seed: 1,
             },

@@ -178,6 +178,7 @@ impl<'a> Gatherer<'a> {
             caster: scene.caster.as_ref(),
             strata: strata(settings.rays),
             epsilon,
+            adaptive: false,
         };
         let patches = mesh
             .patches

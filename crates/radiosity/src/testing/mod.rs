@@ -197,6 +197,7 @@ pub fn solve_settings(
         form_factors: crate::form_factor::FormFactorSettings {
             method,
             shadow_rays: 16,
+            adaptive_shadow_rays: true,
             hemicube_resolution: 128,
             seed: 1,
         },

@@ -243,6 +243,7 @@ pub fn pair_transfer(
             caster: visibility.caster,
             strata: ray_cast::strata_for(settings.pair_rays),
             epsilon: visibility.epsilon,
+            adaptive: false,
         };
         return source.point_to_polygon(x, nx, polygon, ns.normal, &mut rng, scratch);
     }

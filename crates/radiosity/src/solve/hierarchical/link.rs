@@ -291,6 +291,7 @@ impl Visibility<'_> {
                 caster: self.caster,
                 strata: ray_cast::strata_for(rays),
                 epsilon: self.epsilon,
+                adaptive: false,
             };
             let mut rng = match tree.leaf_element(s) {
                 Some(es) => ray_cast::pair_rng(self.seed, 2, er.0 as u64, es.0 as u64),

@@ -1198,6 +1198,7 @@ fn gathered_pairs_across_a_shadow_approach_the_visible_factor_as_rays_are_strati
                 caster: scene.caster.as_ref(),
                 strata: 64,
                 epsilon: 1e-5,
+                adaptive: false,
             };
             let mut rng = pair_rng(99, 7, e.0 as u64, s.0 as u64);
             let (visible, _, open) =
