@@ -5,8 +5,8 @@
     python mitsuba_cornell_box.py write VARIANT SIZE FOLDER
 
 `render` renders it at SIZE² with unlimited path depth; `write` writes it for the project as
-OBJ + MTL (the triangles Mitsuba builds, in world space; ρ as `Kd`, exitance E = π·L as `Ke`)
-and a scene file `mitsuba-cornell-box.toml` with Mitsuba's camera.
+OBJ + MTL (its rectangles and cubes as world-space quads; ρ as `Kd`, exitance E = π·L as
+`Ke`) and a scene file `mitsuba-cornell-box.toml` with Mitsuba's camera.
 """
 
 import math
@@ -32,25 +32,35 @@ def vector(p):
     return "[%.7g, %.7g, %.7g]" % (p[0], p[1], p[2])
 
 
+# Faces of Mitsuba's unit shapes in object space, counter-clockwise about their outward normals.
+RECTANGLE = [[(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)]]
+CUBE = [
+    [(1, -1, -1), (1, 1, -1), (1, 1, 1), (1, -1, 1)],
+    [(-1, -1, -1), (-1, -1, 1), (-1, 1, 1), (-1, 1, -1)],
+    [(-1, 1, -1), (-1, 1, 1), (1, 1, 1), (1, 1, -1)],
+    [(-1, -1, -1), (1, -1, -1), (1, -1, 1), (-1, -1, 1)],
+    [(-1, -1, 1), (1, -1, 1), (1, 1, 1), (-1, 1, 1)],
+    [(-1, -1, -1), (-1, 1, -1), (1, 1, -1), (1, -1, -1)],
+]
+
+
 def write(size, folder):
     d = scene_dict(size)
-    scene = mi.load_dict(d)
-    obj, mtl, offset = ["mtllib cornell.mtl"], [], 1
-    for k, shape in enumerate(scene.shapes()):
-        p = mi.traverse(shape)
-        v = [float(x) for x in p["vertex_positions"]]
-        f = [int(x) for x in p["faces"]]
-        bsdf = mi.traverse(shape.bsdf())
-        rho = [float(x) for x in bsdf["reflectance.value"]] if "reflectance.value" in bsdf.keys() else [0.0] * 3
-        exitance = [0.0] * 3
-        if shape.emitter() is not None:
-            exitance = [math.pi * float(x) for x in mi.traverse(shape.emitter())["radiance.value"]]
-        name = f"m{k}"
+    obj, mtl, count = ["mtllib cornell.mtl"], [], 0
+    for name, shape in d.items():
+        if not isinstance(shape, dict) or shape.get("type") not in ("rectangle", "cube"):
+            continue
+        rho = d[shape["bsdf"]["id"]]["reflectance"]["value"]
+        exitance = [math.pi * x for x in shape["emitter"]["radiance"]["value"]] if "emitter" in shape else [0.0] * 3
         mtl += [f"newmtl {name}", "Kd %g %g %g" % tuple(rho), "Ke %g %g %g" % tuple(exitance)]
-        obj += [f"o {shape.id() or name}", f"usemtl {name}"]
-        obj += ["v %.7g %.7g %.7g" % tuple(v[i : i + 3]) for i in range(0, len(v), 3)]
-        obj += ["f %d %d %d" % (f[i] + offset, f[i + 1] + offset, f[i + 2] + offset) for i in range(0, len(f), 3)]
-        offset += len(v) // 3
+        obj += [f"o {name}", f"usemtl {name}"]
+        world = shape["to_world"]
+        for face in RECTANGLE if shape["type"] == "rectangle" else CUBE:
+            for corner in face:
+                p = world @ mi.ScalarPoint3f(*corner)
+                obj.append("v %.7g %.7g %.7g" % (p[0], p[1], p[2]))
+            obj.append("f " + " ".join(str(count + i + 1) for i in range(len(face))))
+            count += len(face)
     with open(f"{folder}/cornell.obj", "w") as out:
         out.write("\n".join(obj) + "\n")
     with open(f"{folder}/cornell.mtl", "w") as out:

@@ -38,6 +38,13 @@ def run(cmd):
     return elapsed
 
 
+def reference(a, path, cmd):
+    """Renders the reference with `cmd`, or with --reuse-reference takes the one at `path`."""
+    if a.reuse_reference and os.path.exists(path):
+        return float("nan")
+    return run(cmd)
+
+
 def error(radiosity, image, reference):
     out = subprocess.run(
         [radiosity, "compare", image, reference, "--mask", "emitters", "--json"],
@@ -64,6 +71,8 @@ def main():
     p.add_argument("--extra", action="append", default=[], metavar="MODE:FLAGS",
                    help="also run --render MODE with these flags (repeatable), e.g. 'radiosity:--shadow-rays 4'")
     p.add_argument("--keep", help="keep the images in this folder")
+    p.add_argument("--reuse-reference", action="store_true",
+                   help="take the references already in the --keep folder (same size and spp)")
     a = p.parse_args()
     out = a.keep or tempfile.mkdtemp(prefix="vs-mitsuba-")
     os.makedirs(out, exist_ok=True)
@@ -78,7 +87,7 @@ def main():
             builtin = [sys.executable, BUILTIN]
             run([*builtin, "write", a.variant, str(a.size), out])
             target = os.path.join(out, "mitsuba-cornell-box.toml")
-            t_ref = run([*builtin, "render", a.variant, str(a.size), str(a.reference_spp), "7919", ref])
+            t_ref = reference(a, ref, [*builtin, "render", a.variant, str(a.size), str(a.reference_spp), "7919", ref])
             for spp in ladder:
                 img = os.path.join(out, f"{scene}-mitsuba-{spp}.exr")
                 t = run([*builtin, "render", a.variant, str(a.size), str(spp), "0", img])
@@ -98,7 +107,7 @@ def main():
                 sys.exit(f"{xml}: no independent sampler to seed")
             with open(xml, "w") as f:
                 f.write(seeded)
-            t_ref = run([a.mitsuba, "-m", a.variant, xml, "-o", ref])
+            t_ref = reference(a, ref, [a.mitsuba, "-m", a.variant, xml, "-o", ref])
             for spp in ladder:
                 img = os.path.join(out, f"{scene}-mitsuba-{spp}.exr")
                 xml_k = os.path.join(out, f"{scene}-{spp}.xml")

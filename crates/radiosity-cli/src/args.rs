@@ -394,6 +394,12 @@ pub(crate) struct RenderArgs {
     #[arg(long, default_value_t = 2)]
     pub(crate) supersampling: u32,
 
+    /// N×N primary rays (up to 16) in pixels near which the pixel centres differ in luminance by
+    /// more than 4× (an emitter's outline, a hard shadow), in the radiosity, indirect and gather
+    /// modes; 0: off.
+    #[arg(long, default_value_t = 8)]
+    pub(crate) edge_supersampling: u32,
+
     /// How to make the image from the solution (or, for `whitted` and `path`, from the scene alone).
     #[arg(long, value_enum, default_value = "radiosity")]
     pub(crate) render: RenderMode,

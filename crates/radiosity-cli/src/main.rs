@@ -478,6 +478,7 @@ fn render(args: RenderArgs) -> Result<()> {
         width: args.width,
         height: args.height,
         supersampling: args.supersampling,
+        edge_supersampling: args.edge_supersampling,
         path_samples: args.spp,
         ambient: !args.no_ambient,
         gather_rays: args.gather_rays,

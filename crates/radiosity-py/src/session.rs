@@ -251,6 +251,7 @@ impl ImageArgs {
                     "width" => s.width = count(&v)?,
                     "height" => s.height = count(&v)?,
                     "supersampling" => s.supersampling = count(&v)?,
+                    "edge_supersampling" => s.edge_supersampling = count(&v)?,
                     "spp" => s.path_samples = count(&v)?,
                     "gather_rays" => s.gather_rays = count(&v)?,
                     "ambient" => s.ambient = v.extract()?,
@@ -260,7 +261,7 @@ impl ImageArgs {
                     "with_error" => with_error = v.extract()?,
                     other => {
                         return Err(scene_error(format!(
-                            "unknown image setting `{other}`; image settings are mode, width, height, supersampling, spp, gather_rays, shading, vertex_radiosity, ambient, show_mesh, with_error"
+                            "unknown image setting `{other}`; image settings are mode, width, height, supersampling, edge_supersampling, spp, gather_rays, shading, vertex_radiosity, ambient, show_mesh, with_error"
                         )));
                     }
                 }

@@ -144,6 +144,7 @@ impl Gallery<'_> {
             width: self.settings.width,
             height: self.settings.height,
             supersampling: 2,
+            edge_supersampling: ImageSettings::default().edge_supersampling,
             path_samples: self.settings.path_samples,
             shading,
             vertex_radiosity: crate::enums::VertexRadiosity::Average,
@@ -477,6 +478,8 @@ fn bounces(g: &mut Gallery, solved: &Solved) -> Result<(), GalleryError> {
         width: g.settings.width,
         height: g.settings.height,
         supersampling: 2,
+        // Fixed samples, so that the bounce images add up to the converged one pixel by pixel.
+        edge_supersampling: 0,
         shading: Shading::Gouraud,
         filter: crate::render::filter::Filter::default(),
     };

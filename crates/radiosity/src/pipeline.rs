@@ -460,6 +460,10 @@ pub struct ImageSettings {
     pub height: u32,
     /// N×N jittered primary rays per pixel.
     pub supersampling: u32,
+    /// N×N primary rays in pixels on contrasty edges ([`crate::render::pixels::edge_pixels`]:
+    /// an emitter's outline), in the radiosity and two-pass modes; no more than
+    /// `supersampling`: off.
+    pub edge_supersampling: u32,
     /// Samples per pixel of the path tracer (rounded up to a square).
     pub path_samples: u32,
     pub shading: crate::enums::Shading,
@@ -487,6 +491,7 @@ impl Default for ImageSettings {
             width: 512,
             height: 512,
             supersampling: 2,
+            edge_supersampling: 8,
             path_samples: 256,
             shading: Shading::Gouraud,
             vertex_radiosity: VertexRadiosity::Average,
@@ -556,6 +561,9 @@ impl ImageSettings {
         check("width", self.width, MAX_IMAGE_SIDE)?;
         check("height", self.height, MAX_IMAGE_SIDE)?;
         check("supersampling", self.supersampling, 16)?;
+        if self.edge_supersampling > 0 {
+            check("edge supersampling", self.edge_supersampling, 16)?;
+        }
         check("path samples per pixel", self.path_samples, 1 << 20)?;
         check("gather rays", self.gather_rays, 1 << 16)?;
         let f = &self.filter;
@@ -628,6 +636,7 @@ fn render_modes(
     use crate::render::{DisplaySettings, gather, indirect, two_pass::TwoPassSettings};
     let two_pass = TwoPassSettings {
         samples_per_pixel: s.supersampling.max(1).pow(2),
+        edge_samples_per_pixel: s.edge_supersampling.pow(2),
         gather_rays: s.gather_rays,
         shading: s.shading,
         ambient: s.ambient,
@@ -650,6 +659,7 @@ fn render_modes(
                     width: s.width,
                     height: s.height,
                     supersampling: s.supersampling.max(1),
+                    edge_supersampling: s.edge_supersampling,
                     shading: s.shading,
                     filter: s.filter,
                 },

@@ -381,6 +381,7 @@ class Session:
         width: int = 512,
         height: int = 512,
         supersampling: int = 2,
+        edge_supersampling: int = 8,
         spp: int = 256,
         gather_rays: int = 64,
         shading: str | None = None,
@@ -392,7 +393,8 @@ class Session:
         """An image, (height, width, 3) float32 linear radiance in W/(m²·sr).
 
         camera: a camera name, a :class:`Camera`, or ``None`` for the first. mode: one of
-        :data:`render_modes`. supersampling: N×N rays per pixel; spp: path-tracer samples;
+        :data:`render_modes`. supersampling: N×N rays per pixel; edge_supersampling: N×N rays
+        on contrasty edges, an emitter's outline (0: off); spp: path-tracer samples;
         gather_rays: final-gather rays per shading point; shading and vertex_radiosity
         default to the solve's. The defaults are the CLI's (``radiosity render``), so the
         same settings give the same pixels. With ``with_error``, returns ``(image, error)``,
@@ -403,6 +405,7 @@ class Session:
             width=width,
             height=height,
             supersampling=supersampling,
+            edge_supersampling=edge_supersampling,
             spp=spp,
             gather_rays=gather_rays,
             shading=shading,

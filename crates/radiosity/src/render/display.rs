@@ -24,6 +24,9 @@ pub struct DisplaySettings {
     pub height: u32,
     /// Samples per pixel along each axis (n² stratified samples per pixel).
     pub supersampling: u32,
+    /// Samples per pixel along each axis on contrasty edges ([`super::pixels::edge_pixels`]: an
+    /// emitter's outline); no more than `supersampling`: off.
+    pub edge_supersampling: u32,
     pub shading: Shading,
     /// Pixel reconstruction filter of the stratified samples.
     pub filter: Filter,
@@ -236,16 +239,38 @@ impl<'a> DisplayMesh<'a> {
     /// Renders one camera's image of radiance, W/(m²·sr).
     pub fn render(&self, camera: &Camera, settings: &DisplaySettings) -> LinearImage {
         let rays = CameraRays::new(camera, settings.width, settings.height);
-        let n = settings.supersampling.max(1);
-        // Stratum centres, splatted through the filter like the ray-traced modes' samples.
+        let (k, edge_k) = (settings.supersampling.max(1), settings.edge_supersampling);
+        let value = |px: f32, py: f32| {
+            let (o, d) = rays.ray(px, py);
+            self.radiosity_along(o, d, settings.shading).unwrap_or(Rgb::ZERO) / std::f32::consts::PI
+        };
+        let dense = if edge_k > k {
+            super::pixels::edge_pixels(settings.width, settings.height, |x, y| {
+                value(x as f32 + 0.5, y as f32 + 0.5)
+            })
+        } else {
+            Vec::new()
+        };
+        // Stratum centres, splatted through the filter like the ray-traced modes' samples; on
+        // edges, the n-rooks lattice of Chiu, Shirley & Wang (1994): one sample in each of n²
+        // strata and in each of the n² rows and columns, so that an edge along a pixel row or
+        // column is resolved to 1/n² of a pixel, not 1/n.
         super::pixels::splat(settings.width, settings.height, &settings.filter, |x, y, emit| {
+            let n = super::pixels::strata(&dense, settings.width, (x, y), k, edge_k);
+            let rooks = n > k;
+            let share = 1.0 / (n * n) as f32;
             for sy in 0..n {
                 for sx in 0..n {
-                    let px = x as f32 + (sx as f32 + 0.5) / n as f32;
-                    let py = y as f32 + (sy as f32 + 0.5) / n as f32;
-                    let (o, d) = rays.ray(px, py);
-                    let b = self.radiosity_along(o, d, settings.shading).unwrap_or(Rgb::ZERO);
-                    emit(px, py, b / std::f32::consts::PI);
+                    let (u, v) = if rooks {
+                        (
+                            (sx as f32 + (sy as f32 + 0.5) / n as f32) / n as f32,
+                            (sy as f32 + (sx as f32 + 0.5) / n as f32) / n as f32,
+                        )
+                    } else {
+                        ((sx as f32 + 0.5) / n as f32, (sy as f32 + 0.5) / n as f32)
+                    };
+                    let (px, py) = (x as f32 + u, y as f32 + v);
+                    emit(px, py, value(px, py), share);
                 }
             }
         })
@@ -336,6 +361,8 @@ mod tests {
                 width: 24,
                 height: 24,
                 supersampling: 2,
+                // Linearity holds for one sample set; edge sampling picks samples by value.
+                edge_supersampling: 0,
                 shading,
                 filter: Filter::default(),
             };
@@ -346,5 +373,69 @@ mod tests {
                 assert!((*x + *y - *s).abs().max_element() < 1e-5, "{shading:?}");
             }
         }
+    }
+
+    #[test]
+    fn edge_supersampling_brings_a_bright_outline_to_dense_sampling() {
+        // One element a hundred times brighter than the rest (an emitter's outline): 2 × 2 ray
+        // centres quantise its coverage of an edge pixel to quarters; 8 × 8 where the first
+        // pixels on the outline should come close to 64 × 64 everywhere (the brute-force twin).
+        let scene = crate::testing::prepare(&crate::testing::closed_room(0.5));
+        let mesh = crate::testing::mesh(&scene, 0.1, 0.2);
+        // A floor element clear of the block, seen from above.
+        let middle = Vec3::new(0.75, 0.0, 0.75);
+        let bright = (0..mesh.elements.len())
+            .filter(|&i| mesh.elements[i].normal.y > 0.9)
+            .min_by(|&a, &b| {
+                let d = |i: usize| (mesh.elements[i].center - middle).length_squared();
+                d(a).total_cmp(&d(b))
+            })
+            .expect("a floor");
+        let values: Vec<Rgb> = (0..mesh.elements.len())
+            .map(|i| Rgb::splat(if i == bright { 100.0 } else { 1.0 }))
+            .collect();
+        let display = DisplayMesh::from_values(&mesh, values);
+        let e = &mesh.elements[bright];
+        // Looking down, turned and off-centre, so that no edge follows a pixel row or column.
+        let shift = Vec3::new(0.013, 0.0, 0.021);
+        let camera = Camera {
+            name: "c".into(),
+            position: e.center + shift + Vec3::Y * 0.6,
+            look_at: e.center + shift,
+            up: Vec3::new(0.3, 0.0, 1.0).normalize(),
+            fov_deg: 40.0,
+        };
+        let render = |supersampling, edge_supersampling| {
+            display.render(
+                &camera,
+                &DisplaySettings {
+                    width: 48,
+                    height: 48,
+                    supersampling,
+                    edge_supersampling,
+                    shading: Shading::Flat,
+                    filter: Filter::default(),
+                },
+            )
+        };
+        let reference = render(64, 0);
+        let rmse = |image: &crate::render::LinearImage| {
+            let se: f32 = image
+                .pixels
+                .iter()
+                .zip(&reference.pixels)
+                .map(|(a, b)| (*a - *b).x.powi(2))
+                .sum();
+            (se / image.pixels.len() as f32).sqrt()
+        };
+        let (plain, adaptive) = (rmse(&render(2, 0)), rmse(&render(2, 8)));
+        eprintln!("RMSE against 64 × 64: 2 × 2 {plain:.4}, 2 × 2 then 8 × 8 at edges {adaptive:.4}");
+        // About 40 of the 2304 pixels lie on the outline, each off by up to a quarter of the
+        // contrast (100/π − 1/π) with 2 × 2 rays: RMSE of order 0.5.
+        assert!(plain > 0.1, "the outline must be in view: {plain}");
+        // 8 × 8 n-rooks resolve an edge to about 1/64 of a pixel where 2 × 2 centres err by
+        // up to a quarter; what is left is the 64 × 64 reference's own error and the outline's
+        // corners (about a tenth of the plain error here).
+        assert!(adaptive < 0.3 * plain, "{adaptive} vs {plain}");
     }
 }

@@ -130,6 +130,7 @@ impl<'a> PathTracer<'a> {
             width,
             height,
             settings.samples_per_pixel,
+            0,
             settings.seed,
             &settings.filter,
             |o, d, rng| self.radiance_to_depth(o, d, depth, rng),

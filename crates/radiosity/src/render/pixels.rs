@@ -39,14 +39,22 @@ impl Estimate {
     }
 }
 
+/// Where the luminances at the pixel centres of a 3×3 neighbourhood differ by more than this
+/// factor (largest over smallest: an emitter's outline, a hard shadow), its middle pixel is
+/// sampled densely. Any straight edge through a pixel separates its centre from a neighbour's.
+pub const EDGE_CONTRAST: f32 = 4.0;
+
 /// Renders `samples` (rounded up to a square) jittered samples per pixel of `radiance(origin,
 /// direction, rng)`, each splatted through `filter` ([`splat`]), returning the mean and its
-/// standard error per pixel.
+/// standard error per pixel. Pixels that [`edge_pixels`] finds on a contrasty edge take
+/// `edge_samples` (rounded up to a square) instead, when that is more.
+#[allow(clippy::too_many_arguments)]
 pub fn render<F>(
     camera: &Camera,
     width: u32,
     height: u32,
     samples: u32,
+    edge_samples: u32,
     seed: u64,
     filter: &Filter,
     radiance: F,
@@ -55,21 +63,75 @@ where
     F: Fn(Vec3, Vec3, &mut Pcg32) -> Rgb + Sync,
 {
     let rays = CameraRays::new(camera, width, height);
-    let k = (samples.max(1) as f32).sqrt().ceil() as u32;
-    let n = k * k;
+    let side = |n: u32| (n.max(1) as f32).sqrt().ceil() as u32;
+    let (k, edge_k) = (side(samples), side(edge_samples));
+    let finite = |l: Rgb| if l.is_finite() { l } else { Rgb::ZERO };
+    let dense = if edge_k > k {
+        edge_pixels(width, height, |x, y| {
+            let mut rng = pair_rng(seed, 8, y as u64, x as u64);
+            let (o, d) = rays.ray(x as f32 + 0.5, y as f32 + 0.5);
+            finite(radiance(o, d, &mut rng))
+        })
+    } else {
+        Vec::new()
+    };
     let mut estimate = splat(width, height, filter, |x, y, emit| {
         let mut rng = pair_rng(seed, 7, y as u64, x as u64);
-        for s in 0..n {
-            let (sx, sy) = (s % k, s / k);
-            let px = x as f32 + (sx as f32 + rng.random::<f32>()) / k as f32;
-            let py = y as f32 + (sy as f32 + rng.random::<f32>()) / k as f32;
+        let n = strata(&dense, width, (x, y), k, edge_k);
+        let share = 1.0 / (n * n) as f32;
+        for s in 0..n * n {
+            let (sx, sy) = (s % n, s / n);
+            let (ju, jv) = (rng.random::<f32>(), rng.random::<f32>());
+            let (u, v) = if n > k {
+                // Jittered n-rooks (Chiu, Shirley & Wang 1994): stratified in the n × n cells and
+                // in the n² rows and columns, so an edge along a row is resolved to 1/n².
+                (
+                    (sx as f32 + (sy as f32 + ju) / n as f32) / n as f32,
+                    (sy as f32 + (sx as f32 + jv) / n as f32) / n as f32,
+                )
+            } else {
+                ((sx as f32 + ju) / n as f32, (sy as f32 + jv) / n as f32)
+            };
+            let (px, py) = (x as f32 + u, y as f32 + v);
             let (o, d) = rays.ray(px, py);
-            let l = radiance(o, d, &mut rng);
-            emit(px, py, if l.is_finite() { l } else { Rgb::ZERO });
+            emit(px, py, finite(radiance(o, d, &mut rng)), share);
         }
     });
-    estimate.samples_per_pixel = n;
+    estimate.samples_per_pixel = k * k;
     estimate
+}
+
+/// The pixels on a contrasty edge: those whose 3×3 neighbourhood's values `centre(x, y)` (the
+/// radiance at each pixel's centre) differ in luminance by more than [`EDGE_CONTRAST`].
+pub fn edge_pixels(width: u32, height: u32, centre: impl Fn(u32, u32) -> Rgb + Sync) -> Vec<bool> {
+    let (w, h) = (width as usize, height as usize);
+    let lum: Vec<f32> = (0..w * h)
+        .into_par_iter()
+        .map(|i| crate::color::luminance(centre((i % w) as u32, (i / w) as u32)))
+        .collect();
+    (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
+            for ny in y.saturating_sub(1)..(y + 2).min(h) {
+                for nx in x.saturating_sub(1)..(x + 2).min(w) {
+                    let l = lum[ny * w + nx];
+                    (lo, hi) = (lo.min(l), hi.max(l));
+                }
+            }
+            hi > 0.0 && hi > EDGE_CONTRAST * lo
+        })
+        .collect()
+}
+
+/// Strata per side for pixel (`x`, `y`) of an image `width` wide: `edge_k` where `dense` (from
+/// [`edge_pixels`]; empty: nowhere) marks it, else `k`.
+pub fn strata(dense: &[bool], width: u32, (x, y): (u32, u32), k: u32, edge_k: u32) -> u32 {
+    match dense.get((y * width + x) as usize) {
+        Some(true) => edge_k.max(k),
+        _ => k.max(1),
+    }
 }
 
 /// Weighted sums of the samples splatted into one pixel.
@@ -122,10 +184,11 @@ impl Sums {
 }
 
 /// Reconstructs an image from samples: `sample_pixel(x, y, emit)` makes pixel (x, y)'s samples,
-/// calling `emit(px, py, radiance)` with image positions in pixels (pixel (x, y) covers
-/// [x, x+1) × [y, y+1)); each sample is added to every pixel whose centre lies within the
-/// filter's radius with weight f(dx)·f(dy), and each pixel is Σ f L / Σ f (zero where the
-/// weights sum to ≤ 0, which Mitchell's negative lobes allow only for degenerate samples).
+/// calling `emit(px, py, radiance, share)` with image positions in pixels (pixel (x, y) covers
+/// [x, x+1) × [y, y+1)) and the sample's share of its pixel (1/its pixel's sample count); each
+/// sample is added to every pixel whose centre lies within the filter's radius with weight
+/// share·f(dx)·f(dy), and each pixel is Σ w L / Σ w (zero where the weights sum to ≤ 0, which
+/// Mitchell's negative lobes allow only for degenerate samples).
 ///
 /// Rows are sampled in parallel into per-row buffers covering the rows they reach, which are
 /// then summed in row order, so the image does not depend on the thread count. With the box of
@@ -133,7 +196,7 @@ impl Sums {
 /// the result is 0: the caller knows it.
 pub fn splat<S>(width: u32, height: u32, filter: &Filter, sample_pixel: S) -> Estimate
 where
-    S: Fn(u32, u32, &mut dyn FnMut(f32, f32, Rgb)) + Sync,
+    S: Fn(u32, u32, &mut dyn FnMut(f32, f32, Rgb, f32)) + Sync,
 {
     let (w, h) = (width as usize, height as usize);
     let reach = filter.reach() as usize;
@@ -151,11 +214,11 @@ where
                 let last = (y + reach).min(h - 1);
                 let mut buf = vec![Sums::default(); (last - first + 1) * w];
                 for x in 0..w {
-                    sample_pixel(x as u32, y as u32, &mut |px, py, l| {
+                    sample_pixel(x as u32, y as u32, &mut |px, py, l, share| {
                         let xs = span(px, filter.radius, x, reach, w);
                         let ys = span(py, filter.radius, y, reach, h);
                         for ty in ys {
-                            let fy = filter.weight(py - (ty as f32 + 0.5));
+                            let fy = share * filter.weight(py - (ty as f32 + 0.5));
                             if fy == 0.0 {
                                 continue;
                             }
@@ -237,7 +300,7 @@ mod tests {
         let (w, h, spp, seed) = (13u32, 9u32, 9u32, 5u64);
         let cam = camera();
         let rays = CameraRays::new(&cam, w, h);
-        let got = render(&cam, w, h, spp, seed, &Filter::pixel_box(), noisy);
+        let got = render(&cam, w, h, spp, 0, seed, &Filter::pixel_box(), noisy);
         let mut bins = vec![Vec::new(); (w * h) as usize];
         for y in 0..h {
             for x in 0..w {
@@ -281,6 +344,7 @@ mod tests {
                         x as f32 + rng.random::<f32>(),
                         y as f32 + rng.random::<f32>(),
                         Rgb::new(0.25, 1.0, 4.0),
+                        0.2,
                     );
                 }
             });
@@ -302,7 +366,7 @@ mod tests {
         for f in filters() {
             let run = |threads: usize| {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-                pool.install(|| render(&camera(), 17, 12, 4, 9, &f, noisy))
+                pool.install(|| render(&camera(), 17, 12, 4, 0, 9, &f, noisy))
             };
             let (one, four) = (run(1), run(4));
             assert_eq!(one.image.pixels, four.image.pixels, "{f:?}");
@@ -359,7 +423,12 @@ mod tests {
                     for i in 0..k {
                         let px = x as f32 + (i as f32 + 0.5) / k as f32;
                         let py = y as f32 + (j as f32 + 0.5) / k as f32;
-                        emit(px, py, Rgb::splat(if px < edge { 1.0 } else { 0.0 }));
+                        emit(
+                            px,
+                            py,
+                            Rgb::splat(if px < edge { 1.0 } else { 0.0 }),
+                            1.0 / (k * k) as f32,
+                        );
                     }
                 }
             });
@@ -369,6 +438,71 @@ mod tests {
                     let got = est.image.pixels[y * 20 + x].x;
                     assert!((got - expected).abs() < 0.015, "{f:?} pixel {x}: {got} vs {expected}");
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn a_contrasty_edge_is_sampled_densely_and_only_there() {
+        // Radiance 100 left of x = 9.37 px, 1 right of it, at stratum centres, 2 × 2 per pixel
+        // and 16 × 16 where `edge_pixels` says, with the half-pixel box: each pixel is its own
+        // mean, so the edge pixel's coverage is a sixteenth-step count, off by at most 1/32 of
+        // the contrast, and every other pixel is exact with four rays. The centres at 8.5 and
+        // 9.5 px straddle the edge: pixels 8 and 9 are dense, and no others.
+        let edge = 9.37f32;
+        let radiance = |px: f32| Rgb::splat(if px < edge { 100.0 } else { 1.0 });
+        let dense = edge_pixels(20, 2, |x, _| radiance(x as f32 + 0.5));
+        for x in 0..20 {
+            assert_eq!(dense[x], x == 8 || x == 9, "pixel {x}");
+            assert_eq!(dense[20 + x], dense[x], "row 1, pixel {x}");
+        }
+        let est = splat(20, 2, &Filter::pixel_box(), |x, y, emit| {
+            let k = strata(&dense, 20, (x, y), 2, 16);
+            for j in 0..k {
+                for i in 0..k {
+                    let (px, py) = (
+                        x as f32 + (i as f32 + 0.5) / k as f32,
+                        y as f32 + (j as f32 + 0.5) / k as f32,
+                    );
+                    emit(px, py, radiance(px), 1.0 / (k * k) as f32);
+                }
+            }
+        });
+        for x in 0..20 {
+            let covered = (edge - x as f32).clamp(0.0, 1.0);
+            let exact = 100.0 * covered + (1.0 - covered);
+            let got = est.image.pixels[x].x;
+            let tolerance = if x == 9 { 99.0 / 32.0 } else { 1e-4 };
+            assert!((got - exact).abs() <= tolerance, "pixel {x}: {got} vs {exact}");
+        }
+    }
+
+    #[test]
+    fn a_densely_sampled_pixel_weighs_like_any_other() {
+        // Pixels of an odd column take each of their 4 samples 16 times over (64 samples, each
+        // with share 1/64): with shares, every filter must give exactly the image of 4 samples
+        // per pixel (up to f32 rounding), though the dense pixels' samples reach their neighbours.
+        for f in filters() {
+            let image = |repeat_odd: bool| {
+                splat(12, 5, &f, |x, y, emit| {
+                    let mut rng = pair_rng(11, 2, y as u64, x as u64);
+                    let repeat = if repeat_odd && x % 2 == 1 { 16 } else { 1 };
+                    for _ in 0..4 {
+                        let (px, py) = (x as f32 + rng.random::<f32>(), y as f32 + rng.random::<f32>());
+                        let l = Rgb::new(px, py * py, (px * 3.0).sin() + 2.0);
+                        for _ in 0..repeat {
+                            emit(px, py, l, 1.0 / (4 * repeat) as f32);
+                        }
+                    }
+                })
+                .image
+            };
+            let (sparse, dense) = (image(false), image(true));
+            for (a, b) in sparse.pixels.iter().zip(&dense.pixels) {
+                assert!(
+                    (*a - *b).abs().max_element() < 1e-4 * (1.0 + a.abs().max_element()),
+                    "{f:?}: {a} vs {b}"
+                );
             }
         }
     }

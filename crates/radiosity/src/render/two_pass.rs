@@ -24,6 +24,9 @@ const INV_PI: f32 = std::f32::consts::FRAC_1_PI;
 pub struct TwoPassSettings {
     /// Jittered primary rays per pixel.
     pub samples_per_pixel: u32,
+    /// Jittered primary rays per pixel on contrasty edges ([`pixels::edge_pixels`]: an
+    /// emitter's outline, a hard shadow); 0: never more.
+    pub edge_samples_per_pixel: u32,
     /// √(shadow rays) per area light per shading point.
     pub light_strata: u32,
     /// Hemisphere rays per shading point (final gather only; rounded up to a square).
@@ -42,6 +45,7 @@ impl Default for TwoPassSettings {
     fn default() -> Self {
         TwoPassSettings {
             samples_per_pixel: 4,
+            edge_samples_per_pixel: 64,
             light_strata: 3,
             gather_rays: 64,
             max_depth: 8,
@@ -109,6 +113,7 @@ impl<'a> TwoPass<'a> {
             width,
             height,
             self.settings.samples_per_pixel,
+            self.settings.edge_samples_per_pixel,
             self.settings.seed,
             &self.settings.filter,
             |o, d, rng| self.radiance(o, d, 0, rng),

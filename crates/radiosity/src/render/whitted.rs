@@ -194,6 +194,7 @@ impl<'a> WhittedTracer<'a> {
             width,
             height,
             k * k,
+            0,
             self.settings.seed,
             &self.settings.filter,
             |o, d, _| self.radiance(o, d),
