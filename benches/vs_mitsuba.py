@@ -122,7 +122,8 @@ def main():
             img = os.path.join(out, f"{scene}-{mode}-{k}.exr")
             t = run([a.radiosity, "render", target, "--render", mode, *flags, *size, "-o", img, "--quiet"])
             rows.append((" ".join(["radiosity --render", mode, *flags]), t, error(a.radiosity, img, ref)))
-        print(f"\n## {scene} (reference: {t_ref:.1f} s)\n")
+        took = "reused" if t_ref != t_ref else f"{t_ref:.1f} s"
+        print(f"\n## {scene} (reference: {took})\n")
         print("| renderer | time, s | error (RMSE) | Mitsuba's time at this error / this time |")
         print("| --- | ---: | ---: | ---: |")
         for name, t, e in rows:

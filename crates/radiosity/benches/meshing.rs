@@ -129,6 +129,8 @@ fn run(name: &str, meshing: Meshing, size: f32, variant: Variant, display: Displ
         width: WIDTH,
         height: WIDTH,
         supersampling: 2,
+        // Off, as when the figures in docs/benchmarks.md were recorded.
+        edge_supersampling: 0,
         path_samples: 1,
         shading,
         vertex_radiosity: radiosity::enums::VertexRadiosity::Average,

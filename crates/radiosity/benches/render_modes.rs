@@ -51,6 +51,7 @@ fn main() {
         width: size,
         height: size,
         supersampling: 2,
+        edge_supersampling: ImageSettings::default().edge_supersampling,
         path_samples,
         shading: desc.settings.shading,
         vertex_radiosity: desc.settings.vertex_radiosity,

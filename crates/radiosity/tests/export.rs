@@ -97,6 +97,7 @@ fn reloaded_solution_renders_the_identical_image() {
             width: 40,
             height: 32,
             supersampling: 1,
+            edge_supersampling: 4,
             path_samples: 1,
             shading,
             vertex_radiosity: radiosity::enums::VertexRadiosity::Average,

@@ -182,7 +182,7 @@ impl Source<'_> {
             }
             tally.add(w, self.unblocked(origin, target));
         };
-        if self.adaptive && k >= 4 && k % 2 == 0 {
+        if self.adaptive && k >= 4 && k.is_multiple_of(2) {
             // The pilot: one ray in one fine cell of every 2×2 block; where all agree, the
             // pair is wholly visible or wholly hidden and the other rays would change nothing.
             for bj in 0..k / 2 {
