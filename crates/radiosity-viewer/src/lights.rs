@@ -117,4 +117,50 @@ mod tests {
             "the bulb lights something"
         );
     }
+
+    #[test]
+    fn an_imported_file_has_a_group_per_emitting_material() {
+        // A scene file bringing in an OBJ with two emitting materials beside its own: loading
+        // resolves the mesh into objects and `PREFIX/NAME` materials, so each imported emitter
+        // is a group, and the groups alone add up to the whole emitted power.
+        let dir = std::env::temp_dir().join(format!("radiosity-viewer-groups-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(
+            dir.join("lamps.mtl"),
+            "newmtl warm\nKd 0.5 0.5 0.5\nKe 4 3 2\nnewmtl cold\nKd 0.5 0.5 0.5\nKe 1 2 5\n",
+        )
+        .unwrap();
+        std::fs::write(
+            dir.join("lamps.obj"),
+            "mtllib lamps.mtl\nv 0.2 1.9 0.2\nv 0.2 1.9 0.6\nv 0.6 1.9 0.6\nv 0.6 1.9 0.2\n\
+             v 1.2 1.9 1.2\nv 1.2 1.9 1.6\nv 1.6 1.9 1.6\nv 1.6 1.9 1.2\n\
+             usemtl warm\nf 1 4 3 2\nusemtl cold\nf 5 8 7 6\n",
+        )
+        .unwrap();
+        std::fs::write(
+            dir.join("scene.toml"),
+            "[[material]]\nname = \"white\"\nreflectance = [0.6, 0.6, 0.6]\n\n\
+             [[object]]\nname = \"room\"\nmaterial = \"white\"\n\
+             shape = { type = \"box\", min = [0, 0, 0], max = [2, 2, 2], inside = true }\n\n\
+             [[mesh]]\nfile = \"lamps.obj\"\n",
+        )
+        .unwrap();
+        let desc = radiosity::load_file(&dir.join("scene.toml")).unwrap();
+        let g = groups(&desc).unwrap();
+        let names: Vec<&str> = g.iter().map(|g| g.name.as_str()).collect();
+        assert_eq!(names.len(), 2, "{names:?}");
+        assert!(names.iter().all(|n| n.starts_with("lamps")), "{names:?}");
+        let power = |d: &SceneDescription| radiosity::PreparedScene::new(d).unwrap().emitted_power();
+        let parts = g
+            .iter()
+            .map(|group| power(&alone(&desc, group)))
+            .fold(radiosity::Rgb::ZERO, |a, b| a + b);
+        let whole = power(&desc);
+        assert!(
+            (parts - whole).abs().max_element() <= 1e-5 * whole.max_element(),
+            "{parts} vs {whole}"
+        );
+        assert!(g.iter().all(|group| power(&alone(&desc, group)).max_element() > 0.0));
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }
