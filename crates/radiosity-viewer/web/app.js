@@ -4,6 +4,14 @@
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 
+// The filmic tone curve of the CLI (`filmic` in render/image.rs), applied per pixel: three.js's
+// custom tone mapping runs in every fragment shader, after the interpolation of vertex colours.
+const CUSTOM = 'vec3 CustomToneMapping( vec3 color ) { return color; }';
+const FILMIC = 'vec3 CustomToneMapping( vec3 color ) { color = max( color, vec3( 0.0 ) ); '
+  + 'return saturate( ( color * ( 2.51 * color + 0.03 ) ) / ( color * ( 2.43 * color + 0.59 ) + 0.14 ) ); }';
+const filmicPerPixel = THREE.ShaderChunk.tonemapping_pars_fragment.includes(CUSTOM);
+THREE.ShaderChunk.tonemapping_pars_fragment = THREE.ShaderChunk.tonemapping_pars_fragment.replace(CUSTOM, FILMIC);
+
 const $ = (id) => document.getElementById(id);
 const view = $('view');
 const renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: true });
@@ -269,7 +277,8 @@ function scheduleRecolour() {
   setTimeout(() => { recolourPending = false; lastRecolour = performance.now(); recolour(); }, wait);
 }
 
-// Radiance per drawn vertex (linear, before exposure), then exposure and tone curve.
+// Radiance per drawn vertex (linear, before exposure), then exposure; the tone curve is the
+// renderer's, per pixel (where this three.js has no custom tone mapping: per vertex).
 function recolour() {
   const t0 = performance.now();
   const m = state.mesh, vals = shownValues();
@@ -308,10 +317,18 @@ function recolour() {
       $('exposure').value = Math.log2(scale).toFixed(1);
     } else scale = 2 ** Number($('exposure').value);
     $('ev').textContent = `${Math.log2(scale).toFixed(1)} EV`;
-    const curve = $('tonemap').value === 'filmic' ? filmic : (x) => x;
+    const curve = $('tonemap').value === 'filmic' && !filmicPerPixel ? filmic : (x) => x;
     for (let i = 0; i < out.length; i++) out[i] = curve(out[i] * scale);
     $('legend').style.display = 'none';
   }
+  const mapping = $('tonemap').value === 'filmic' && filmicPerPixel && !$('falsecolour').checked
+    ? THREE.CustomToneMapping : THREE.NoToneMapping;
+  if (renderer.toneMapping !== mapping) {
+    renderer.toneMapping = mapping;
+    meshObject.material.needsUpdate = true;
+    wireObject.material.needsUpdate = true;
+  }
+  state.toneMapping = mapping === THREE.CustomToneMapping ? 'filmic per pixel' : 'none';
   colours.needsUpdate = true;
   dirty = true;
   state.recolourMs = performance.now() - t0;

@@ -125,6 +125,21 @@ try {
     `camera '${camera}' matches the CLI's radiosity image at ${ev} EV: mean |diff| ${d.mean.toFixed(2)}, median ${d.p50}, ` +
     `95th percentile ${d.p95}, 99th ${d.p99} (8-bit steps; bounds mean ${MEAN_BOUND}, 95th ${P95_BOUND})`);
 
+  // The filmic tone curve, per pixel as the CLI applies it: the same comparison and bounds.
+  await page.evaluate(() => viewer.set('tonemap', 'filmic'));
+  await page.waitForTimeout(300);
+  const filmicPng = path.join(outDir, 'cli-filmic.png');
+  execFileSync(binary, ['render', 'cornell-box', '--element-size', String(COARSE), '--camera', camera, '--render', 'radiosity',
+    '--width', String(W), '--height', String(H), '--exposure', String(ev), '--tonemap', 'filmic', '-o', filmicPng, '--quiet'],
+  { stdio: 'inherit' });
+  const f = diffStats(await pixels(), await decodePng(page, filmicPng));
+  const mapping = await page.evaluate(() => viewer.state.toneMapping);
+  check(mapping === 'filmic per pixel' && f.mean <= MEAN_BOUND && f.p95 <= P95_BOUND,
+    `the filmic curve (${mapping}) matches the CLI's --tonemap filmic: mean |diff| ${f.mean.toFixed(2)}, median ${f.p50}, ` +
+    `95th percentile ${f.p95}, 99th ${f.p99}`);
+  await page.evaluate(() => viewer.set('tonemap', 'clamp'));
+  await page.waitForTimeout(300);
+
   // "Render this view": the server renders the page's camera (the same camera as the CLI's).
   await page.evaluate(() => { viewer.state.rendered = null; });
   await page.evaluate(() => viewer.renderView('radiosity'));
