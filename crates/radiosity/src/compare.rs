@@ -297,18 +297,7 @@ pub fn difference_image(a: &LinearImage, b: &LinearImage, which: CompareMask, st
             fill(&mut img, margin + x * cell, margin + y * cell, cell, cell, colour);
         }
     }
-    let bar_x = margin + map_w + 16;
-    for y in 0..bar_h {
-        let t = 1.0 - y as f32 / (bar_h - 1).max(1) as f32;
-        fill(&mut img, bar_x, margin + y, 20, 1, colour_map(t));
-    }
-    for k in 0..5 {
-        let t = k as f32 / 4.0;
-        let y = margin + ((1.0 - t) * (bar_h - 1) as f32) as u32;
-        fill(&mut img, bar_x + 20, y, 4, 1, [0, 0, 0]);
-        let label_y = y.saturating_sub(4).clamp(margin, margin + bar_h - 8);
-        text(&mut img, bar_x + 26, label_y, 1, &short(t * top));
-    }
+    crate::grid::legend(&mut img, margin + map_w + 16, margin, bar_h, top);
     let y0 = margin + bar_h + 12;
     for (i, line) in lines.iter().enumerate() {
         text(&mut img, margin, y0 + 12 * i as u32, 1, line);

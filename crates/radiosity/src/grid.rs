@@ -673,20 +673,8 @@ pub fn heat_map(grid: &IlluminanceGrid) -> image::RgbImage {
             );
         }
     }
-    // Legend: the bar from 0 (bottom) to the maximum (top), with five labels.
-    let bar_x = m + layout.map_width + 16;
     let bar_h = layout.bar_height;
-    for y in 0..bar_h {
-        let t = 1.0 - y as f32 / (bar_h - 1).max(1) as f32;
-        fill(&mut img, bar_x, m + y, 20, 1, colour_map(t));
-    }
-    for k in 0..5 {
-        let t = k as f32 / 4.0;
-        let y = m + ((1.0 - t) * (bar_h - 1) as f32) as u32;
-        fill(&mut img, bar_x + 20, y, 4, 1, [0, 0, 0]);
-        let label_y = y.saturating_sub(4).clamp(m, m + bar_h - 8);
-        text(&mut img, bar_x + 26, label_y, 1, &short(t * s.max));
-    }
+    legend(&mut img, m + layout.map_width + 16, m, bar_h, s.max);
     // Text: what, then the summary.
     let unit = grid.units.symbol();
     let what = match grid.units {
@@ -709,6 +697,22 @@ pub fn heat_map(grid: &IlluminanceGrid) -> image::RgbImage {
         text(&mut img, m, y0 + 20 * i as u32, 2, line);
     }
     img
+}
+
+/// A false-colour legend at (`x`, `y`): the bar from 0 (bottom) to `max` (top), `height` pixels
+/// high, with five labels on its right.
+pub(crate) fn legend(img: &mut image::RgbImage, x: u32, y: u32, height: u32, max: f32) {
+    for row in 0..height {
+        let t = 1.0 - row as f32 / (height - 1).max(1) as f32;
+        fill(img, x, y + row, 20, 1, colour_map(t));
+    }
+    for k in 0..5 {
+        let t = k as f32 / 4.0;
+        let tick = y + ((1.0 - t) * (height - 1) as f32) as u32;
+        fill(img, x + 20, tick, 4, 1, [0, 0, 0]);
+        let label_y = tick.saturating_sub(4).clamp(y, y + height - 8);
+        text(img, x + 26, label_y, 1, &short(t * max));
+    }
 }
 
 pub(crate) fn fill(img: &mut image::RgbImage, x: u32, y: u32, w: u32, h: u32, colour: [u8; 3]) {

@@ -283,18 +283,11 @@ pub fn import(
                 }
                 Kind::Point => {
                     let name = b.unique_name("light", &name);
-                    b.light(LightDesc::Point {
-                        name,
-                        position: position.to_array(),
-                        power: Some(intensity.map(|i| 4.0 * std::f32::consts::PI * i)),
-                        lumens: None,
-                        candela: None,
-                        color: None,
-                        ies: None,
-                        look_at: None,
-                        rotation_deg: None,
-                        ies_data: None,
-                    });
+                    b.light(LightDesc::point(
+                        &name,
+                        position.to_array(),
+                        intensity.map(|i| 4.0 * std::f32::consts::PI * i),
+                    ));
                 }
                 Kind::Spot {
                     inner_cone_angle,

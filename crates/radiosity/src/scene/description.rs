@@ -353,18 +353,11 @@ impl LightDesc {
 
     /// An IES luminaire at `position` with the LM-63 text `data`, aimed straight down.
     pub fn ies(name: &str, position: [f32; 3], data: String) -> Self {
-        LightDesc::Point {
-            name: name.into(),
-            position,
-            power: None,
-            lumens: None,
-            candela: None,
-            color: None,
-            ies: None,
-            look_at: None,
-            rotation_deg: None,
-            ies_data: Some(data),
+        let mut light = Self::point(name, position, [0.0; 3]);
+        if let LightDesc::Point { power, ies_data, .. } = &mut light {
+            (*power, *ies_data) = (None, Some(data));
         }
+        light
     }
 
     /// Whether the light is an IES luminaire (`ies` or `ies_data` given).
