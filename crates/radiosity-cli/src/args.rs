@@ -201,6 +201,8 @@ pub(crate) struct SceneArgs {
     pub(crate) shadow_rays: Option<u32>,
     #[arg(long, help = help("adaptive_shadow_rays"))]
     pub(crate) adaptive_shadow_rays: Option<bool>,
+    #[arg(long, help = help("shaft_culling"))]
+    pub(crate) shaft_culling: Option<bool>,
     #[arg(long, help = help("hemicube_resolution"))]
     pub(crate) hemicube_resolution: Option<u32>,
     #[arg(long, help = help("seed"))]
@@ -299,6 +301,7 @@ impl SceneArgs {
             max_iterations,
             shadow_rays,
             adaptive_shadow_rays,
+            shaft_culling,
             hemicube_resolution,
             seed,
             adaptive_threshold,

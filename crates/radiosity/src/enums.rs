@@ -113,6 +113,8 @@ named_enum! {
         Average => ("average", "average of the elements around each vertex (weighted by inverse square distance)"),
         /// Gathered at each vertex from the solution (Wallace et al. 1989).
         Gather => ("gather", "gathered at each vertex from lights and the solution's patches with shadow rays (Wallace et al. 1989)"),
+        /// Direct light from emitters and lights evaluated at each vertex, indirect averaged.
+        Direct => ("direct", "direct light from emitters and lights evaluated at each vertex with shadow rays, indirect light averaged from the elements"),
     }
 }
 

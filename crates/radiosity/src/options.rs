@@ -71,6 +71,8 @@ options! {
         "shadow rays per element–patch pair for ray-cast visibility (rounded to a square)";
     "adaptive_shadow_rays", Solve, Rule::Any,
         "ray-cast visibility: cast a quarter of the shadow rays first (one per 2×2 block of strata) and the rest only for pairs they find partly visible (an even square root of shadow_rays, at least 4)";
+    "shaft_culling", Solve, Rule::Any,
+        "ray-cast visibility: pairs whose shaft (the convex hull of receiver and source) no surface crosses take the unoccluded factor with no shadow rays (Haines & Wallace 1991)";
     "hemicube_resolution", Solve, Rule::Range("between 8 and 4096", |v| (8.0..=4096.0).contains(&v)),
         "hemicube top-face resolution, pixels";
     "seed", Solve, Rule::Any,

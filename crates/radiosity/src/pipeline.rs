@@ -18,7 +18,7 @@ use crate::prepared::{Camera, PreparedScene};
 use crate::render::{DisplayMesh, ShadingSettings};
 use crate::scene::Settings;
 use crate::solve::hierarchical::{HierarchicalSettings, final_gather::FinalGather};
-use crate::solve::{self, EnergyBalance, Progress, Solution, SolveSettings, vertex_gather};
+use crate::solve::{self, EnergyBalance, Progress, Solution, SolveSettings, vertex_direct, vertex_gather};
 
 pub use crate::solve::{DEFAULT_COLUMN_CACHE_LIMIT, DEFAULT_MATRIX_MEMORY_LIMIT};
 
@@ -78,6 +78,7 @@ pub fn solve_settings(s: &Settings) -> SolveSettings {
             method: s.form_factors,
             shadow_rays: s.shadow_rays,
             adaptive_shadow_rays: s.adaptive_shadow_rays,
+            shaft_culling: s.shaft_culling,
             hemicube_resolution: s.hemicube_resolution,
             seed: s.seed,
         },
@@ -120,6 +121,7 @@ pub fn write_stage_settings(file: &mut Settings, st: &StageSettings) {
     file.form_factors = s.form_factors.method;
     file.shadow_rays = s.form_factors.shadow_rays;
     file.adaptive_shadow_rays = s.form_factors.adaptive_shadow_rays;
+    file.shaft_culling = s.form_factors.shaft_culling;
     file.hemicube_resolution = s.form_factors.hemicube_resolution;
     file.seed = s.form_factors.seed;
     file.threshold = s.threshold;
@@ -284,6 +286,14 @@ pub fn display_mesh<'a>(
                 vertex_gather::display_values(mesh, solution, &gathered, ambient),
             )
         }
+        Shading::Gouraud if display.vertex_radiosity == VertexRadiosity::Direct => {
+            let direct = vertex_direct::gather_direct(scene, mesh, &vertex_direct::settings_for(display.seed));
+            DisplayMesh::with_vertex_values(
+                mesh,
+                values(),
+                vertex_direct::display_values(mesh, solution, &direct, ambient),
+            )
+        }
         _ => DisplayMesh::new(mesh, solution, ambient),
     }
 }
@@ -297,12 +307,17 @@ pub fn gathered_vertex_values(
     display: &ShadingSettings,
     ambient: bool,
 ) -> Option<Vec<Rgb>> {
-    let gathers = (display.vertex_radiosity == VertexRadiosity::Gather && display.shading == Shading::Gouraud)
-        || display.shading == Shading::Quadratic;
-    gathers.then(|| {
-        let g = vertex_gather::gather(scene, mesh, solution, &vertex_gather::settings_for(display.seed));
-        vertex_gather::display_values(mesh, solution, &g, ambient)
-    })
+    match (display.shading, display.vertex_radiosity) {
+        (Shading::Gouraud, VertexRadiosity::Direct) => {
+            let direct = vertex_direct::gather_direct(scene, mesh, &vertex_direct::settings_for(display.seed));
+            Some(vertex_direct::display_values(mesh, solution, &direct, ambient))
+        }
+        (Shading::Gouraud, VertexRadiosity::Gather) | (Shading::Quadratic, _) => {
+            let g = vertex_gather::gather(scene, mesh, solution, &vertex_gather::settings_for(display.seed));
+            Some(vertex_gather::display_values(mesh, solution, &g, ambient))
+        }
+        _ => None,
+    }
 }
 
 /// The scene's cameras, or [`default_camera`] when it has none.
@@ -494,7 +509,7 @@ impl Default for ImageSettings {
             edge_supersampling: 8,
             path_samples: 256,
             shading: Shading::Gouraud,
-            vertex_radiosity: VertexRadiosity::Average,
+            vertex_radiosity: VertexRadiosity::Direct,
             ambient: true,
             gather_rays: 64,
             seed: 1,

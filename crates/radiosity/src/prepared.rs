@@ -2,12 +2,14 @@
 //! for ray casting with their BVH, and cameras. Built once from a [`SceneDescription`]; read-only
 //! afterwards. It holds no settings: each later stage takes its own.
 
+use std::sync::OnceLock;
+
 use glam::Vec3;
 
 use crate::color::Rgb;
 use crate::error::SceneError;
 use crate::geometry;
-use crate::ray::{self, RayBackend, RayCaster, Triangle};
+use crate::ray::{self, RayBackend, RayCaster, Triangle, shaft::Blockers};
 use crate::scene::{LightDesc, LightOutput, SceneDescription, load::check_description};
 
 pub use crate::photometry::SpotCone;
@@ -132,6 +134,8 @@ pub struct PreparedScene {
     pub bounds: (Vec3, Vec3),
     /// Whether the description gave any output in lm, cd or lm/m² (results are then in lux).
     pub photometric: bool,
+    /// The surfaces under a BVH for shaft culling, built on first use.
+    blockers: OnceLock<Blockers>,
 }
 
 impl PreparedScene {
@@ -218,6 +222,7 @@ impl PreparedScene {
             caster,
             bounds: (lo, hi),
             photometric: desc.is_photometric(),
+            blockers: OnceLock::new(),
         })
     }
 
@@ -235,6 +240,12 @@ impl PreparedScene {
     /// does not hit that surface again. Every stage that casts rays offsets them by this.
     pub fn ray_offset(&self) -> f32 {
         1e-5 * self.scale()
+    }
+
+    /// The surfaces under a BVH for shaft queries ([`crate::ray::shaft`]), built on first use.
+    pub fn blockers(&self) -> &Blockers {
+        self.blockers
+            .get_or_init(|| Blockers::new(self.surfaces.iter().map(|s| (s.vertices.as_slice(), s.normal))))
     }
 
     /// Total emitted power Σ E·A of the surfaces plus the lights' power, W per channel.

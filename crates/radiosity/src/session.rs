@@ -38,7 +38,7 @@ use crate::render::LinearImage;
 use crate::scene::SceneDescription;
 use crate::solve::matrix::{FormFactorMatrix, Sweeps};
 use crate::solve::progressive::{Shooter, Shot};
-use crate::solve::{self, Progress, Solution, SolveSettings, Sources, vertex_gather};
+use crate::solve::{self, Progress, Solution, SolveSettings, Sources, vertex_direct, vertex_gather};
 
 /// A cloneable stop request: set it from any thread (a Ctrl-C handler, a button, a timer) and
 /// the session stops at the next check, keeping the work done so far. Long single steps
@@ -972,6 +972,10 @@ fn marks(
                 VertexRadiosity::Gather => {
                     let gathered = vertex_gather::gather(scene, mesh, solution, &gather);
                     vertex_gather::display_values(mesh, solution, &gathered, true)
+                }
+                VertexRadiosity::Direct => {
+                    let direct = vertex_direct::gather_direct(scene, mesh, &vertex_direct::settings_for(gather.seed));
+                    vertex_direct::display_values(mesh, solution, &direct, true)
                 }
             };
             refining.elements_to_refine_with(&values, &vertex, adaptive)

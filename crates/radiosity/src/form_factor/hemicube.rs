@@ -614,6 +614,7 @@ mod tests {
             method: crate::enums::FormFactorMethod::Hemicube,
             shadow_rays: 1,
             adaptive_shadow_rays: false,
+            shaft_culling: false,
             hemicube_resolution: res,
             seed: 0,
         }

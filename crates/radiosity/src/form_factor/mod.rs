@@ -23,6 +23,9 @@ pub struct FormFactorSettings {
     /// Ray-cast visibility: a pilot of a quarter of the rays first, the rest only for pairs the
     /// pilot finds partly visible ([`ray_cast::Source::adaptive`]).
     pub adaptive_shadow_rays: bool,
+    /// Ray-cast visibility: pairs whose shaft no surface crosses take no shadow rays
+    /// ([`crate::ray::shaft`]).
+    pub shaft_culling: bool,
     /// Hemicube top-face resolution, pixels.
     pub hemicube_resolution: u32,
     pub seed: u64,

@@ -12,6 +12,7 @@ use crate::geometry;
 use crate::mesh::{ElementId, Mesh, PatchId};
 use crate::prepared::PreparedScene;
 use crate::ray::RayCaster;
+use crate::ray::shaft::{Blockers, Shaft};
 
 /// Ray-cast engine.
 pub struct RayCastEngine<'a> {
@@ -19,6 +20,8 @@ pub struct RayCastEngine<'a> {
     mesh: &'a Mesh,
     strata: u32,
     adaptive: bool,
+    /// The surfaces for shaft culling, or `None` to cast rays for every pair.
+    blockers: Option<&'a Blockers>,
     seed: u64,
     /// Ray offset from surfaces, m.
     epsilon: f32,
@@ -31,6 +34,7 @@ impl<'a> RayCastEngine<'a> {
             mesh,
             strata: strata_for(settings.shadow_rays),
             adaptive: settings.adaptive_shadow_rays,
+            blockers: settings.shaft_culling.then(|| scene.blockers()),
             seed: settings.seed,
             epsilon: scene.ray_offset(),
         }
@@ -44,50 +48,75 @@ impl<'a> RayCastEngine<'a> {
             adaptive: self.adaptive,
         }
     }
-}
 
-impl FormFactorEngine for RayCastEngine<'_> {
-    fn element_to_patch_column(&self, p: PatchId, out: &mut [f32]) -> u64 {
-        let patch = &self.mesh.patches[p.0 as usize];
-        let source = self.source();
-        out.par_iter_mut()
-            .enumerate()
-            .with_min_len(64)
-            .map_init(Vec::new, |scratch, (j, f)| {
-                let e = &self.mesh.elements[j];
-                if e.patch == p {
-                    *f = 0.0;
-                    return 0;
-                }
-                let mut rng = pair_rng(self.seed, 1, j as u64, p.0 as u64);
-                let (ff, rays) =
-                    source.point_to_polygon(e.center, e.normal, &patch.polygon, patch.normal, &mut rng, scratch);
-                *f = ff;
-                rays
-            })
-            .sum()
+    /// Shaft tests' slack, m: a tenth of the ray offset.
+    fn shaft_tolerance(&self) -> f32 {
+        0.1 * self.epsilon
     }
 
-    fn element_row(&self, i: ElementId, out: &mut [f32]) -> u64 {
-        let receiver = &self.mesh.elements[i.0 as usize];
+    /// F(element j → patch `p`) for the elements j of receiving patch `q`, written to `out`.
+    fn patch_pair_column(&self, p: PatchId, q: PatchId, out: &mut [f32], scratch: &mut ColumnScratch) -> u64 {
+        let source_patch = &self.mesh.patches[p.0 as usize];
+        let receiver = &self.mesh.patches[q.0 as usize];
+        let faces = |a: &[Vec3], n: Vec3, b: &[Vec3]| b.iter().any(|v| (*v - a[0]).dot(n) > 0.0);
+        if p == q
+            || !faces(&source_patch.polygon, source_patch.normal, &receiver.polygon)
+            || !faces(&receiver.polygon, receiver.normal, &source_patch.polygon)
+        {
+            // Every element lies behind the source or has the source below its horizon.
+            out.fill(0.0);
+            return 0;
+        }
         let source = self.source();
-        let mut scratch = Vec::new();
-        let mut rays = 0;
-        for (j, f) in out.iter_mut().enumerate() {
-            if j == i.0 as usize {
-                *f = 0.0;
-                continue;
-            }
-            let e = &self.mesh.elements[j];
-            let polygon = self.mesh.element_polygon(e);
-            let mut rng = pair_rng(self.seed, 2, i.0 as u64, j as u64);
-            let (ff, r) = source.point_to_polygon(
-                receiver.center,
+        let tolerance = self.shaft_tolerance();
+        // Candidate blockers of the whole receiving patch: the shaft from its polygon, lifted to
+        // the ray origins, to the source holds every element's shaft.
+        let ColumnScratch {
+            shaft,
+            lifted,
+            candidates,
+            polygon,
+        } = scratch;
+        candidates.clear();
+        if let Some(blockers) = self.blockers {
+            lifted.clear();
+            lifted.extend(receiver.polygon.iter().map(|v| *v + receiver.normal * self.epsilon));
+            shaft.set(
+                &source_patch.polygon,
+                source_patch.normal,
+                lifted,
                 receiver.normal,
-                polygon.as_slice(),
+                tolerance,
+            );
+            blockers.candidates(shaft, candidates);
+        }
+        let emits = source_patch.emission.max_element() > 0.0;
+        let mut rays = 0;
+        for (k, f) in out.iter_mut().enumerate() {
+            let j = receiver.elements.start as usize + k;
+            let e = &self.mesh.elements[j];
+            let clear = self.blockers.is_some_and(|blockers| {
+                candidates.is_empty()
+                    || candidates.len() <= MAX_ELEMENT_CANDIDATES && {
+                        let origin = e.center + e.normal * self.epsilon;
+                        shaft.pyramid(origin, e.normal, &source_patch.polygon, source_patch.normal, tolerance);
+                        !candidates.iter().any(|&c| blockers.may_block(shaft, c))
+                    }
+            });
+            let mut rng = pair_rng(self.seed, 1, j as u64, p.0 as u64);
+            let visibility = match clear {
+                true => Visibility::Clear,
+                false if emits => Visibility::Rays,
+                false => Visibility::RaysOrPilot,
+            };
+            let (ff, r, _) = source.factor(
+                e.center,
                 e.normal,
+                &source_patch.polygon,
+                source_patch.normal,
+                visibility,
                 &mut rng,
-                &mut scratch,
+                polygon,
             );
             *f = ff;
             rays += r;
@@ -95,6 +124,108 @@ impl FormFactorEngine for RayCastEngine<'_> {
         rays
     }
 }
+
+/// Per-thread storage of [`RayCastEngine::patch_pair_column`].
+#[derive(Default)]
+struct ColumnScratch {
+    shaft: Shaft,
+    lifted: Vec<Vec3>,
+    candidates: Vec<u32>,
+    polygon: Vec<Vec3>,
+}
+
+impl FormFactorEngine for RayCastEngine<'_> {
+    fn element_to_patch_column(&self, p: PatchId, out: &mut [f32]) -> u64 {
+        // One task per receiving patch: its elements share one shaft's candidate blockers.
+        let mut groups = Vec::with_capacity(self.mesh.patches.len());
+        let mut rest = out;
+        for (q, patch) in self.mesh.patches.iter().enumerate() {
+            let (head, tail) = rest.split_at_mut(patch.elements.len());
+            groups.push((PatchId(q as u32), head));
+            rest = tail;
+        }
+        groups
+            .into_par_iter()
+            .map_init(ColumnScratch::default, |scratch, (q, out)| {
+                self.patch_pair_column(p, q, out, scratch)
+            })
+            .sum()
+    }
+
+    fn element_row(&self, i: ElementId, out: &mut [f32]) -> u64 {
+        let receiver = &self.mesh.elements[i.0 as usize];
+        let source = self.source();
+        let origin = receiver.center + receiver.normal * self.epsilon;
+        let mut scratch = Vec::new();
+        let mut shaft = Shaft::default();
+        let mut rays = 0;
+        for patch in &self.mesh.patches {
+            // A source patch whose shaft to this receiver no surface crosses: all its elements
+            // are wholly visible, since each lies inside the patch.
+            let clear = self.blockers.is_some_and(|blockers| {
+                shaft.pyramid(
+                    origin,
+                    receiver.normal,
+                    &patch.polygon,
+                    patch.normal,
+                    self.shaft_tolerance(),
+                );
+                blockers.is_clear(&shaft)
+            });
+            let visibility = match clear {
+                true => Visibility::Clear,
+                false if patch.emission.max_element() > 0.0 => Visibility::Rays,
+                false => Visibility::RaysOrPilot,
+            };
+            for j in patch.elements.clone() {
+                let j = j as usize;
+                let f = &mut out[j];
+                if j == i.0 as usize {
+                    *f = 0.0;
+                    continue;
+                }
+                let e = &self.mesh.elements[j];
+                let polygon = self.mesh.element_polygon(e);
+                let mut rng = pair_rng(self.seed, 2, i.0 as u64, j as u64);
+                let (ff, r, _) = source.factor(
+                    receiver.center,
+                    receiver.normal,
+                    polygon.as_slice(),
+                    e.normal,
+                    visibility,
+                    &mut rng,
+                    &mut scratch,
+                );
+                *f = ff;
+                rays += r;
+            }
+        }
+        rays
+    }
+}
+
+/// How a pair's visibility is found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Visibility {
+    /// Shadow rays: the pilot, and the rest where it disagrees.
+    Rays,
+    /// As `Rays`, but a pair whose unoccluded factor is below [`SMALL_FACTOR`] keeps the
+    /// pilot's estimate: for sources that do not emit, whose share of what a receiver gathers is
+    /// then as small.
+    RaysOrPilot,
+    /// Known unoccluded (a clear shaft): no rays.
+    Clear,
+}
+
+/// Unoccluded factor below which a partly visible pair from a non-emitting source keeps the
+/// pilot's visibility ([`Visibility::RaysOrPilot`]): such a source fills under 0.1 % of the
+/// receiver's hemisphere, so the pilot's 2×2-stratified estimate moves the receiver by far less
+/// than the solve's own stopping threshold (1 % of the power by default).
+pub const SMALL_FACTOR: f32 = 1e-3;
+
+/// Receiving patches with more candidate blockers than this skip the per-element shaft test
+/// and cast rays: so many candidates rarely all miss a smaller shaft.
+const MAX_ELEMENT_CANDIDATES: usize = 16;
 
 /// A deterministic generator per (receiver, source) pair, so results do not depend on the
 /// order or thread in which pairs are computed.
@@ -152,6 +283,22 @@ impl Source<'_> {
         rng: &mut impl Rng,
         scratch: &mut Vec<Vec3>,
     ) -> (f32, u64, f32) {
+        self.factor(point, normal, polygon, polygon_normal, Visibility::Rays, rng, scratch)
+    }
+
+    /// The factor with visibility found as `visibility` says: `(factor, rays cast, unoccluded
+    /// factor)`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn factor(
+        &self,
+        point: Vec3,
+        normal: Vec3,
+        polygon: &[Vec3],
+        polygon_normal: Vec3,
+        visibility: Visibility,
+        rng: &mut impl Rng,
+        scratch: &mut Vec<Vec3>,
+    ) -> (f32, u64, f32) {
         // The source emits from its front only.
         if (point - polygon[0]).dot(polygon_normal) <= 0.0 {
             return (0.0, 0, 0.0);
@@ -163,6 +310,9 @@ impl Source<'_> {
         let unoccluded = analytic::point_to_polygon(point, normal, polygon, scratch);
         if unoccluded <= 0.0 {
             return (0.0, 0, 0.0);
+        }
+        if visibility == Visibility::Clear {
+            return (unoccluded, 0, unoccluded);
         }
         // Visibility: the fraction of the source's differential form factor that shadow rays to
         // stratified, jittered points reach, each sample weighted by cosθ·cosθ'/r² (a ratio
@@ -193,6 +343,9 @@ impl Source<'_> {
             }
             if let Some(all) = tally.unanimous() {
                 return (if all { unoccluded } else { 0.0 }, tally.rays, unoccluded);
+            }
+            if visibility == Visibility::RaysOrPilot && unoccluded < SMALL_FACTOR && tally.total > 0.0 {
+                return (unoccluded * tally.visible / tally.total, tally.rays, unoccluded);
             }
             for sj in 0..k {
                 for si in 0..k {

@@ -328,3 +328,57 @@ fn adaptive_visibility_matches_full_sampling_with_fewer_rays() {
     assert!(adaptive < coarse, "adaptive {adaptive} vs 4 rays {coarse}");
     assert!(adaptive < 2.0 * full, "adaptive {adaptive} vs 16 rays {full}");
 }
+
+#[test]
+fn shaft_culling_changes_no_factor_and_casts_fewer_rays() {
+    // Brute-force twin: a clear shaft stands for rays that would all arrive, and every other pair
+    // casts the same seeded rays, so columns and rows must agree exactly.
+    let scene = testing::prepare(&crate::scene::builtin::builtin("cornell-box").unwrap());
+    let mesh = testing::mesh(&scene, 0.1, 0.25);
+    let base = testing::solve_settings(
+        crate::enums::Solver::Progressive,
+        crate::enums::FormFactorMethod::RayCast,
+        1e-3,
+    )
+    .form_factors;
+    let engine = |shaft_culling| RayCastEngine::new(&scene, &mesh, FormFactorSettings { shaft_culling, ..base });
+    // Equal, but for grazing pairs: a receiver within about 1° of the source's plane (the Cornell
+    // box's walls are slightly folded; a floor element sees a block's side edge-on). Their rays
+    // meet the source's own surface short of the target, as rounding at a grazing angle moves
+    // the hit by more than the ray offset, where the shaft rightly finds nothing in between.
+    let grazing = |receiver: Vec3, source: &[Vec3], source_normal: Vec3| {
+        let centre = geometry::centroid(source);
+        (receiver - centre).dot(source_normal).abs() < 0.02 * (receiver - centre).length()
+    };
+    let (culled, plain) = (engine(true), engine(false));
+    let n = mesh.elements.len();
+    let (mut fewer, mut all) = (0u64, 0u64);
+    for p in 0..mesh.patches.len() {
+        let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+        fewer += culled.element_to_patch_column(crate::mesh::PatchId(p as u32), &mut a);
+        all += plain.element_to_patch_column(crate::mesh::PatchId(p as u32), &mut b);
+        let source = &mesh.patches[p];
+        for (j, (x, y)) in a.iter().zip(&b).enumerate() {
+            let graze = grazing(mesh.elements[j].center, &source.polygon, source.normal);
+            assert!(
+                x == y || graze,
+                "column of patch {p}, element {j}: {x} with culling, {y} without"
+            );
+        }
+    }
+    for i in (0..n).step_by(17) {
+        let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+        culled.element_row(crate::mesh::ElementId(i as u32), &mut a);
+        plain.element_row(crate::mesh::ElementId(i as u32), &mut b);
+        for (j, (x, y)) in a.iter().zip(&b).enumerate() {
+            let e = &mesh.elements[j];
+            let graze = grazing(mesh.elements[i].center, mesh.element_polygon(e).as_slice(), e.normal);
+            assert!(
+                x == y || graze,
+                "row of element {i}, element {j}: {x} with culling, {y} without"
+            );
+        }
+    }
+    // Many pairs in a box with two blocks see each other whole.
+    assert!(fewer * 4 < all * 3, "{fewer} rays with culling, {all} without");
+}

@@ -58,7 +58,7 @@ impl Default for AdaptiveSettings {
             min_element_size: 0.005,
             max_level: 4,
             max_rounds: 4,
-            criterion: Criterion::Gouraud(crate::enums::VertexRadiosity::Average),
+            criterion: Criterion::Gouraud(crate::enums::VertexRadiosity::Direct),
         }
     }
 }
@@ -412,6 +412,8 @@ mod tests {
         desc.settings.adaptive_absolute = abs;
         desc.settings.min_element_size = 0.002;
         desc.settings.max_subdivisions = levels;
+        // The error measured is that of Gouraud over averaged vertices: refine for that display.
+        desc.settings.vertex_radiosity = crate::enums::VertexRadiosity::Average;
         let scene = testing::prepare(&desc);
         let s = testing::solve_settings(Solver::Progressive, FormFactorMethod::RayCast, 1e-4);
         let (mesh, solution, _) = crate::pipeline::mesh_and_solve(

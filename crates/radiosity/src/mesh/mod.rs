@@ -45,7 +45,7 @@ impl MeshSettings {
                 min_element_size,
                 max_level: 3,
                 max_rounds: 3,
-                criterion: adaptive::Criterion::Gouraud(crate::enums::VertexRadiosity::Average),
+                criterion: adaptive::Criterion::Gouraud(crate::enums::VertexRadiosity::Direct),
             },
             discontinuity: discontinuity::DiscontinuitySettings::new(element_size, patch_size, min_element_size),
         }

@@ -7,6 +7,7 @@ pub mod brute_force;
 #[cfg(feature = "embree")]
 pub mod embree;
 pub mod obvhs;
+pub mod shaft;
 
 use glam::Vec3;
 

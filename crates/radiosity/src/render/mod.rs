@@ -25,7 +25,8 @@ pub use image::{Exposure, LinearImage, ToneMap};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShadingSettings {
     pub shading: crate::enums::Shading,
-    /// Gouraud vertex values: averaged from the elements, or gathered at each vertex.
+    /// Gouraud vertex values: averaged from the elements, gathered at each vertex, or direct light
+    /// at each vertex and the rest averaged (the default).
     pub vertex_radiosity: crate::enums::VertexRadiosity,
     /// Seed of the vertex gather's shadow rays and of pixel jitter.
     pub seed: u64,
@@ -38,7 +39,7 @@ impl Default for ShadingSettings {
     fn default() -> Self {
         ShadingSettings {
             shading: crate::enums::Shading::Gouraud,
-            vertex_radiosity: crate::enums::VertexRadiosity::Average,
+            vertex_radiosity: crate::enums::VertexRadiosity::Direct,
             seed: 1,
             filter: filter::Filter::default(),
         }

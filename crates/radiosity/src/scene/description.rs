@@ -94,6 +94,8 @@ pub struct Settings {
     /// Ray-cast visibility: a quarter of the shadow rays first, the rest only where they
     /// disagree.
     pub adaptive_shadow_rays: bool,
+    /// Ray-cast visibility: no shadow rays for pairs whose shaft no surface crosses.
+    pub shaft_culling: bool,
     /// Hemicube top-face resolution in pixels.
     pub hemicube_resolution: u32,
     /// Seed of every random choice (shadow-ray jitter); same seed, same image.
@@ -140,6 +142,7 @@ impl Default for Settings {
             max_iterations: 100_000,
             shadow_rays: 16,
             adaptive_shadow_rays: true,
+            shaft_culling: true,
             hemicube_resolution: 128,
             seed: 1,
             shading: Shading::Gouraud,
@@ -147,7 +150,7 @@ impl Default for Settings {
             hierarchical_min_area: 0.0,
             hierarchical_tolerance: 1e-3,
             hierarchical_final_gather: true,
-            vertex_radiosity: VertexRadiosity::Average,
+            vertex_radiosity: VertexRadiosity::Direct,
             filter: crate::enums::PixelFilter::DEFAULT,
             filter_radius: 0.0,
             filter_stddev: crate::enums::PixelFilter::DEFAULT_STDDEV,

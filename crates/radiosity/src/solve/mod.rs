@@ -13,6 +13,7 @@ pub mod jacobi;
 pub mod matrix;
 pub mod openings;
 pub mod progressive;
+pub mod vertex_direct;
 pub mod vertex_gather;
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -59,6 +60,7 @@ impl Default for SolveSettings {
                 method: crate::enums::FormFactorMethod::RayCast,
                 shadow_rays: 16,
                 adaptive_shadow_rays: true,
+                shaft_culling: true,
                 hemicube_resolution: 128,
                 seed: 1,
             },

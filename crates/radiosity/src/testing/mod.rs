@@ -198,6 +198,7 @@ pub fn solve_settings(
             method,
             shadow_rays: 16,
             adaptive_shadow_rays: true,
+            shaft_culling: true,
             hemicube_resolution: 128,
             seed: 1,
         },
