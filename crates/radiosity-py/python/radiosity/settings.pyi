@@ -9,7 +9,7 @@ MeshingName = Literal['uniform', 'adaptive', 'discontinuity', 'discontinuity-ada
 SolverName = Literal['progressive', 'jacobi', 'gauss-seidel', 'hierarchical']
 FormFactorsName = Literal['ray-cast', 'hemicube']
 ShadingName = Literal['flat', 'gouraud', 'quadratic']
-VertexRadiosityName = Literal['average', 'gather']
+VertexRadiosityName = Literal['average', 'gather', 'direct']
 FilterName = Literal['box', 'tent', 'gaussian', 'mitchell']
 
 
@@ -65,6 +65,11 @@ class Settings(TypedDict, total=False):
     strata) and the rest only for pairs they find partly visible (an even square root of
     shadow_rays, at least 4) (solve stage; default True)"""
 
+    shaft_culling: bool
+    """ray-cast visibility: pairs whose shaft (the convex hull of receiver and source) no
+    surface crosses take the unoccluded factor with no shadow rays (Haines & Wallace 1991)
+    (solve stage; default True)"""
+
     hemicube_resolution: int
     """hemicube top-face resolution, pixels (solve stage; default 128)"""
 
@@ -94,10 +99,11 @@ class Settings(TypedDict, total=False):
     """how element radiosities are shown: flat, gouraud or quadratic (quadratic also makes
     adaptive meshing judge the quadratic interpolation) (display stage; default 'gouraud')"""
 
-    vertex_radiosity: Literal['average', 'gather']
+    vertex_radiosity: Literal['average', 'gather', 'direct']
     """Gouraud vertex values (and the adaptive criterion's): average of the elements around
-    each vertex, or gather at the vertex from lights and the solution (display stage;
-    default 'average')"""
+    each vertex, gather at the vertex from lights and the solution, or direct light from
+    emitters and lights at the vertex with the rest averaged (display stage; default
+    'direct')"""
 
     filter: Literal['box', 'tent', 'gaussian', 'mitchell']
     """pixel reconstruction filter of every render mode (Mitsuba 3's rfilter names): box, tent,
