@@ -2,7 +2,8 @@
 //   1. the page loads without console errors and shows the scene;
 //   2. its pixels change while the solve runs and stop changing once paused;
 //   3. after a restart on a coarser mesh, once converged, the named camera's picture matches
-//      the CLI's `radiosity render --render radiosity` image of that camera (same size, same
+//      the CLI's `radiosity render --render radiosity --vertex-radiosity average` image of that
+//      camera (the page averages element values to its vertices; same size, same
 //      exposure), and "render this view" returns the server's image of the page's camera;
 //   4. halving the light's slider halves the linear radiance of the pixels it lights, with no
 //      new solve (no update frame, same iteration);
@@ -116,6 +117,7 @@ try {
   await page.evaluate((e) => viewer.setExposure(e), ev);
   const cliPng = path.join(outDir, 'cli.png');
   execFileSync(binary, ['render', 'cornell-box', '--element-size', String(COARSE), '--camera', camera, '--render', 'radiosity',
+    '--vertex-radiosity', 'average',
     '--width', String(W), '--height', String(H), '--exposure', String(ev), '-o', cliPng, '--quiet'], { stdio: 'inherit' });
   const viewerPixels = await pixels();
   const reference = await decodePng(page, cliPng);
@@ -130,6 +132,7 @@ try {
   await page.waitForTimeout(300);
   const filmicPng = path.join(outDir, 'cli-filmic.png');
   execFileSync(binary, ['render', 'cornell-box', '--element-size', String(COARSE), '--camera', camera, '--render', 'radiosity',
+    '--vertex-radiosity', 'average',
     '--width', String(W), '--height', String(H), '--exposure', String(ev), '--tonemap', 'filmic', '-o', filmicPng, '--quiet'],
   { stdio: 'inherit' });
   const f = diffStats(await pixels(), await decodePng(page, filmicPng));
@@ -152,7 +155,11 @@ try {
     ctx.drawImage(img, 0, 0);
     return Array.from(ctx.getImageData(0, 0, c.width, c.height).data);
   });
-  const r = diffStats(rendered, reference);
+  // The server renders with the scene's display settings: the CLI's defaults.
+  const viewPng = path.join(outDir, 'cli-view.png');
+  execFileSync(binary, ['render', 'cornell-box', '--element-size', String(COARSE), '--camera', camera, '--render', 'radiosity',
+    '--width', String(W), '--height', String(H), '--exposure', String(ev), '-o', viewPng, '--quiet'], { stdio: 'inherit' });
+  const r = diffStats(rendered, await decodePng(page, viewPng));
   // Same renderer, solution and settings: only the camera's round trip through the page (f32
   // → JSON → f32) can differ, so within one 8-bit step on average.
   check(rendered.length === reference.length && r.mean <= 1.0,
