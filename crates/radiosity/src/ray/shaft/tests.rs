@@ -154,10 +154,9 @@ fn a_clear_shaft_lets_every_shadow_ray_through() {
                 let dist = d.length();
                 // A ray that grazes a slightly folded wall can meet the source's own surface just
                 // short of its target: that is the source, not a blocker.
-                let blocked = caster
+                caster
                     .closest_hit(origin, d / dist, dist - eps)
-                    .is_some_and(|hit| scene.triangle_surface[hit.triangle as usize] != source.surface);
-                blocked
+                    .is_some_and(|hit| scene.triangle_surface[hit.triangle as usize] != source.surface)
             });
             if is_clear {
                 clear += 1;
