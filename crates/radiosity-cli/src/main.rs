@@ -224,7 +224,7 @@ fn size_mesh(scene: &PreparedScene, settings: &mut StageSettings, target: usize)
     // Past this, a solver other than the hierarchical one takes minutes to hours.
     const LARGE: usize = 50_000;
     let solver = settings.solve.solver;
-    if n > LARGE && solver != Solver::Hierarchical {
+    if n > LARGE && !matches!(solver, Solver::Hierarchical | Solver::Auto) {
         eprintln!(
             "note: {n} elements: {solver}'s form factors grow as patches × elements; `--solver hierarchical` grows linearly"
         );

@@ -71,6 +71,9 @@ macro_rules! named_enum {
 named_enum! {
     /// How the radiosity system B = E + ρ F B is solved.
     pub enum Solver {
+        /// Progressive refinement for small problems, hierarchical radiosity for large ones
+        /// ([`crate::solve::resolve_solver`]).
+        Auto => ("auto", "progressive while patches × elements is at most 2·10⁷ (a few seconds of form factors), hierarchical beyond (the choice is printed)"),
         /// Progressive refinement, Cohen, Chen, Wallace & Greenberg 1988.
         Progressive => ("progressive", "progressive refinement: shoot the patch with most unshot power (Cohen et al. 1988)"),
         /// Full matrix, Jacobi iteration.

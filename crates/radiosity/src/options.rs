@@ -60,7 +60,7 @@ options! {
     "max_subdivisions", Mesh, Rule::Range("at most 8", |v| v <= 8.0),
         "adaptive meshing: most splits of a start element (each split quarters it)";
     "solver", Solve, Rule::Any,
-        "how B = E + ρFB is solved: progressive, jacobi, gauss-seidel or hierarchical";
+        "how B = E + ρFB is solved: auto (progressive up to 2·10⁷ element–patch pairs, hierarchical beyond), progressive, jacobi, gauss-seidel or hierarchical";
     "form_factors", Solve, Rule::Any,
         "how form factors are computed: ray-cast or hemicube";
     "threshold", Solve, Rule::Range("in (0, 1)", |v| v > 0.0 && v < 1.0),

@@ -6,7 +6,7 @@
 use std::time::Duration;
 
 use crate::color::Rgb;
-use crate::enums::{Shading, VertexRadiosity};
+use crate::enums::{Shading, Solver, VertexRadiosity};
 use crate::error::SolveError;
 use crate::form_factor::FormFactorSettings;
 use crate::mesh::adaptive::{AdaptiveSettings, Criterion};
@@ -453,7 +453,14 @@ pub fn summary(mesh: &Mesh, solution: &Solution, settings: &SolveSettings, b: &E
         rays_per_s / 1e6,
         ff,
         s.form_factor_bytes as f64 / (1u64 << 20) as f64,
-        settings.solver,
+        match settings.solver {
+            Solver::Auto => format!(
+                "{} (auto: {} element–patch pairs)",
+                solve::resolve_solver(Solver::Auto, mesh),
+                mesh.patches.len() as u64 * mesh.elements.len() as u64
+            ),
+            solver => solver.to_string(),
+        },
         s.iterations,
         s.solve_time.as_secs_f64(),
         if s.cancelled { " (interrupted)" } else { "" },

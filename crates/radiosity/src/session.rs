@@ -582,8 +582,10 @@ impl Driver {
             light_irradiance: form_factor::point_light::element_irradiance(scene, mesh),
             light_power: scene.lights.iter().map(|l| l.power).sum(),
         };
-        let solver = match solve.solver {
-            Solver::Progressive => SolverState::Progressive(Box::new(Shooter::new(mesh, &sources, solve))),
+        let solver = match solve::resolve_solver(solve.solver, mesh) {
+            Solver::Auto | Solver::Progressive => {
+                SolverState::Progressive(Box::new(Shooter::new(mesh, &sources, solve)))
+            }
             Solver::Jacobi | Solver::GaussSeidel => SolverState::Matrix {
                 matrix: None,
                 sweeps: None,

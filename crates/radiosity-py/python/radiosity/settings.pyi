@@ -6,7 +6,7 @@ from typing import Literal, TypedDict
 
 ModeName = Literal['radiosity', 'indirect', 'gather', 'whitted', 'path']
 MeshingName = Literal['uniform', 'adaptive', 'discontinuity', 'discontinuity-adaptive']
-SolverName = Literal['progressive', 'jacobi', 'gauss-seidel', 'hierarchical']
+SolverName = Literal['auto', 'progressive', 'jacobi', 'gauss-seidel', 'hierarchical']
 FormFactorsName = Literal['ray-cast', 'hemicube']
 ShadingName = Literal['flat', 'gouraud', 'quadratic']
 VertexRadiosityName = Literal['average', 'gather', 'direct']
@@ -42,9 +42,10 @@ class Settings(TypedDict, total=False):
     """adaptive meshing: most splits of a start element (each split quarters it) (mesh stage;
     default 3)"""
 
-    solver: Literal['progressive', 'jacobi', 'gauss-seidel', 'hierarchical']
-    """how B = E + ρFB is solved: progressive, jacobi, gauss-seidel or hierarchical (solve
-    stage; default 'progressive')"""
+    solver: Literal['auto', 'progressive', 'jacobi', 'gauss-seidel', 'hierarchical']
+    """how B = E + ρFB is solved: auto (progressive up to 2·10⁷ element–patch pairs,
+    hierarchical beyond), progressive, jacobi, gauss-seidel or hierarchical (solve stage;
+    default 'auto')"""
 
     form_factors: Literal['ray-cast', 'hemicube']
     """how form factors are computed: ray-cast or hemicube (solve stage; default 'ray-cast')"""

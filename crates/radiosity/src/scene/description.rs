@@ -136,7 +136,7 @@ impl Default for Settings {
             adaptive_absolute: 0.05,
             min_element_size: 0.004,
             max_subdivisions: 3,
-            solver: Solver::Progressive,
+            solver: Solver::Auto,
             form_factors: FormFactorMethod::RayCast,
             threshold: 0.01,
             max_iterations: 100_000,

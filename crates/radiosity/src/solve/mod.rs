@@ -55,7 +55,7 @@ impl Default for SolveSettings {
     /// The scene file's defaults.
     fn default() -> Self {
         SolveSettings {
-            solver: Solver::Progressive,
+            solver: Solver::Auto,
             form_factors: FormFactorSettings {
                 method: crate::enums::FormFactorMethod::RayCast,
                 shadow_rays: 16,
@@ -216,8 +216,10 @@ pub fn solve(
         light_irradiance: form_factor::point_light::element_irradiance(scene, mesh),
         light_power: scene.lights.iter().map(|l| l.power).sum(),
     };
-    match settings.solver {
-        Solver::Progressive => Ok(progressive::solve(mesh, engine.as_ref(), &sources, settings, progress)),
+    match resolve_solver(settings.solver, mesh) {
+        Solver::Auto | Solver::Progressive => {
+            Ok(progressive::solve(mesh, engine.as_ref(), &sources, settings, progress))
+        }
         Solver::Hierarchical => Ok(hierarchical::solve(scene, mesh, &sources, settings, progress)),
         Solver::Jacobi | Solver::GaussSeidel => {
             let start = std::time::Instant::now();
@@ -234,6 +236,24 @@ pub fn solve(
             solution.stats.form_factor_bytes = matrix.bytes();
             Ok(solution)
         }
+    }
+}
+
+/// Element–patch pairs (patches × elements) up to which [`Solver::Auto`] picks progressive
+/// refinement: its form factors cost one pair each (a few seconds at this size on a laptop),
+/// while hierarchical radiosity's links grow linearly with the elements.
+pub const AUTO_PROGRESSIVE_PAIRS: u64 = 20_000_000;
+
+/// The solver that runs for `solver` on `mesh`: [`Solver::Auto`] becomes progressive refinement
+/// up to [`AUTO_PROGRESSIVE_PAIRS`] element–patch pairs and hierarchical radiosity beyond; the
+/// others stay as they are.
+pub fn resolve_solver(solver: Solver, mesh: &Mesh) -> Solver {
+    match solver {
+        Solver::Auto if (mesh.patches.len() as u64) * (mesh.elements.len() as u64) <= AUTO_PROGRESSIVE_PAIRS => {
+            Solver::Progressive
+        }
+        Solver::Auto => Solver::Hierarchical,
+        other => other,
     }
 }
 

@@ -365,3 +365,32 @@ fn bounce_limited_sweeps_add_up_to_the_converged_solution() {
         assert!((*a - *c).abs().max_element() < 1e-4 * max_b);
     }
 }
+
+#[test]
+fn auto_solver_is_progressive_up_to_the_pair_budget_and_hierarchical_beyond() {
+    use crate::solve::{AUTO_PROGRESSIVE_PAIRS, resolve_solver};
+    let scene = testing::prepare(&crate::scene::builtin::builtin("cornell-box").unwrap());
+    let mesh = testing::mesh(&scene, 0.05, 0.25);
+    assert_eq!(resolve_solver(Solver::Auto, &mesh), Solver::Progressive);
+    // Copies of one patch and element: only the counts matter. √(2·10⁷) ≈ 4472.1.
+    let sized = |patches: usize, elements: usize| crate::mesh::Mesh {
+        patches: vec![mesh.patches[0].clone(); patches],
+        elements: vec![mesh.elements[0].clone(); elements],
+        ..Default::default()
+    };
+    assert!(4472 * 4472 <= AUTO_PROGRESSIVE_PAIRS && 4473 * 4473 > AUTO_PROGRESSIVE_PAIRS);
+    assert_eq!(resolve_solver(Solver::Auto, &sized(4472, 4472)), Solver::Progressive);
+    assert_eq!(resolve_solver(Solver::Auto, &sized(4473, 4473)), Solver::Hierarchical);
+    for solver in [
+        Solver::Progressive,
+        Solver::Jacobi,
+        Solver::GaussSeidel,
+        Solver::Hierarchical,
+    ] {
+        assert_eq!(
+            resolve_solver(solver, &sized(4473, 4473)),
+            solver,
+            "an explicit choice stays"
+        );
+    }
+}
