@@ -18,8 +18,14 @@ fn data(name: &str) -> PathBuf {
 }
 
 fn solved() -> (Session, BakedMesh, scene::GltfSource) {
+    solved_with(|_| {})
+}
+
+/// [`solved`] with the scene file's settings changed by `edit`.
+fn solved_with(edit: impl FnOnce(&mut scene::Settings)) -> (Session, BakedMesh, scene::GltfSource) {
     let path = data("keep-scene.toml");
-    let desc = scene::load_file(&path).unwrap();
+    let mut desc = scene::load_file(&path).unwrap();
+    edit(&mut desc.settings);
     let settings = StageSettings::from_file(&desc.settings);
     let mut session = Session::new(desc, &settings).unwrap();
     session.run().unwrap();
@@ -319,7 +325,9 @@ fn vertex_radiosity_lies_within_the_solution_around_it() {
     // radiosity) are convex combinations of the elements around a vertex, so each baked vertex
     // lies between the least and the greatest element value on its surfaces within one element
     // (0.1 m) of it.
-    let (session, baked, source) = solved();
+    // Averaged vertices: the direct-light default evaluates at the vertex itself, which at a
+    // contact or border lies outside the range of the elements beside it.
+    let (session, baked, source) = solved_with(|s| s.vertex_radiosity = radiosity::VertexRadiosity::Average);
     let bytes = gltf_keep::to_glb(&source, session.scene(), &baked).unwrap();
     let out = gltf::Gltf::from_slice(&bytes).unwrap();
     let blob = out.blob.as_deref().unwrap();
