@@ -642,8 +642,12 @@ fn sizes_the_mesh_of_any_scene_to_an_element_count() {
     assert!(few.status.success(), "{}", String::from_utf8_lossy(&few.stderr));
     assert!(meshed_elements(&String::from_utf8_lossy(&few.stdout)) >= 17);
     assert!(String::from_utf8_lossy(&few.stderr).contains("below what the scene's 17 surfaces allow"));
-    // A large mesh for a solver that is not linear gets a note (one shot is enough to see it).
-    let large = solve(obj.as_os_str(), &["--size", "60000", "--max-iterations", "1"]);
+    // A large mesh for a solver that is not linear gets a note (one shot is enough to see it);
+    // the default, `auto`, picks the hierarchical solver there itself.
+    let large = solve(
+        obj.as_os_str(),
+        &["--size", "60000", "--max-iterations", "1", "--solver", "progressive"],
+    );
     assert!(large.status.success(), "{}", String::from_utf8_lossy(&large.stderr));
     assert!(String::from_utf8_lossy(&large.stderr).contains("`--solver hierarchical` grows linearly"));
     for (args, says) in [
