@@ -378,7 +378,7 @@ fn auto_solver_is_progressive_up_to_the_pair_budget_and_hierarchical_beyond() {
         elements: vec![mesh.elements[0].clone(); elements],
         ..Default::default()
     };
-    assert!(4472 * 4472 <= AUTO_PROGRESSIVE_PAIRS && 4473 * 4473 > AUTO_PROGRESSIVE_PAIRS);
+    const { assert!(4472 * 4472 <= AUTO_PROGRESSIVE_PAIRS && 4473 * 4473 > AUTO_PROGRESSIVE_PAIRS) };
     assert_eq!(resolve_solver(Solver::Auto, &sized(4472, 4472)), Solver::Progressive);
     assert_eq!(resolve_solver(Solver::Auto, &sized(4473, 4473)), Solver::Hierarchical);
     for solver in [
