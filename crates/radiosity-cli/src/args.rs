@@ -242,8 +242,8 @@ pub(crate) struct SceneArgs {
     #[arg(long)]
     pub(crate) matrix_memory_gib: Option<f64>,
 
-    /// Ray-casting backend.
-    #[arg(long, value_enum, default_value = "obvhs")]
+    /// Ray-casting backend (embree where the CLI is built with its `embree` feature).
+    #[arg(long, value_enum, default_value_t = RayBackend::DEFAULT)]
     pub(crate) ray_backend: RayBackend,
 
     /// No progress bar.

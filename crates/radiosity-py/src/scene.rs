@@ -382,7 +382,7 @@ impl Scene {
         }
         let inner = py
             .detach(|| -> Result<radiosity::Session, radiosity::Error> {
-                let prepared = PreparedScene::with_backend(&description, RayBackend::Obvhs)?;
+                let prepared = PreparedScene::with_backend(&description, RayBackend::DEFAULT)?;
                 if let Some(target) = size {
                     if target == 0 {
                         return Err(radiosity::SolveError::EmptyMesh.into());
@@ -414,7 +414,7 @@ impl Scene {
         debug_assert!(matches!(args.settings.mode, RenderMode::Whitted | RenderMode::Path));
         let description = &self.description;
         let prepared = py
-            .detach(|| PreparedScene::with_backend(description, RayBackend::Obvhs))
+            .detach(|| PreparedScene::with_backend(description, RayBackend::DEFAULT))
             .map_err(py_err)?;
         let camera = session::pick_camera(&prepared, camera)?;
         let settings = args.with_display(radiosity::pipeline::shading_settings(&description.settings));

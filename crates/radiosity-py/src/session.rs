@@ -745,7 +745,7 @@ impl Session {
         let inner = py
             .detach(|| -> Result<_, radiosity::Error> {
                 let saved = solution::decode(data)?;
-                radiosity::Session::resume(saved, RayBackend::Obvhs)
+                radiosity::Session::resume(saved, RayBackend::DEFAULT)
             })
             .map_err(py_err)?;
         Ok(Session::wrap(inner, name.to_string()))
@@ -762,7 +762,7 @@ impl Session {
         let inner = py
             .detach(|| -> Result<_, radiosity::Error> {
                 let saved = solution::read(&path)?;
-                radiosity::Session::resume(saved, RayBackend::Obvhs)
+                radiosity::Session::resume(saved, RayBackend::DEFAULT)
             })
             .map_err(|e| {
                 let err = py_err(e);

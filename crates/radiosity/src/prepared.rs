@@ -139,9 +139,9 @@ pub struct PreparedScene {
 }
 
 impl PreparedScene {
-    /// Checks and prepares a description with the default ray backend.
+    /// Checks and prepares a description with the default ray backend ([`RayBackend::DEFAULT`]).
     pub fn new(desc: &SceneDescription) -> Result<Self, PrepareError> {
-        Self::with_backend(desc, RayBackend::Obvhs)
+        Self::with_backend(desc, RayBackend::DEFAULT)
     }
 
     /// Checks and prepares a description with a chosen ray backend.

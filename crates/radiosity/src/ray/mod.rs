@@ -1,7 +1,8 @@
 //! Ray casting behind a small trait, so the acceleration structure can change.
 //!
-//! Backends: [`obvhs::ObvhsCaster`] (default, pure Rust, 8-wide compressed BVH), [`brute_force::BruteForce`]
-//! (every triangle, the tests' reference) and, with the `embree` feature, Intel Embree 3.
+//! Backends: [`obvhs::ObvhsCaster`] (pure Rust, 8-wide compressed BVH), [`brute_force::BruteForce`]
+//! (every triangle, the tests' reference) and, with the `embree` feature, Intel Embree 3, which
+//! is then the default ([`RayBackend::DEFAULT`]).
 
 pub mod brute_force;
 #[cfg(feature = "embree")]
@@ -44,12 +45,22 @@ crate::enums::named_enum! {
     /// Which ray-casting backend to build.
     pub enum RayBackend {
         /// obvhs 8-wide compressed BVH (pure Rust).
-        Obvhs => ("obvhs", "obvhs 8-wide compressed BVH (pure Rust, default)"),
+        Obvhs => ("obvhs", "obvhs 8-wide compressed BVH (pure Rust; the default without the embree feature)"),
         /// Every triangle for every ray: the reference for tests.
         BruteForce => ("brute-force", "test every triangle (reference for tests; slow)"),
         /// Intel Embree 3 (cargo feature `embree`).
-        Embree => ("embree", "Intel Embree 3 (needs the `embree` cargo feature and libembree)"),
+        Embree => ("embree", "Intel Embree 3 (needs the `embree` cargo feature and libembree; the default with it)"),
     }
+}
+
+impl RayBackend {
+    /// The backend scenes get unless told otherwise: Embree where it is compiled in (the
+    /// `embree` cargo feature, which links the system's `libembree3`), obvhs otherwise.
+    pub const DEFAULT: RayBackend = if cfg!(feature = "embree") {
+        RayBackend::Embree
+    } else {
+        RayBackend::Obvhs
+    };
 }
 
 /// Errors building a ray caster.
