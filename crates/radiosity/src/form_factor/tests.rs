@@ -353,6 +353,7 @@ fn shaft_culling_changes_no_factor_and_casts_fewer_rays() {
     let (culled, plain) = (engine(true), engine(false));
     let n = mesh.elements.len();
     let (mut fewer, mut all) = (0u64, 0u64);
+    let mut worst_grazing = 0.0f32;
     for p in 0..mesh.patches.len() {
         let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
         fewer += culled.element_to_patch_column(crate::mesh::PatchId(p as u32), &mut a);
@@ -373,12 +374,16 @@ fn shaft_culling_changes_no_factor_and_casts_fewer_rays() {
         for (j, (x, y)) in a.iter().zip(&b).enumerate() {
             let e = &mesh.elements[j];
             let graze = grazing(mesh.elements[i].center, mesh.element_polygon(e).as_slice(), e.normal);
+            worst_grazing = worst_grazing.max((x - y).abs());
             assert!(
                 x == y || graze,
                 "row of element {i}, element {j}: {x} with culling, {y} without"
             );
         }
     }
+    // Grazing pairs see their source edge-on: their factors are tiny, and so is what culling
+    // changes.
+    assert!(worst_grazing < 1e-4, "grazing pairs differ by up to {worst_grazing}");
     // Many pairs in a box with two blocks see each other whole.
     assert!(fewer * 4 < all * 3, "{fewer} rays with culling, {all} without");
 }
