@@ -549,13 +549,13 @@ fn render(args: RenderArgs) -> Result<()> {
         image.save_with(&path, args.exposure, args.tonemap)?;
         warn_if_black(&image, scene, &camera.name);
         say!(
-            "image:         {} ({}×{}, camera `{}`, {} mode, {} shading, {:.3} s)",
+            "image:         {} ({}×{}, camera `{}`, {} mode, {}, {:.3} s)",
             path.display(),
             args.width,
             args.height,
             camera.name,
             args.render,
-            image_settings.shading,
+            shading_name(&source, &image_settings),
             t.elapsed().as_secs_f64()
         );
         if let Some(e) = error {
@@ -1039,4 +1039,23 @@ fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
         .map(|c| if c.is_alphanumeric() || c == '-' { c } else { '_' })
         .collect();
     path.with_file_name(format!("{stem}-{safe}.{ext}"))
+}
+
+/// The shading of an image as the summary names it: Gouraud says where its vertex values come
+/// from when the radiosity display uses them (`auto` resolved on the solution's mesh).
+fn shading_name(source: &Source, settings: &radiosity::ImageSettings) -> String {
+    let gouraud = settings.shading == radiosity::Shading::Gouraud && settings.mode == radiosity::RenderMode::Radiosity;
+    match source {
+        Source::Solved(session) if gouraud => {
+            let vertex = radiosity::solve::vertex_direct::resolve(settings.vertex_radiosity, session.mesh());
+            let how = if settings.vertex_radiosity == radiosity::VertexRadiosity::Auto {
+                "auto"
+            } else {
+                ""
+            };
+            let how = if how.is_empty() { "" } else { " (auto)" };
+            format!("{} shading over {vertex} vertices{how}", settings.shading)
+        }
+        _ => format!("{} shading", settings.shading),
+    }
 }

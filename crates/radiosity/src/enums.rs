@@ -116,6 +116,9 @@ named_enum! {
         Average => ("average", "average of the elements around each vertex (weighted by inverse square distance)"),
         /// Gathered at each vertex from the solution (Wallace et al. 1989).
         Gather => ("gather", "gathered at each vertex from lights and the solution's patches with shadow rays (Wallace et al. 1989)"),
+        /// `Direct` while its gather is cheap, `Average` beyond
+        /// ([`crate::solve::vertex_direct::resolve`]).
+        Auto => ("auto", "direct while points × emitting patches is at most 10⁶ (about a second), average beyond"),
         /// Direct light from emitters and lights evaluated at each vertex, indirect averaged.
         Direct => ("direct", "direct light from emitters and lights evaluated at each vertex with shadow rays, indirect light averaged from the elements"),
     }

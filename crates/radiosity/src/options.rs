@@ -88,7 +88,7 @@ options! {
     "shading", Display, Rule::Any,
         "how element radiosities are shown: flat, gouraud or quadratic (quadratic also makes adaptive meshing judge the quadratic interpolation)";
     "vertex_radiosity", Display, Rule::Any,
-        "Gouraud vertex values (and the adaptive criterion's): average of the elements around each vertex, gather at the vertex from lights and the solution, or direct light from emitters and lights at the vertex with the rest averaged";
+        "Gouraud vertex values (and the adaptive criterion's): auto (direct while vertices and elements × emitting patches is at most 10⁶, else average), average of the elements around each vertex, gather at the vertex from lights and the solution, or direct light from emitters and lights at the vertex with the rest averaged";
     "filter", Display, Rule::Any,
         "pixel reconstruction filter of every render mode (Mitsuba 3's rfilter names): box, tent, gaussian or mitchell; each sample weighs f(dx)f(dy) into every pixel within the radius";
     "filter_radius", Display, Rule::Range("in [0, 8] px", |v| (0.0..=8.0).contains(&v)),

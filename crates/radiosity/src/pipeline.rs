@@ -273,12 +273,13 @@ pub fn display_mesh<'a>(
             .collect()
     };
     let gather = vertex_gather::settings_for(display.seed);
+    let vertex = vertex_direct::resolve(display.vertex_radiosity, mesh);
     match display.shading {
         Shading::Quadratic => {
             let (nodes, node_values) = vertex_gather::gather_quadratic(scene, mesh, solution, &gather, ambient);
             DisplayMesh::with_quadratic(mesh, values(), nodes, node_values)
         }
-        Shading::Gouraud if display.vertex_radiosity == VertexRadiosity::Gather => {
+        Shading::Gouraud if vertex == VertexRadiosity::Gather => {
             let gathered = vertex_gather::gather(scene, mesh, solution, &gather);
             DisplayMesh::with_vertex_values(
                 mesh,
@@ -286,7 +287,7 @@ pub fn display_mesh<'a>(
                 vertex_gather::display_values(mesh, solution, &gathered, ambient),
             )
         }
-        Shading::Gouraud if display.vertex_radiosity == VertexRadiosity::Direct => {
+        Shading::Gouraud if vertex == VertexRadiosity::Direct => {
             let direct = vertex_direct::gather_direct(scene, mesh, &vertex_direct::settings_for(display.seed));
             DisplayMesh::with_vertex_values(
                 mesh,
@@ -307,7 +308,7 @@ pub fn gathered_vertex_values(
     display: &ShadingSettings,
     ambient: bool,
 ) -> Option<Vec<Rgb>> {
-    match (display.shading, display.vertex_radiosity) {
+    match (display.shading, vertex_direct::resolve(display.vertex_radiosity, mesh)) {
         (Shading::Gouraud, VertexRadiosity::Direct) => {
             let direct = vertex_direct::gather_direct(scene, mesh, &vertex_direct::settings_for(display.seed));
             Some(vertex_direct::display_values(mesh, solution, &direct, ambient))
@@ -516,7 +517,7 @@ impl Default for ImageSettings {
             edge_supersampling: 8,
             path_samples: 256,
             shading: Shading::Gouraud,
-            vertex_radiosity: VertexRadiosity::Direct,
+            vertex_radiosity: VertexRadiosity::Auto,
             ambient: true,
             gather_rays: 64,
             seed: 1,

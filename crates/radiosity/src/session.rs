@@ -969,8 +969,8 @@ fn marks(
             let values: Vec<_> = (0..mesh.elements.len())
                 .map(|e| solution.display_radiosity(mesh, e, true))
                 .collect();
-            let vertex = match vertex_radiosity {
-                VertexRadiosity::Average => mesh.vertex_average(&values),
+            let vertex = match vertex_direct::resolve(vertex_radiosity, mesh) {
+                VertexRadiosity::Auto | VertexRadiosity::Average => mesh.vertex_average(&values),
                 VertexRadiosity::Gather => {
                     let gathered = vertex_gather::gather(scene, mesh, solution, &gather);
                     vertex_gather::display_values(mesh, solution, &gathered, true)

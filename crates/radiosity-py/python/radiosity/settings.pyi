@@ -9,7 +9,7 @@ MeshingName = Literal['uniform', 'adaptive', 'discontinuity', 'discontinuity-ada
 SolverName = Literal['auto', 'progressive', 'jacobi', 'gauss-seidel', 'hierarchical']
 FormFactorsName = Literal['ray-cast', 'hemicube']
 ShadingName = Literal['flat', 'gouraud', 'quadratic']
-VertexRadiosityName = Literal['average', 'gather', 'direct']
+VertexRadiosityName = Literal['average', 'gather', 'auto', 'direct']
 FilterName = Literal['box', 'tent', 'gaussian', 'mitchell']
 
 
@@ -100,11 +100,12 @@ class Settings(TypedDict, total=False):
     """how element radiosities are shown: flat, gouraud or quadratic (quadratic also makes
     adaptive meshing judge the quadratic interpolation) (display stage; default 'gouraud')"""
 
-    vertex_radiosity: Literal['average', 'gather', 'direct']
-    """Gouraud vertex values (and the adaptive criterion's): average of the elements around
-    each vertex, gather at the vertex from lights and the solution, or direct light from
-    emitters and lights at the vertex with the rest averaged (display stage; default
-    'direct')"""
+    vertex_radiosity: Literal['average', 'gather', 'auto', 'direct']
+    """Gouraud vertex values (and the adaptive criterion's): auto (direct while vertices and
+    elements × emitting patches is at most 10⁶, else average), average of the elements
+    around each vertex, gather at the vertex from lights and the solution, or direct light
+    from emitters and lights at the vertex with the rest averaged (display stage; default
+    'auto')"""
 
     filter: Literal['box', 'tent', 'gaussian', 'mitchell']
     """pixel reconstruction filter of every render mode (Mitsuba 3's rfilter names): box, tent,

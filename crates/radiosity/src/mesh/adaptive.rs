@@ -58,7 +58,7 @@ impl Default for AdaptiveSettings {
             min_element_size: 0.005,
             max_level: 4,
             max_rounds: 4,
-            criterion: Criterion::Gouraud(crate::enums::VertexRadiosity::Direct),
+            criterion: Criterion::Gouraud(crate::enums::VertexRadiosity::Auto),
         }
     }
 }

@@ -45,7 +45,7 @@ impl MeshSettings {
                 min_element_size,
                 max_level: 3,
                 max_rounds: 3,
-                criterion: adaptive::Criterion::Gouraud(crate::enums::VertexRadiosity::Direct),
+                criterion: adaptive::Criterion::Gouraud(crate::enums::VertexRadiosity::Auto),
             },
             discontinuity: discontinuity::DiscontinuitySettings::new(element_size, patch_size, min_element_size),
         }

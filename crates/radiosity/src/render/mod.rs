@@ -25,8 +25,8 @@ pub use image::{Exposure, LinearImage, ToneMap};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShadingSettings {
     pub shading: crate::enums::Shading,
-    /// Gouraud vertex values: averaged from the elements, gathered at each vertex, or direct light
-    /// at each vertex and the rest averaged (the default).
+    /// Gouraud vertex values: averaged from the elements, gathered at each vertex, direct light at
+    /// each vertex and the rest averaged, or (the default) `auto`: direct where that is cheap.
     pub vertex_radiosity: crate::enums::VertexRadiosity,
     /// Seed of the vertex gather's shadow rays and of pixel jitter.
     pub seed: u64,
@@ -39,7 +39,7 @@ impl Default for ShadingSettings {
     fn default() -> Self {
         ShadingSettings {
             shading: crate::enums::Shading::Gouraud,
-            vertex_radiosity: crate::enums::VertexRadiosity::Direct,
+            vertex_radiosity: crate::enums::VertexRadiosity::Auto,
             seed: 1,
             filter: filter::Filter::default(),
         }

@@ -150,7 +150,7 @@ impl Default for Settings {
             hierarchical_min_area: 0.0,
             hierarchical_tolerance: 1e-3,
             hierarchical_final_gather: true,
-            vertex_radiosity: VertexRadiosity::Direct,
+            vertex_radiosity: VertexRadiosity::Auto,
             filter: crate::enums::PixelFilter::DEFAULT,
             filter_radius: 0.0,
             filter_stddev: crate::enums::PixelFilter::DEFAULT_STDDEV,

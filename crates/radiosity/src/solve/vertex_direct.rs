@@ -22,6 +22,7 @@ use rayon::prelude::*;
 use super::Solution;
 use super::vertex_gather::{GatherPoint, gather_point};
 use crate::color::Rgb;
+use crate::enums::VertexRadiosity;
 use crate::form_factor::point_light;
 use crate::form_factor::ray_cast::{Source, Visibility, pair_rng, strata_for};
 use crate::geometry;
@@ -41,6 +42,23 @@ pub struct VertexDirectSettings {
 impl Default for VertexDirectSettings {
     fn default() -> Self {
         VertexDirectSettings { rays: 64, seed: 1 }
+    }
+}
+
+/// Gathers (vertices and element centres, times emitting patches) up to which
+/// [`VertexRadiosity::Auto`] evaluates the direct light at the vertices: about a second on a
+/// laptop; a scene with thousands of emitting patches and 10⁵ elements would take minutes.
+pub const AUTO_DIRECT_GATHERS: u64 = 1_000_000;
+
+/// The vertex values `vertex_radiosity` stands for on `mesh`: [`VertexRadiosity::Auto`] becomes
+/// `Direct` up to [`AUTO_DIRECT_GATHERS`] and `Average` beyond; the others stay.
+pub fn resolve(vertex_radiosity: VertexRadiosity, mesh: &Mesh) -> VertexRadiosity {
+    let emitting = mesh.patches.iter().filter(|p| p.emission.max_element() > 0.0).count() as u64;
+    let points = (mesh.vertices.len() + mesh.elements.len()) as u64;
+    match vertex_radiosity {
+        VertexRadiosity::Auto if points * emitting <= AUTO_DIRECT_GATHERS => VertexRadiosity::Direct,
+        VertexRadiosity::Auto => VertexRadiosity::Average,
+        other => other,
     }
 }
 
@@ -201,7 +219,7 @@ fn cover(scene: &PreparedScene, facing: &[Vec<u32>], at: &GatherPoint) -> Cover 
                     .length_squared()
                     .total_cmp(&(*b - at.point).length_squared())
             })
-            .expect("a polygon has edges");
+            .unwrap_or(at.point);
         let step = 1e-4 * scene.scale();
         let outward = (edge_point - at.point).normalize_or_zero();
         let outward = if outward == Vec3::ZERO {

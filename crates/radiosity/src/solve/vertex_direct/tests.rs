@@ -160,3 +160,31 @@ fn vertices_under_a_mat_take_the_light_at_the_mat_edge() {
     }
     assert!(covered >= 16, "{covered} covered vertices");
 }
+
+#[test]
+fn auto_is_direct_while_the_gather_is_small_and_average_beyond() {
+    let scene = floor_scene(Vec::new());
+    let mesh = testing::mesh(&scene, 0.1, 0.5);
+    let emitting = mesh.patches.iter().filter(|p| p.emission.max_element() > 0.0).count() as u64;
+    assert!(emitting >= 1);
+    assert!((mesh.vertices.len() + mesh.elements.len()) as u64 * emitting <= AUTO_DIRECT_GATHERS);
+    assert_eq!(resolve(VertexRadiosity::Auto, &mesh), VertexRadiosity::Direct);
+    // The same emitting patch many times over: past the budget, averaged vertices.
+    let mut many = mesh.clone();
+    let light = many
+        .patches
+        .iter()
+        .find(|p| p.emission.max_element() > 0.0)
+        .unwrap()
+        .clone();
+    let copies = AUTO_DIRECT_GATHERS as usize / (many.vertices.len() + many.elements.len()) + 1;
+    many.patches.extend(std::iter::repeat_n(light, copies));
+    assert_eq!(resolve(VertexRadiosity::Auto, &many), VertexRadiosity::Average);
+    for v in [
+        VertexRadiosity::Average,
+        VertexRadiosity::Gather,
+        VertexRadiosity::Direct,
+    ] {
+        assert_eq!(resolve(v, &many), v, "an explicit choice stays");
+    }
+}
