@@ -1048,13 +1048,11 @@ fn shading_name(source: &Source, settings: &radiosity::ImageSettings) -> String 
     match source {
         Source::Solved(session) if gouraud => {
             let vertex = radiosity::solve::vertex_direct::resolve(settings.vertex_radiosity, session.mesh());
-            let how = if settings.vertex_radiosity == radiosity::VertexRadiosity::Auto {
-                "auto"
-            } else {
-                ""
+            let auto = match settings.vertex_radiosity {
+                radiosity::VertexRadiosity::Auto => " (auto)",
+                _ => "",
             };
-            let how = if how.is_empty() { "" } else { " (auto)" };
-            format!("{} shading over {vertex} vertices{how}", settings.shading)
+            format!("{} shading over {vertex} vertices{auto}", settings.shading)
         }
         _ => format!("{} shading", settings.shading),
     }

@@ -58,6 +58,15 @@ pub fn centroid(polygon: &[Vec3]) -> Vec3 {
 /// The point of the convex planar polygon `polygon` nearest to `p`, a point of its plane: `p`
 /// itself when inside (either winding), else the nearest point of its boundary.
 pub fn nearest_point_in_convex(polygon: &[Vec3], p: Vec3) -> Vec3 {
+    match inside_and_nearest_edge_point(polygon, p) {
+        (true, _) => p,
+        (false, nearest) => nearest,
+    }
+}
+
+/// Whether `p`, a point of the convex planar polygon's plane, lies inside `polygon` (either
+/// winding; on the boundary counts), and the nearest point of its boundary.
+pub fn inside_and_nearest_edge_point(polygon: &[Vec3], p: Vec3) -> (bool, Vec3) {
     let n = vector_area2(polygon);
     let k = polygon.len();
     let mut inside = true;
@@ -72,7 +81,7 @@ pub fn nearest_point_in_convex(polygon: &[Vec3], p: Vec3) -> Vec3 {
             (nearest, nearest_d2) = (q, d2);
         }
     }
-    if inside { p } else { nearest }
+    (inside, nearest)
 }
 
 /// Largest distance (m) of a vertex from the plane through the centroid with the polygon's normal,

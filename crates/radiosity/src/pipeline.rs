@@ -272,35 +272,47 @@ pub fn display_mesh<'a>(
             .map(|e| solution.display_radiosity(mesh, e, ambient))
             .collect()
     };
-    let gather = vertex_gather::settings_for(display.seed);
-    let vertex = vertex_direct::resolve(display.vertex_radiosity, mesh);
     match display.shading {
         Shading::Quadratic => {
+            let gather = vertex_gather::settings_for(display.seed);
             let (nodes, node_values) = vertex_gather::gather_quadratic(scene, mesh, solution, &gather, ambient);
             DisplayMesh::with_quadratic(mesh, values(), nodes, node_values)
         }
-        Shading::Gouraud if vertex == VertexRadiosity::Gather => {
-            let gathered = vertex_gather::gather(scene, mesh, solution, &gather);
-            DisplayMesh::with_vertex_values(
-                mesh,
-                values(),
-                vertex_gather::display_values(mesh, solution, &gathered, ambient),
-            )
-        }
-        Shading::Gouraud if vertex == VertexRadiosity::Direct => {
-            let direct = vertex_direct::gather_direct(scene, mesh, &vertex_direct::settings_for(display.seed));
-            DisplayMesh::with_vertex_values(
-                mesh,
-                values(),
-                vertex_direct::display_values(mesh, solution, &direct, ambient),
-            )
-        }
-        _ => DisplayMesh::new(mesh, solution, ambient),
+        Shading::Gouraud => match gouraud_vertex_values(scene, mesh, solution, display, ambient) {
+            Some(vertex) => DisplayMesh::with_vertex_values(mesh, values(), vertex),
+            None => DisplayMesh::new(mesh, solution, ambient),
+        },
+        Shading::Flat => DisplayMesh::new(mesh, solution, ambient),
     }
 }
 
-/// The vertex values Gouraud display shows (gathered with `vertex_radiosity = "gather"`, else
-/// `None`: averaged from the elements), for exports that bake them.
+/// Gouraud's vertex values when they are not the plain average of the elements (which
+/// [`DisplayMesh::new`] and [`Mesh::vertex_average`] give, and this returns `None` for):
+/// gathered at each vertex, or direct light there and the rest averaged, as
+/// `display.vertex_radiosity` resolves on `mesh`.
+pub fn gouraud_vertex_values(
+    scene: &PreparedScene,
+    mesh: &Mesh,
+    solution: &Solution,
+    display: &ShadingSettings,
+    ambient: bool,
+) -> Option<Vec<Rgb>> {
+    match vertex_direct::resolve(display.vertex_radiosity, mesh) {
+        VertexRadiosity::Gather => {
+            let g = vertex_gather::gather(scene, mesh, solution, &vertex_gather::settings_for(display.seed));
+            Some(vertex_gather::display_values(mesh, solution, &g, ambient))
+        }
+        VertexRadiosity::Direct => {
+            let direct = vertex_direct::gather_direct(scene, mesh, &vertex_direct::settings_for(display.seed));
+            Some(vertex_direct::display_values(mesh, solution, &direct, ambient))
+        }
+        VertexRadiosity::Average | VertexRadiosity::Auto => None,
+    }
+}
+
+/// The vertex values the display shows where they are not averaged from the elements
+/// ([`gouraud_vertex_values`]; gathered nodes for quadratic elements), else `None`, for exports
+/// that bake them.
 pub fn gathered_vertex_values(
     scene: &PreparedScene,
     mesh: &Mesh,
@@ -308,16 +320,13 @@ pub fn gathered_vertex_values(
     display: &ShadingSettings,
     ambient: bool,
 ) -> Option<Vec<Rgb>> {
-    match (display.shading, vertex_direct::resolve(display.vertex_radiosity, mesh)) {
-        (Shading::Gouraud, VertexRadiosity::Direct) => {
-            let direct = vertex_direct::gather_direct(scene, mesh, &vertex_direct::settings_for(display.seed));
-            Some(vertex_direct::display_values(mesh, solution, &direct, ambient))
-        }
-        (Shading::Gouraud, VertexRadiosity::Gather) | (Shading::Quadratic, _) => {
+    match display.shading {
+        Shading::Gouraud => gouraud_vertex_values(scene, mesh, solution, display, ambient),
+        Shading::Quadratic => {
             let g = vertex_gather::gather(scene, mesh, solution, &vertex_gather::settings_for(display.seed));
             Some(vertex_gather::display_values(mesh, solution, &g, ambient))
         }
-        _ => None,
+        Shading::Flat => None,
     }
 }
 

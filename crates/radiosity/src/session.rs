@@ -25,7 +25,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use crate::color::Rgb;
-use crate::enums::{Meshing, Solver, VertexRadiosity};
+use crate::enums::{Meshing, Solver};
 use crate::error::{Invalid, Location, SceneError, SolveError};
 use crate::export::solution::{Checkpoint, SavedSolution, SolutionFileError};
 use crate::form_factor;
@@ -38,7 +38,7 @@ use crate::render::LinearImage;
 use crate::scene::SceneDescription;
 use crate::solve::matrix::{FormFactorMatrix, Sweeps};
 use crate::solve::progressive::{Shooter, Shot};
-use crate::solve::{self, Progress, Solution, SolveSettings, Sources, vertex_direct, vertex_gather};
+use crate::solve::{self, Progress, Solution, SolveSettings, Sources, vertex_gather};
 
 /// A cloneable stop request: set it from any thread (a Ctrl-C handler, a button, a timer) and
 /// the session stops at the next check, keeping the work done so far. Long single steps
@@ -969,17 +969,13 @@ fn marks(
             let values: Vec<_> = (0..mesh.elements.len())
                 .map(|e| solution.display_radiosity(mesh, e, true))
                 .collect();
-            let vertex = match vertex_direct::resolve(vertex_radiosity, mesh) {
-                VertexRadiosity::Auto | VertexRadiosity::Average => mesh.vertex_average(&values),
-                VertexRadiosity::Gather => {
-                    let gathered = vertex_gather::gather(scene, mesh, solution, &gather);
-                    vertex_gather::display_values(mesh, solution, &gathered, true)
-                }
-                VertexRadiosity::Direct => {
-                    let direct = vertex_direct::gather_direct(scene, mesh, &vertex_direct::settings_for(gather.seed));
-                    vertex_direct::display_values(mesh, solution, &direct, true)
-                }
+            let display = crate::render::ShadingSettings {
+                vertex_radiosity,
+                seed,
+                ..Default::default()
             };
+            let vertex = pipeline::gouraud_vertex_values(scene, mesh, solution, &display, true)
+                .unwrap_or_else(|| mesh.vertex_average(&values));
             refining.elements_to_refine_with(&values, &vertex, adaptive)
         }
     }

@@ -95,20 +95,18 @@ impl<'a> RayCastEngine<'a> {
         for (k, f) in out.iter_mut().enumerate() {
             let j = receiver.elements.start as usize + k;
             let e = &self.mesh.elements[j];
-            let clear = self.blockers.is_some_and(|blockers| {
-                candidates.is_empty()
-                    || candidates.len() <= MAX_ELEMENT_CANDIDATES && {
-                        let origin = e.center + e.normal * self.epsilon;
-                        shaft.pyramid(origin, e.normal, &source_patch.polygon, source_patch.normal, tolerance);
-                        !candidates.iter().any(|&c| blockers.may_block(shaft, c))
-                    }
-            });
-            let mut rng = pair_rng(self.seed, 1, j as u64, p.0 as u64);
-            let visibility = match clear {
-                true => Visibility::Clear,
-                false if emits => Visibility::Rays,
-                false => Visibility::RaysOrPilot,
+            let visibility = || {
+                let clear = self.blockers.is_some_and(|blockers| {
+                    candidates.is_empty()
+                        || candidates.len() <= MAX_ELEMENT_CANDIDATES && {
+                            let origin = e.center + e.normal * self.epsilon;
+                            shaft.pyramid(origin, e.normal, &source_patch.polygon, source_patch.normal, tolerance);
+                            !candidates.iter().any(|&c| blockers.may_block(shaft, c))
+                        }
+                });
+                Visibility::choose(clear, emits)
             };
+            let mut rng = pair_rng(self.seed, 1, j as u64, p.0 as u64);
             let (ff, r, _) = source.factor(
                 e.center,
                 e.normal,
@@ -161,22 +159,10 @@ impl FormFactorEngine for RayCastEngine<'_> {
         let mut rays = 0;
         for patch in &self.mesh.patches {
             // A source patch whose shaft to this receiver no surface crosses: all its elements
-            // are wholly visible, since each lies inside the patch.
-            let clear = self.blockers.is_some_and(|blockers| {
-                shaft.pyramid(
-                    origin,
-                    receiver.normal,
-                    &patch.polygon,
-                    patch.normal,
-                    self.shaft_tolerance(),
-                );
-                blockers.is_clear(&shaft)
-            });
-            let visibility = match clear {
-                true => Visibility::Clear,
-                false if patch.emission.max_element() > 0.0 => Visibility::Rays,
-                false => Visibility::RaysOrPilot,
-            };
+            // are wholly visible, since each lies inside the patch. Tested once, for the first
+            // element that gets past the factor's facing tests.
+            let mut patch_clear = None;
+            let emits = patch.emission.max_element() > 0.0;
             for j in patch.elements.clone() {
                 let j = j as usize;
                 let f = &mut out[j];
@@ -187,6 +173,21 @@ impl FormFactorEngine for RayCastEngine<'_> {
                 let e = &self.mesh.elements[j];
                 let polygon = self.mesh.element_polygon(e);
                 let mut rng = pair_rng(self.seed, 2, i.0 as u64, j as u64);
+                let visibility = || {
+                    let clear = *patch_clear.get_or_insert_with(|| {
+                        self.blockers.is_some_and(|blockers| {
+                            shaft.pyramid(
+                                origin,
+                                receiver.normal,
+                                &patch.polygon,
+                                patch.normal,
+                                self.shaft_tolerance(),
+                            );
+                            blockers.is_clear(&shaft)
+                        })
+                    });
+                    Visibility::choose(clear, emits)
+                };
                 let (ff, r, _) = source.factor(
                     receiver.center,
                     receiver.normal,
@@ -215,6 +216,18 @@ pub enum Visibility {
     RaysOrPilot,
     /// Known unoccluded (a clear shaft): no rays.
     Clear,
+}
+
+impl Visibility {
+    /// `Clear` for a clear shaft; else all the rays for an emitting source, and `RaysOrPilot`
+    /// for one that does not emit.
+    pub fn choose(clear: bool, source_emits: bool) -> Self {
+        match (clear, source_emits) {
+            (true, _) => Visibility::Clear,
+            (false, true) => Visibility::Rays,
+            (false, false) => Visibility::RaysOrPilot,
+        }
+    }
 }
 
 /// Unoccluded factor below which a partly visible pair from a non-emitting source keeps the
@@ -283,11 +296,20 @@ impl Source<'_> {
         rng: &mut impl Rng,
         scratch: &mut Vec<Vec3>,
     ) -> (f32, u64, f32) {
-        self.factor(point, normal, polygon, polygon_normal, Visibility::Rays, rng, scratch)
+        self.factor(
+            point,
+            normal,
+            polygon,
+            polygon_normal,
+            || Visibility::Rays,
+            rng,
+            scratch,
+        )
     }
 
     /// The factor with visibility found as `visibility` says: `(factor, rays cast, unoccluded
-    /// factor)`.
+    /// factor)`. `visibility` is asked only for pairs that face each other with a positive
+    /// unoccluded factor, so a shaft test behind it costs nothing for the others.
     #[allow(clippy::too_many_arguments)]
     pub fn factor(
         &self,
@@ -295,7 +317,7 @@ impl Source<'_> {
         normal: Vec3,
         polygon: &[Vec3],
         polygon_normal: Vec3,
-        visibility: Visibility,
+        visibility: impl FnOnce() -> Visibility,
         rng: &mut impl Rng,
         scratch: &mut Vec<Vec3>,
     ) -> (f32, u64, f32) {
@@ -311,6 +333,7 @@ impl Source<'_> {
         if unoccluded <= 0.0 {
             return (0.0, 0, 0.0);
         }
+        let visibility = visibility();
         if visibility == Visibility::Clear {
             return (unoccluded, 0, unoccluded);
         }

@@ -40,16 +40,7 @@ impl Shaft {
     /// point, the normal of the surface it lies on). `tolerance`, m, is the rounding slack of the
     /// tests: far below the ray offset.
     pub fn set(&mut self, a: &[Vec3], a_normal: Vec3, b: &[Vec3], b_normal: Vec3, tolerance: f32) {
-        self.points.clear();
-        self.points.extend_from_slice(a);
-        self.points.extend_from_slice(b);
-        self.planes.clear();
-        self.tolerance = tolerance;
-        self.lo = self.points.iter().fold(Vec3::splat(f32::INFINITY), |m, p| m.min(*p));
-        self.hi = self
-            .points
-            .iter()
-            .fold(Vec3::splat(f32::NEG_INFINITY), |m, p| m.max(*p));
+        self.reset(a, b, tolerance);
         self.add_support(a_normal, a[0]);
         self.add_support(b_normal, b[0]);
         for (edges, vertices) in [(a, b), (b, a)] {
@@ -74,16 +65,7 @@ impl Shaft {
     /// and each base edge are all faces, so they need no support test. Same as
     /// [`Shaft::set`] with a one-point set, at less cost.
     pub fn pyramid(&mut self, apex: Vec3, apex_normal: Vec3, base: &[Vec3], base_normal: Vec3, tolerance: f32) {
-        self.points.clear();
-        self.points.extend_from_slice(base);
-        self.points.push(apex);
-        self.planes.clear();
-        self.tolerance = tolerance;
-        self.lo = self.points.iter().fold(Vec3::splat(f32::INFINITY), |m, p| m.min(*p));
-        self.hi = self
-            .points
-            .iter()
-            .fold(Vec3::splat(f32::NEG_INFINITY), |m, p| m.max(*p));
+        self.reset(base, &[apex], tolerance);
         self.add_support(base_normal, base[0]);
         self.add_support(apex_normal, apex);
         let inside = geometry::centroid(base);
@@ -102,6 +84,16 @@ impl Shaft {
                 });
             }
         }
+    }
+
+    /// Starts over with the points of `a` and `b`, their box and no planes.
+    fn reset(&mut self, a: &[Vec3], b: &[Vec3], tolerance: f32) {
+        self.points.clear();
+        self.points.extend_from_slice(a);
+        self.points.extend_from_slice(b);
+        self.planes.clear();
+        self.tolerance = tolerance;
+        (self.lo, self.hi) = bounds(&self.points);
     }
 
     /// Keeps the plane with unit normal `n` through `on` where it bounds the hull (on the side
@@ -167,6 +159,8 @@ pub struct Blockers {
     vertices: Vec<Vec3>,
     start: Vec<u32>,
     normals: Vec<Vec3>,
+    /// Polygon `i`'s axis-aligned box `(min, max)`, m.
+    boxes: Vec<(Vec3, Vec3)>,
 }
 
 impl Blockers {
@@ -180,28 +174,26 @@ impl Blockers {
             start.push(vertices.len() as u32);
             normals.push(normal);
         }
+        let boxes = (0..normals.len())
+            .map(|i| bounds(&vertices[start[i] as usize..start[i + 1] as usize]))
+            .collect();
         let mut blockers = Blockers {
             bvh: Bvh2::default(),
             vertices,
             start,
             normals,
+            boxes,
         };
         if blockers.normals.is_empty() {
             return blockers;
         }
-        let (lo, hi) = blockers.vertices.iter().fold(
-            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-        );
+        let (lo, hi) = bounds(&blockers.vertices);
         // Padded as in the ray caster: the builder mis-sorts boxes that lie on the scene bounds.
         let pad = Vec3A::splat(1e-4 * (hi - lo).max_element().max(1e-6));
-        let boxes: Vec<Bounded> = (0..blockers.len())
-            .map(|i| {
-                let (lo, hi) = bounds(blockers.polygon(i));
-                Bounded(Aabb::new(Vec3A::from(lo) - pad, Vec3A::from(hi) + pad))
-            })
+        let padded: Vec<Bounded> = (blockers.boxes.iter())
+            .map(|&(lo, hi)| Bounded(Aabb::new(Vec3A::from(lo) - pad, Vec3A::from(hi) + pad)))
             .collect();
-        blockers.bvh = build_bvh2(&boxes, BvhBuildParams::medium_build(), &mut Duration::default());
+        blockers.bvh = build_bvh2(&padded, BvhBuildParams::medium_build(), &mut Duration::default());
         blockers
     }
 
@@ -220,9 +212,8 @@ impl Blockers {
 
     /// Whether polygon `i` may cross the shaft.
     pub fn may_block(&self, shaft: &Shaft, i: u32) -> bool {
-        let polygon = self.polygon(i as usize);
-        let (lo, hi) = bounds(polygon);
-        !shaft.excludes_box(lo, hi) && !shaft.excludes_polygon(polygon, self.normals[i as usize])
+        let (lo, hi) = self.boxes[i as usize];
+        !shaft.excludes_box(lo, hi) && !shaft.excludes_polygon(self.polygon(i as usize), self.normals[i as usize])
     }
 
     /// Appends to `out` every polygon that may cross the shaft (indices in input order).
@@ -270,7 +261,7 @@ impl Blockers {
     }
 
     /// Checks the hierarchy: every polygon is in exactly one leaf, inside its leaf's box and
-    /// every ancestor's.
+    /// every ancestor's, and its stored box is its bounds.
     pub fn validate(&self) -> Result<(), String> {
         let mut seen = vec![0u32; self.len()];
         if let Some(root) = self.bvh.nodes.first() {
@@ -285,6 +276,9 @@ impl Blockers {
                     let first = node.first_index as usize;
                     for &i in &self.bvh.primitive_indices[first..first + node.prim_count as usize] {
                         let (lo, hi) = bounds(self.polygon(i as usize));
+                        if self.boxes[i as usize] != (lo, hi) {
+                            return Err(format!("polygon {i}: stored box is not its bounds"));
+                        }
                         if (Vec3A::from(lo) - b.min).min_element() < 0.0
                             || (b.max - Vec3A::from(hi)).min_element() < 0.0
                         {

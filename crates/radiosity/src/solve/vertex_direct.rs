@@ -12,9 +12,10 @@
 //! B(v) = E(v) + ρ(v)·H_d(v) + average of the elements' indirect radiosity,
 //!
 //! and costs one point-to-polygon factor per emitting patch, against one per patch for a full
-//! gather ([`super::vertex_gather`]). Vertices covered by a surface pressed against theirs
-//! (the floor under a mug's bottom, kept as corners of elements straddling the contact line)
-//! take the average of their elements' direct light instead, as they see nothing themselves.
+//! gather ([`super::vertex_gather`]). A vertex covered by a surface pressed against its own (the
+//! floor under a mug's bottom, kept as a corner of an element straddling the contact line) sees
+//! nothing itself: it gathers just outside the nearest edge of that surface, and one enclosed by
+//! back faces takes the average of its elements' direct light.
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -112,18 +113,12 @@ pub fn gather_direct(scene: &PreparedScene, mesh: &Mesh, settings: &VertexDirect
         scene,
         hidden::HiddenSettings::default().contact_tolerance * scene.scale(),
     );
-    // Where each vertex gathers: `None` for vertices no element uses or that are covered.
-    let points: Vec<(Option<GatherPoint>, bool)> = (0..mesh.vertices.len())
+    // Where each vertex gathers: `None` for vertices no element uses, `Some(None)` for enclosed
+    // ones.
+    let points: Vec<Option<Option<GatherPoint>>> = (0..mesh.vertices.len())
         .into_par_iter()
         .with_min_len(64)
-        .map(|v| match gather_point(mesh, VertexId(v as u32)) {
-            Some(at) => match cover(scene, &facing, &at) {
-                Cover::Open => (Some(at), false),
-                Cover::Moved(moved) => (Some(moved), false),
-                Cover::Enclosed => (None, true),
-            },
-            None => (None, false),
-        })
+        .map(|v| gather_point(mesh, VertexId(v as u32)).map(|at| open_point(scene, &facing, &at)))
         .collect();
     // (point, normal, surface, generator key) of each gather.
     type Item = (Vec3, Vec3, crate::prepared::SurfaceId, u64);
@@ -143,13 +138,13 @@ pub fn gather_direct(scene: &PreparedScene, mesh: &Mesh, settings: &VertexDirect
     let at_elements = gathered(&centres);
     let elements: Vec<Rgb> = at_elements.iter().map(|r| r.0).collect();
     let open: Vec<Item> = (points.iter().zip(0..))
-        .filter_map(|((at, _), v)| at.map(|at| (at.point, at.normal, at.surface, v)))
+        .filter_map(|(at, v)| at.flatten().map(|at| (at.point, at.normal, at.surface, v)))
         .collect();
     let at_open = gathered(&open);
-    // Covered vertices take the average of their elements' direct light; unused ones zero.
+    // Enclosed vertices take the average of their elements' direct light; unused ones zero.
     let averaged = mesh.vertex_average(&elements);
     let mut vertices: Vec<Rgb> = (points.iter().zip(averaged))
-        .map(|((_, covered), h)| if *covered { h } else { Rgb::ZERO })
+        .map(|(at, h)| if matches!(at, Some(None)) { h } else { Rgb::ZERO })
         .collect();
     for (item, r) in open.iter().zip(&at_open) {
         vertices[item.3 as usize] = r.0;
@@ -186,66 +181,30 @@ pub fn display_values(mesh: &Mesh, solution: &Solution, direct: &DirectLight, am
         .collect()
 }
 
-/// Where a vertex gathers when something covers it: `Open` where nothing does; `Moved` to just
-/// outside the contact line where a surface pressed against its own (coplanar, facing the other
-/// way) covers it, so that the part of a straddling element in the open runs from the contact
-/// line's value; `Enclosed` under back faces (an open-bottomed block), where no point is known.
-enum Cover {
-    Open,
-    Moved(GatherPoint),
-    Enclosed,
-}
-
-fn cover(scene: &PreparedScene, facing: &[Vec<u32>], at: &GatherPoint) -> Cover {
-    let inside = |polygon: &[Vec3], n: Vec3, p: Vec3| {
-        (0..polygon.len()).all(|k| {
-            let (a, b) = (polygon[k], polygon[(k + 1) % polygon.len()]);
-            (b - a).cross(p - a).dot(n) >= 0.0
-        })
-    };
+/// Where vertex `at` gathers: at its own point when nothing covers it; just outside the contact
+/// line where a surface pressed against its own (coplanar, facing the other way) covers it, so
+/// that the part of a straddling element in the open runs from the contact line's value; `None`
+/// under back faces (an open-bottomed block), where no open point is known.
+fn open_point(scene: &PreparedScene, facing: &[Vec<u32>], at: &GatherPoint) -> Option<GatherPoint> {
     let covers = &facing[at.surface.0 as usize];
+    // The first cover holding `p`, with the nearest point of its outline.
     let covering = |p: Vec3| {
-        covers.iter().find(|&&c| {
-            let s = &scene.surfaces[c as usize];
-            inside(&s.vertices, s.normal, p)
+        covers.iter().find_map(|&c| {
+            let polygon = &scene.surfaces[c as usize].vertices;
+            let (inside, edge) = geometry::inside_and_nearest_edge_point(polygon, p);
+            inside.then_some((polygon, edge))
         })
     };
-    if let Some(&c) = covering(at.point) {
-        let polygon = &scene.surfaces[c as usize].vertices;
-        let edge_point = (0..polygon.len())
-            .map(|k| nearest_on_segment(polygon[k], polygon[(k + 1) % polygon.len()], at.point))
-            .min_by(|a, b| {
-                (*a - at.point)
-                    .length_squared()
-                    .total_cmp(&(*b - at.point).length_squared())
-            })
-            .unwrap_or(at.point);
-        let step = 1e-4 * scene.scale();
-        let outward = (edge_point - at.point).normalize_or_zero();
-        let outward = if outward == Vec3::ZERO {
-            // On the contact line already: away from the cover's centre.
-            (edge_point - geometry::centroid(polygon)).normalize_or_zero()
-        } else {
-            outward
-        };
-        let moved = edge_point + outward * step;
-        return match covering(moved) {
-            None => Cover::Moved(GatherPoint { point: moved, ..*at }),
-            Some(_) => Cover::Enclosed,
-        };
-    }
-    if hidden::enclosed(scene, at.point, at.normal, 16) {
-        Cover::Enclosed
-    } else {
-        Cover::Open
-    }
-}
-
-/// The point of segment `a`–`b` nearest to `p`.
-fn nearest_on_segment(a: Vec3, b: Vec3, p: Vec3) -> Vec3 {
-    let d = b - a;
-    let t = ((p - a).dot(d) / d.length_squared().max(1e-30)).clamp(0.0, 1.0);
-    a + d * t
+    let Some((polygon, edge_point)) = covering(at.point) else {
+        return (!hidden::enclosed(scene, at.point, at.normal, 16)).then_some(*at);
+    };
+    let outward = match (edge_point - at.point).normalize_or_zero() {
+        // On the contact line already: away from the cover's centre.
+        Vec3::ZERO => (edge_point - geometry::centroid(polygon)).normalize_or_zero(),
+        outward => outward,
+    };
+    let moved = edge_point + outward * (1e-4 * scene.scale());
+    covering(moved).is_none().then_some(GatherPoint { point: moved, ..*at })
 }
 
 /// Per-thread storage.
@@ -306,13 +265,10 @@ impl<'a> DirectGatherer<'a> {
             if patch.surface == surface {
                 continue;
             }
-            scratch
-                .shaft
-                .pyramid(origin, normal, &patch.polygon, patch.normal, 0.1 * epsilon);
-            let visibility = if blockers.is_clear(&scratch.shaft) {
-                Visibility::Clear
-            } else {
-                Visibility::Rays
+            let shaft = &mut scratch.shaft;
+            let visibility = || {
+                shaft.pyramid(origin, normal, &patch.polygon, patch.normal, 0.1 * epsilon);
+                Visibility::choose(blockers.is_clear(shaft), true)
             };
             let mut rng = pair_rng(self.seed, 9, key, p as u64);
             let (f, r, _) = self.source.factor(
